@@ -1,0 +1,32 @@
+#pragma once
+
+// Each subcommand of the `stride` program lives in its own file and is
+// registered here. A command parses its flags, calls a library and prints;
+// it throws stride::InputError for bad input (exit 2) and anything else for
+// an internal failure (exit 1). main.cc maps exceptions to exit codes.
+
+#include <CLI/CLI.hpp>
+#include <nlohmann/json.hpp>
+
+#include <array>
+#include <string>
+
+namespace stride::app {
+
+/// `stride terrain ...`
+void RegisterTerrainCommand(CLI::App& root);
+
+/// `stride map info ...`
+void RegisterMapCommand(CLI::App& root);
+
+/// The `stride bench` group, created on first use; each module's benchmark
+CLI::App& BenchCommand(CLI::App& root);
+
+/// Prints `value` as one line of JSON on stdout.
+void PrintJson(const nlohmann::json& value);
+
+/// Parses "x,y,yaw" (three finite numbers).
+/// @throws InputError naming `flag` on anything else.
+std::array<double, 3> ParsePose(const std::string& text, const std::string& flag);
+
+}  // namespace stride::app

@@ -1,0 +1,38 @@
+#include <cmath>
+#include <cstdlib>
+#include <iostream>
+#include <sstream>
+
+#include "commands.h"
+#include "stride/core/error.h"
+
+namespace stride::app {
+
+CLI::App& BenchCommand(CLI::App& root) {
+  for (CLI::App* sub : root.get_subcommands([](CLI::App*) { return true; }))
+    if (sub->get_name() == "bench") return *sub;
+  CLI::App* bench = root.add_subcommand(
+      "bench", "Benchmarks: timings and ratios against a peer measured in the same run");
+  bench->require_subcommand(1);
+  return *bench;
+}
+
+void PrintJson(const nlohmann::json& value) { std::cout << value.dump() << std::endl; }
+
+std::array<double, 3> ParsePose(const std::string& text, const std::string& flag) {
+  std::array<double, 3> pose{};
+  std::stringstream in(text);
+  std::string item;
+  int n = 0;
+  while (std::getline(in, item, ',')) {
+    char* end = nullptr;
+    const double v = std::strtod(item.c_str(), &end);
+    if (n >= 3 || item.empty() || end != item.c_str() + item.size() || !std::isfinite(v))
+      STRIDE_THROW_INPUT(flag << ": expected x,y,yaw (three finite numbers), got '" << text << "'");
+    pose[n++] = v;
+  }
+  if (n != 3) STRIDE_THROW_INPUT(flag << ": expected x,y,yaw (three finite numbers), got '" << text << "'");
+  return pose;
+}
+
+}  // namespace stride::app

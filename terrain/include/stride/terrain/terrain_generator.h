@@ -1,0 +1,164 @@
+#pragma once
+
+// Random terrains for data generation and planning tests.
+//
+// Each type is driven by a difficulty d in [0, 1] that makes it monotonically
+// harder: every parameter that sets how hard a terrain is (a step's height, a
+// slope's gradient, a gap's width, a door's width, ...) is a Ramp, linear in
+// d between its value at d = 0 and at d = 1. Layout draws (positions,
+// orientations, up or down) come from a stream seeded by (seed, type) and are
+// drawn in the same order whatever d is, so the same seed at a higher d gives
+// the same layout, only harder. Parameter ranges start from legged_gym's
+// terrain.py (stairs 0.05 + 0.18 d m, slope gradient 0.4 d, obstacles
+// 0.05 + 0.2 d m) and go beyond it where robots meet more in the field.
+//
+// Every map carries a ground-truth `steppable` layer (1 steppable, 0 not):
+// see ComputeSteppable.
+
+#include <array>
+#include <cstdint>
+#include <optional>
+#include <string>
+#include <vector>
+
+#include "stride/terrain/height_map.h"
+
+namespace stride {
+class Config;
+}
+
+namespace stride::terrain {
+
+enum class TerrainType {
+  kFlat,
+  kSlope,
+  kRough,
+  kSteps,
+  kStairs,
+  kObstacles,
+  kRails,
+  kGaps,
+  kPits,
+  kWalls,
+  kSteppingStones,
+  kMixed,
+};
+
+/// Every type, in a fixed order (the order of the gallery and of type ids).
+const std::vector<TerrainType>& AllTerrainTypes();
+/// "flat", "slope", ..., "stepping_stones", "mixed".
+const char* TerrainTypeName(TerrainType type);
+/// The type of a name, or nullopt.
+std::optional<TerrainType> ParseTerrainType(const std::string& name);
+/// "flat, slope, ..." for messages and --help.
+std::string TerrainTypeList();
+
+/// A parameter linear in difficulty: at0 at d = 0, at1 at d = 1.
+struct Ramp {
+  double at0{0.0};
+  double at1{0.0};
+  double At(double d) const { return at0 + (at1 - at0) * d; }
+};
+
+/// Rules of the ground-truth `steppable` layer.
+struct SteppableOptions {
+  /// rad. A cell whose surface is steeper than this is not steppable.
+  double max_slope{0.6};
+  /// m. A height jump larger than this between 4-neighbour cells is a vertical edge.
+  double edge_height{0.04};
+  /// m. Cells this close to a vertical edge are not steppable (at least one cell).
+  double edge_margin{0.04};
+  /// m. The floor of a gap or pit deeper than this is not steppable.
+  double deep_depth{0.3};
+};
+
+struct TerrainOptions {
+  /// m per cell.
+  double resolution{0.04};
+  /// m along x and y.
+  std::array<double, 2> size{8.0, 8.0};
+
+  SteppableOptions steppable;
+
+  struct Slope {
+    Ramp gradient{0.05, 0.75};       ///< rise over run (0.75 ~ 37 deg)
+    double pyramid_probability{0.5};  ///< else a plane
+    double platform{1.0};             ///< m, side of the pyramid's flat top
+  } slope;
+  struct Rough {
+    Ramp rms{0.01, 0.10};     ///< m, RMS height of the fractal noise
+    double wavelength{1.6};   ///< m, longest feature
+    int octaves{5};           ///< each halves the wavelength
+    double persistence{0.5};  ///< amplitude ratio between octaves
+  } rough;
+  struct Steps {
+    Ramp height{0.05, 0.45};  ///< m, one step, up or down
+  } steps;
+  struct Stairs {
+    Ramp step_height{0.05, 0.23};  ///< m, riser
+    Ramp tread{0.35, 0.25};        ///< m, going
+    int max_steps{8};              ///< steps per flight
+    double platform{1.0};          ///< m, side of the central landing
+  } stairs;
+  struct Obstacles {
+    Ramp height{0.05, 0.30};                ///< m, tallest box (others 50-100% of it)
+    int count{30};                          ///< boxes per map
+    std::array<double, 2> size{0.2, 1.0};   ///< m, side range
+    double negative_probability{0.3};       ///< share of boxes sunk into the ground
+  } obstacles;
+  struct Rails {
+    Ramp height{0.03, 0.25};                ///< m, bar height
+    double width{0.08};                     ///< m, bar width
+    std::array<double, 2> gauge{1.0, 1.5};  ///< m, distance between a track's two bars
+    int tracks{2};                          ///< tracks per map
+  } rails;
+  struct Gaps {
+    Ramp width{0.10, 0.80};                   ///< m, trench width
+    double depth{1.0};                        ///< m
+    int count{3};                             ///< parallel trenches
+    std::array<double, 2> spacing{1.5, 2.5};  ///< m, between trench centres
+  } gaps;
+  struct Pits {
+    Ramp depth{0.10, 0.60};                ///< m
+    int count{8};                          ///< pits per map
+    std::array<double, 2> size{0.4, 1.2};  ///< m, side range
+  } pits;
+  struct Walls {
+    Ramp door_width{1.6, 0.6};  ///< m, free width of each door or corridor
+    double height{1.0};         ///< m
+    double thickness{0.2};      ///< m
+    int count{3};               ///< walls across the map, each with one door
+  } walls;
+  struct SteppingStones {
+    Ramp stone_size{1.0, 0.25};     ///< m, side of a stone
+    Ramp gap{0.05, 0.35};           ///< m, between stones
+    Ramp height_jitter{0.0, 0.08};  ///< m, random stone height range (+-)
+    double depth{1.0};              ///< m, the ground between stones
+  } stepping_stones;
+  struct Mixed {
+    int components{3};  ///< feature types added on rough ground
+  } mixed;
+
+  /// Reads a `terrain` section; keys absent keep their defaults.
+  /// @throws InputError on unknown keys, wrong types, values out of range.
+  static TerrainOptions FromConfig(const Config& terrain_section);
+  /// Loads the `terrain` section of a YAML file.
+  static TerrainOptions LoadFile(const std::string& path);
+  /// @throws InputError naming the field if a value is out of range.
+  void Validate() const;
+};
+
+/// Generates one terrain. Deterministic in (options, type, difficulty, seed).
+/// The map is centred on the origin of the map frame and has `steppable`.
+/// @throws InputError if difficulty is outside [0, 1] or not finite.
+HeightMap GenerateTerrain(const TerrainOptions& options, TerrainType type, double difficulty,
+                          std::uint64_t seed);
+
+/// The `steppable` layer of a map: 0 where the surface is steeper than
+/// max_slope, within edge_margin of a vertical edge (a 4-neighbour height
+/// jump above edge_height), unknown (NaN), or marked in `forbidden` (non-zero:
+/// floors of deep gaps and pits, wall tops); 1 elsewhere.
+HeightMap::Layer ComputeSteppable(const HeightMap& map, const SteppableOptions& options,
+                                  const HeightMap::Layer* forbidden = nullptr);
+
+}  // namespace stride::terrain
