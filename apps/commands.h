@@ -6,9 +6,8 @@
 // an internal failure (exit 1). main.cc maps exceptions to exit codes.
 
 #include <CLI/CLI.hpp>
-#include <nlohmann/json.hpp>
-
 #include <array>
+#include <nlohmann/json.hpp>
 #include <string>
 
 namespace stride::app {

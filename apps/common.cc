@@ -31,7 +31,8 @@ std::array<double, 3> ParsePose(const std::string& text, const std::string& flag
       STRIDE_THROW_INPUT(flag << ": expected x,y,yaw (three finite numbers), got '" << text << "'");
     pose[n++] = v;
   }
-  if (n != 3) STRIDE_THROW_INPUT(flag << ": expected x,y,yaw (three finite numbers), got '" << text << "'");
+  if (n != 3)
+    STRIDE_THROW_INPUT(flag << ": expected x,y,yaw (three finite numbers), got '" << text << "'");
   return pose;
 }
 

@@ -1,9 +1,10 @@
 // `stride terrain`: one random terrain to .npz (+ .png), or the gallery of every type.
 
+#include <unistd.h>
+
 #include <cmath>
 #include <cstdio>
 #include <iostream>
-#include <unistd.h>
 #include <opencv2/core.hpp>
 
 #include "commands.h"
@@ -28,11 +29,13 @@ struct TerrainArgs {
 };
 
 bool EndsWith(const std::string& s, const std::string& suffix) {
-  return s.size() >= suffix.size() && s.compare(s.size() - suffix.size(), suffix.size(), suffix) == 0;
+  return s.size() >= suffix.size() &&
+         s.compare(s.size() - suffix.size(), suffix.size(), suffix) == 0;
 }
 
 void RunGallery(const TerrainArgs& a, const terrain::TerrainOptions& options) {
-  if (!EndsWith(a.gallery, ".png")) STRIDE_THROW_INPUT("--gallery: expected a path ending in .png, got '" << a.gallery << "'");
+  if (!EndsWith(a.gallery, ".png"))
+    STRIDE_THROW_INPUT("--gallery: expected a path ending in .png, got '" << a.gallery << "'");
   const double difficulties[3] = {0.0, 0.5, 1.0};
   std::vector<cv::Mat> panels;
   terrain::RenderOptions render;
@@ -52,10 +55,13 @@ void RunGallery(const TerrainArgs& a, const terrain::TerrainOptions& options) {
   if (tty) std::cerr << "\n";
   terrain::WritePng(a.gallery, terrain::TileImages(panels, 6));
   if (a.json) {
-    PrintJson({{"gallery", a.gallery}, {"types", types.size()}, {"difficulties", {0.0, 0.5, 1.0}}, {"seed", a.seed}});
+    PrintJson({{"gallery", a.gallery},
+               {"types", types.size()},
+               {"difficulties", {0.0, 0.5, 1.0}},
+               {"seed", a.seed}});
   } else {
-    std::cout << "wrote " << a.gallery << " (" << types.size() << " types x 3 difficulties, seed " << a.seed
-              << "; hatched: not steppable)\n";
+    std::cout << "wrote " << a.gallery << " (" << types.size() << " types x 3 difficulties, seed "
+              << a.seed << "; hatched: not steppable)\n";
   }
 }
 
@@ -63,29 +69,36 @@ void Run(const TerrainArgs& a) {
   const terrain::TerrainOptions options =
       a.config.empty() ? terrain::TerrainOptions{} : terrain::TerrainOptions::LoadFile(a.config);
   if (!a.gallery.empty()) {
-    if (!a.out.empty() || !a.png.empty()) STRIDE_THROW_INPUT("--gallery cannot be combined with --out or --png");
+    if (!a.out.empty() || !a.png.empty())
+      STRIDE_THROW_INPUT("--gallery cannot be combined with --out or --png");
     RunGallery(a, options);
     return;
   }
   if (a.out.empty()) STRIDE_THROW_INPUT("--out is required (or --gallery FILE.png)");
-  if (!EndsWith(a.out, ".npz")) STRIDE_THROW_INPUT("--out: expected a path ending in .npz, got '" << a.out << "'");
-  if (!a.png.empty() && !EndsWith(a.png, ".png")) STRIDE_THROW_INPUT("--png: expected a path ending in .png, got '" << a.png << "'");
+  if (!EndsWith(a.out, ".npz"))
+    STRIDE_THROW_INPUT("--out: expected a path ending in .npz, got '" << a.out << "'");
+  if (!a.png.empty() && !EndsWith(a.png, ".png"))
+    STRIDE_THROW_INPUT("--png: expected a path ending in .png, got '" << a.png << "'");
 
   // Type and difficulty not given: drawn from the seed, so a seed alone names a terrain.
   RandomStream pick(a.seed, {0x7e77a1});
   terrain::TerrainType type;
   const auto& all = terrain::AllTerrainTypes();
-  const std::size_t drawn = static_cast<std::size_t>(pick.UniformInt(0, static_cast<std::int64_t>(all.size()) - 1));
+  const std::size_t drawn =
+      static_cast<std::size_t>(pick.UniformInt(0, static_cast<std::int64_t>(all.size()) - 1));
   if (a.type.empty()) {
     type = all[drawn];
   } else {
     const auto parsed = terrain::ParseTerrainType(a.type);
-    if (!parsed) STRIDE_THROW_INPUT("--type: unknown terrain type '" << a.type << "' (expected one of " << terrain::TerrainTypeList() << ")");
+    if (!parsed)
+      STRIDE_THROW_INPUT("--type: unknown terrain type '" << a.type << "' (expected one of "
+                                                          << terrain::TerrainTypeList() << ")");
     type = *parsed;
   }
   const double drawn_d = pick.Uniform();
   const double d = std::isnan(a.difficulty) ? drawn_d : a.difficulty;
-  if (!(d >= 0.0 && d <= 1.0)) STRIDE_THROW_INPUT("--difficulty: expected a number in [0, 1], got " << a.difficulty);
+  if (!(d >= 0.0 && d <= 1.0))
+    STRIDE_THROW_INPUT("--difficulty: expected a number in [0, 1], got " << a.difficulty);
 
   const terrain::HeightMap map = terrain::GenerateTerrain(options, type, d, a.seed);
   terrain::SaveHeightMap(map, a.out);
@@ -112,9 +125,12 @@ void Run(const TerrainArgs& a) {
                {"out", a.out},
                {"png", a.png.empty() ? nlohmann::json(nullptr) : nlohmann::json(a.png)}});
   } else {
-    std::printf("%s d=%.2f seed %llu: %d x %d cells at %.3g m, heights %.3f..%.3f m, %.0f%% steppable -> %s%s%s\n",
-                terrain::TerrainTypeName(type), d, static_cast<unsigned long long>(a.seed), map.rows(), map.cols(),
-                map.resolution(), lo, hi, 100 * steppable, a.out.c_str(), a.png.empty() ? "" : ", ", a.png.c_str());
+    std::printf(
+        "%s d=%.2f seed %llu: %d x %d cells at %.3g m, heights %.3f..%.3f m, %.0f%% steppable -> "
+        "%s%s%s\n",
+        terrain::TerrainTypeName(type), d, static_cast<unsigned long long>(a.seed), map.rows(),
+        map.cols(), map.resolution(), lo, hi, 100 * steppable, a.out.c_str(),
+        a.png.empty() ? "" : ", ", a.png.c_str());
   }
 }
 
@@ -122,18 +138,24 @@ void Run(const TerrainArgs& a) {
 
 void RegisterTerrainCommand(CLI::App& root) {
   auto args = std::make_shared<TerrainArgs>();
-  CLI::App* cmd = root.add_subcommand("terrain", "Generate a random terrain (height map + steppable layer)");
+  CLI::App* cmd =
+      root.add_subcommand("terrain", "Generate a random terrain (height map + steppable layer)");
   cmd->footer("Types: " + terrain::TerrainTypeList() +
               ".\nWithout --type/--difficulty both are drawn from the seed.\n"
-              "Examples:\n  stride terrain --type stairs --difficulty 0.5 --seed 1 --out t.npz --png t.png\n"
+              "Examples:\n  stride terrain --type stairs --difficulty 0.5 --seed 1 --out t.npz "
+              "--png t.png\n"
               "  stride terrain --gallery gallery.png");
-  cmd->add_option("--config", args->config, "Terrain config (YAML, a 'terrain' section; default: built-in = configs/terrain.yaml)");
+  cmd->add_option(
+      "--config", args->config,
+      "Terrain config (YAML, a 'terrain' section; default: built-in = configs/terrain.yaml)");
   cmd->add_option("--seed", args->seed, "Random seed (default 0)");
   cmd->add_option("--type", args->type, "Terrain type");
   cmd->add_option("--difficulty", args->difficulty, "Difficulty in [0, 1]");
-  cmd->add_option("--out", args->out, "Output map (.npz: elevation, resolution, origin, steppable)");
+  cmd->add_option("--out", args->out,
+                  "Output map (.npz: elevation, resolution, origin, steppable)");
   cmd->add_option("--png", args->png, "Also write a picture of the map (.png)");
-  cmd->add_option("--gallery", args->gallery, "Instead: draw every type at d = 0, 0.5, 1 into one .png");
+  cmd->add_option("--gallery", args->gallery,
+                  "Instead: draw every type at d = 0, 0.5, 1 into one .png");
   cmd->add_flag("--json", args->json, "Print the result as JSON");
   cmd->callback([args] { Run(*args); });
 }

@@ -88,7 +88,8 @@ Config Config::FromString(const std::string& text, const std::string& source) {
                               << e.mark.column + 1 << ": " << e.msg);
   }
   if (root.IsNull()) root = YAML::Node(YAML::NodeType::Map);
-  if (!root.IsMap()) STRIDE_THROW_INPUT(source << ": expected a mapping at the top level, got " << Describe(root));
+  if (!root.IsMap())
+    STRIDE_THROW_INPUT(source << ": expected a mapping at the top level, got " << Describe(root));
   return Config(root, source, "");
 }
 
@@ -110,9 +111,7 @@ YAML::Node Config::Lookup(std::string_view key) const {
   return n[std::string(key)];
 }
 
-bool Config::Has(std::string_view key) const {
-  return node_.IsMap() && Lookup(key).IsDefined();
-}
+bool Config::Has(std::string_view key) const { return node_.IsMap() && Lookup(key).IsDefined(); }
 
 std::vector<std::string> Config::Keys() const {
   std::vector<std::string> keys;
@@ -271,7 +270,8 @@ void Config::RejectUnknownKeys() const {
   std::string unknown;
   for (const auto& kv : node_) {
     const std::string k = kv.first.as<std::string>();
-    if (!used_->count(k)) unknown += (unknown.empty() ? "'" : ", '") + KeyPath(k) + "'" + LineOf(kv.first);
+    if (!used_->count(k))
+      unknown += (unknown.empty() ? "'" : ", '") + KeyPath(k) + "'" + LineOf(kv.first);
   }
   if (!unknown.empty()) {
     std::string known;

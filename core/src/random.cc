@@ -29,7 +29,8 @@ RandomStream::RandomStream(std::uint64_t seed, std::initializer_list<std::uint64
 
 RandomStream RandomStream::Fork(std::uint64_t index) const {
   RandomStream child = *this;
-  std::uint64_t h = MixSeed(s_[0] ^ MixSeed(s_[3] + index)) ^ MixSeed(index + 0x2545f4914f6cdd1dULL);
+  std::uint64_t h =
+      MixSeed(s_[0] ^ MixSeed(s_[3] + index)) ^ MixSeed(index + 0x2545f4914f6cdd1dULL);
   for (auto& s : child.s_) {
     h = MixSeed(h);
     s ^= h;

@@ -11,11 +11,13 @@ HeightMap::HeightMap(int rows, int cols, double resolution, const Eigen::Vector2
                      float fill)
     : resolution_(resolution), origin_(origin) {
   if (rows < 1 || cols < 1)
-    STRIDE_THROW_INPUT("height map: size must be at least 1 x 1 cells, got " << rows << " x " << cols);
+    STRIDE_THROW_INPUT("height map: size must be at least 1 x 1 cells, got " << rows << " x "
+                                                                             << cols);
   if (!(resolution > 0.0) || !std::isfinite(resolution))
     STRIDE_THROW_INPUT("height map: resolution must be a finite number > 0 m, got " << resolution);
   if (!origin.allFinite())
-    STRIDE_THROW_INPUT("height map: origin must be finite, got (" << origin.x() << ", " << origin.y() << ")");
+    STRIDE_THROW_INPUT("height map: origin must be finite, got (" << origin.x() << ", "
+                                                                  << origin.y() << ")");
   elevation_.setConstant(rows, cols, fill);
 }
 
@@ -59,8 +61,8 @@ void HeightMap::SetLayer(const std::string& name, Layer values) {
 void HeightMap::CheckShape(const std::string& name, const Layer& values) const {
   if (values.rows() != rows() || values.cols() != cols())
     STRIDE_THROW_INPUT("height map: layer '" << name << "' has shape " << values.rows() << " x "
-                                             << values.cols() << ", the map is " << rows()
-                                             << " x " << cols());
+                                             << values.cols() << ", the map is " << rows() << " x "
+                                             << cols());
 }
 
 std::vector<std::string> HeightMap::LayerNames() const {
@@ -114,7 +116,8 @@ double HeightMap::Interpolate(const Eigen::Vector2d& position, const Layer& valu
 
 HeightMap HeightMap::SubMap(const CellIndex& first, int sub_rows, int sub_cols) const {
   if (sub_rows < 1 || sub_cols < 1)
-    STRIDE_THROW_INPUT("height map: a sub-map needs at least 1 x 1 cells, got " << sub_rows << " x " << sub_cols);
+    STRIDE_THROW_INPUT("height map: a sub-map needs at least 1 x 1 cells, got " << sub_rows << " x "
+                                                                                << sub_cols);
   HeightMap out(sub_rows, sub_cols, resolution_, CellCenter(first),
                 std::numeric_limits<float>::quiet_NaN());
   const auto copy = [&](const Layer& src, Layer& dst) {
@@ -138,7 +141,8 @@ std::pair<float, float> HeightMap::ElevationRange() const {
     lo = std::min(lo, h);
     hi = std::max(hi, h);
   }
-  if (lo > hi) return {std::numeric_limits<float>::quiet_NaN(), std::numeric_limits<float>::quiet_NaN()};
+  if (lo > hi)
+    return {std::numeric_limits<float>::quiet_NaN(), std::numeric_limits<float>::quiet_NaN()};
   return {lo, hi};
 }
 

@@ -9,9 +9,10 @@ namespace stride::terrain {
 namespace {
 
 NpyArray LayerArray(const HeightMap::Layer& layer) {
-  return NpyArray::From(DType::kFloat32,
-                        {static_cast<std::size_t>(layer.rows()), static_cast<std::size_t>(layer.cols())},
-                        layer.data());
+  return NpyArray::From(
+      DType::kFloat32,
+      {static_cast<std::size_t>(layer.rows()), static_cast<std::size_t>(layer.cols())},
+      layer.data());
 }
 
 const NpyArray& Require(const NpzArrays& arrays, const std::string& name, const std::string& path) {
@@ -19,7 +20,6 @@ const NpyArray& Require(const NpzArrays& arrays, const std::string& name, const 
   if (it == arrays.end()) STRIDE_THROW_INPUT(path << ": map file has no '" << name << "' array");
   return it->second;
 }
-
 
 }  // namespace
 
@@ -49,13 +49,14 @@ HeightMap LoadHeightMap(const std::string& path) {
                             << elevation.shape.size() << " dimension(s)");
   constexpr std::size_t kMaxSide = 1 << 15;
   if (elevation.shape[0] > kMaxSide || elevation.shape[1] > kMaxSide)
-    STRIDE_THROW_INPUT(path << ": 'elevation' is " << elevation.shape[0] << " x " << elevation.shape[1]
-                            << " cells; at most " << kMaxSide << " per side");
+    STRIDE_THROW_INPUT(path << ": 'elevation' is " << elevation.shape[0] << " x "
+                            << elevation.shape[1] << " cells; at most " << kMaxSide << " per side");
   if (resolution.Count() != 1 || resolution.shape.size() > 1)
     STRIDE_THROW_INPUT(path << ": 'resolution' must be a scalar");
   const double res = resolution.ToDoubles()[0];
   if (!(res > 0.0) || !std::isfinite(res))
-    STRIDE_THROW_INPUT(path << ": 'resolution' must be a finite number > 0 (m per cell), got " << res);
+    STRIDE_THROW_INPUT(path << ": 'resolution' must be a finite number > 0 (m per cell), got "
+                            << res);
   if (origin.Count() != 2 || origin.shape.size() != 1)
     STRIDE_THROW_INPUT(path << ": 'origin' must be an array of 2 numbers (x, y of cell (0, 0), m)");
   const auto o = origin.ToDoubles();
@@ -66,7 +67,8 @@ HeightMap LoadHeightMap(const std::string& path) {
   const int cols = static_cast<int>(elevation.shape[1]);
   HeightMap map(rows, cols, res, {o[0], o[1]});
   const auto to_layer = [&](const std::string& name, const NpyArray& a) {
-    if (a.shape.size() != 2 || static_cast<int>(a.shape[0]) != rows || static_cast<int>(a.shape[1]) != cols)
+    if (a.shape.size() != 2 || static_cast<int>(a.shape[0]) != rows ||
+        static_cast<int>(a.shape[1]) != cols)
       STRIDE_THROW_INPUT(path << ": layer '" << name << "' must have the elevation's shape " << rows
                               << " x " << cols);
     const std::vector<float> values = a.ToFloats();

@@ -37,7 +37,8 @@ const DTypeInfo& Info(DType d) {
 }
 
 // Value of `key` in a numpy header dict, e.g. 'descr': '<f4' -> <f4.
-std::string HeaderField(const std::string& header, const std::string& key, const std::string& what) {
+std::string HeaderField(const std::string& header, const std::string& key,
+                        const std::string& what) {
   const std::string quoted = "'" + key + "'";
   const auto k = header.find(quoted);
   if (k == std::string::npos) STRIDE_THROW_INPUT(what << ": .npy header has no '" << key << "'");
@@ -68,12 +69,12 @@ void Convert(const NpyArray& a, std::vector<T>* out) {
   const auto* b = a.bytes.data();
   for (std::size_t k = 0; k < n; ++k) {
     switch (a.dtype) {
-#define STRIDE_CASE(D, C)                                  \
-  case D: {                                                \
-    C v;                                                   \
-    std::memcpy(&v, b + k * sizeof(C), sizeof(C));         \
-    (*out)[k] = static_cast<T>(v);                         \
-    break;                                                 \
+#define STRIDE_CASE(D, C)                          \
+  case D: {                                        \
+    C v;                                           \
+    std::memcpy(&v, b + k * sizeof(C), sizeof(C)); \
+    (*out)[k] = static_cast<T>(v);                 \
+    break;                                         \
   }
       STRIDE_CASE(DType::kFloat32, float)
       STRIDE_CASE(DType::kFloat64, double)
@@ -158,7 +159,8 @@ NpyArray DecodeNpy(const std::uint8_t* data, std::size_t size, const std::string
   } else if (major == 2 || major == 3) {
     if (size < 12) STRIDE_THROW_INPUT(what << ": truncated .npy header");
     header_len = data[8] | (static_cast<std::size_t>(data[9]) << 8) |
-                 (static_cast<std::size_t>(data[10]) << 16) | (static_cast<std::size_t>(data[11]) << 24);
+                 (static_cast<std::size_t>(data[10]) << 16) |
+                 (static_cast<std::size_t>(data[11]) << 24);
     offset = 12;
   } else {
     STRIDE_THROW_INPUT(what << ": unsupported .npy format version " << major);
@@ -184,7 +186,8 @@ NpyArray DecodeNpy(const std::uint8_t* data, std::size_t size, const std::string
     STRIDE_THROW_INPUT(what << ": unsupported dtype '" << descr
                             << "' (expected little-endian float32/64, (u)int8/32/64 or bool)");
   if (fortran.find("False") == std::string::npos)
-    STRIDE_THROW_INPUT(what << ": Fortran-order arrays are not supported; save a C-contiguous array");
+    STRIDE_THROW_INPUT(
+        what << ": Fortran-order arrays are not supported; save a C-contiguous array");
 
   std::stringstream dims(shape_text);
   std::string item;
@@ -194,7 +197,8 @@ NpyArray DecodeNpy(const std::uint8_t* data, std::size_t size, const std::string
     if (first == std::string::npos) continue;
     char* end = nullptr;
     const unsigned long long v = std::strtoull(item.c_str() + first, &end, 10);
-    if (end == item.c_str() + first || item.find_first_not_of(' ', end - item.c_str()) != std::string::npos)
+    if (end == item.c_str() + first ||
+        item.find_first_not_of(' ', end - item.c_str()) != std::string::npos)
       STRIDE_THROW_INPUT(what << ": malformed shape (" << shape_text << ")");
     if (v != 0 && count > std::numeric_limits<std::size_t>::max() / v)
       STRIDE_THROW_INPUT(what << ": shape (" << shape_text << ") is too large");
@@ -218,8 +222,11 @@ void WriteNpy(const std::string& path, const NpyArray& array) {
   const std::string tmp = path + ".tmp";
   {
     std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
-    if (!out) STRIDE_THROW_INPUT(path << ": cannot write (check that the directory exists and is writable)");
-    out.write(reinterpret_cast<const char*>(bytes.data()), static_cast<std::streamsize>(bytes.size()));
+    if (!out)
+      STRIDE_THROW_INPUT(
+          path << ": cannot write (check that the directory exists and is writable)");
+    out.write(reinterpret_cast<const char*>(bytes.data()),
+              static_cast<std::streamsize>(bytes.size()));
     out.close();
     if (!out) {
       std::remove(tmp.c_str());
@@ -237,7 +244,8 @@ void WriteNpy(const std::string& path, const NpyArray& array) {
 NpyArray ReadNpy(const std::string& path) {
   std::ifstream in(path, std::ios::binary);
   if (!in) STRIDE_THROW_INPUT(path << ": cannot read file");
-  std::vector<std::uint8_t> bytes((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+  std::vector<std::uint8_t> bytes((std::istreambuf_iterator<char>(in)),
+                                  std::istreambuf_iterator<char>());
   return DecodeNpy(bytes.data(), bytes.size(), path);
 }
 
@@ -300,7 +308,8 @@ NpzArrays ReadNpz(const std::string& path) {
   for (zip_int64_t k = 0; k < n; ++k) {
     zip_stat_t st;
     zip_stat_init(&st);
-    if (zip_stat_index(archive, k, 0, &st) != 0 || !(st.valid & ZIP_STAT_NAME) || !(st.valid & ZIP_STAT_SIZE))
+    if (zip_stat_index(archive, k, 0, &st) != 0 || !(st.valid & ZIP_STAT_NAME) ||
+        !(st.valid & ZIP_STAT_SIZE))
       STRIDE_THROW_INPUT(path << ": corrupt zip entry " << k);
     std::string name = st.name;
     if (name.size() < 4 || name.substr(name.size() - 4) != ".npy")
@@ -310,7 +319,8 @@ NpzArrays ReadNpz(const std::string& path) {
     if (st.size > kMaxMember) STRIDE_THROW_INPUT(path << ": member '" << name << "' is too large");
     std::vector<std::uint8_t> bytes(st.size);
     zip_file_t* file = zip_fopen_index(archive, k, 0);
-    if (!file) STRIDE_THROW_INPUT(path << ": cannot open member '" << name << "': " << ZipMessage(archive));
+    if (!file)
+      STRIDE_THROW_INPUT(path << ": cannot open member '" << name << "': " << ZipMessage(archive));
     const zip_int64_t got = zip_fread(file, bytes.data(), bytes.size());
     zip_fclose(file);
     if (got < 0 || static_cast<zip_uint64_t>(got) != st.size)

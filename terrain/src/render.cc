@@ -33,15 +33,15 @@ cv::Mat RenderHeightMap(const HeightMap& map, const RenderOptions& options) {
     lo -= 0.5;
     hi += 0.5;
   }
-  const int scale =
-      options.scale > 0 ? options.scale : std::max(1, 400 / std::max(rows, cols));
+  const int scale = options.scale > 0 ? options.scale : std::max(1, 400 / std::max(rows, cols));
 
   // Height in [0, 255] for the colour map; hill shading from the gradient
   // (light from the upper left of the picture, 45 degrees up).
   const int W = rows, H = cols;  // picture width along x (i), height along y (j)
   cv::Mat grey(H, W, CV_8UC1), shade(H, W, CV_32FC1);
   const double res = map.resolution();
-  const double lx = -std::cos(M_PI / 4) * std::cos(M_PI / 4), ly = std::cos(M_PI / 4) * std::cos(M_PI / 4);
+  const double lx = -std::cos(M_PI / 4) * std::cos(M_PI / 4),
+               ly = std::cos(M_PI / 4) * std::cos(M_PI / 4);
   const double lz = std::sin(M_PI / 4);
   const auto at = [&](int i, int j) {
     i = std::clamp(i, 0, rows - 1);
@@ -52,7 +52,8 @@ cv::Mat RenderHeightMap(const HeightMap& map, const RenderOptions& options) {
     for (int j = 0; j < cols; ++j) {
       const int py = H - 1 - j, px = i;
       const float v = h(i, j);
-      grey.at<uchar>(py, px) = std::isnan(v) ? 0 : cv::saturate_cast<uchar>(255.0 * (v - lo) / (hi - lo));
+      grey.at<uchar>(py, px) =
+          std::isnan(v) ? 0 : cv::saturate_cast<uchar>(255.0 * (v - lo) / (hi - lo));
       double gx = (at(i + 1, j) - at(i - 1, j)) / (2 * res);
       double gy = (at(i, j + 1) - at(i, j - 1)) / (2 * res);
       if (!std::isfinite(gx)) gx = 0;
@@ -75,7 +76,8 @@ cv::Mat RenderHeightMap(const HeightMap& map, const RenderOptions& options) {
       }
       const float s = shade.at<float>(py, px);
       for (int k = 0; k < 3; ++k) c[k] = cv::saturate_cast<uchar>(c[k] * s);
-      if (hatch && map.layer("steppable")(i, j) == 0.0f && ((i + j) % 4 == 0 || (i - j + 4000) % 4 == 0))
+      if (hatch && map.layer("steppable")(i, j) == 0.0f &&
+          ((i + j) % 4 == 0 || (i - j + 4000) % 4 == 0))
         c = cv::Vec3b(40, 40, 220);
     }
   }
@@ -88,7 +90,8 @@ cv::Mat RenderHeightMap(const HeightMap& map, const RenderOptions& options) {
   cv::Mat out(big.rows + top + bottom, big.cols + 12 + bar, CV_8UC3, cv::Scalar(255, 255, 255));
   big.copyTo(out(cv::Rect(6, top, big.cols, big.rows)));
   if (!options.title.empty())
-    cv::putText(out, options.title, cv::Point(6, 18), cv::FONT_HERSHEY_SIMPLEX, 0.5, kText, 1, cv::LINE_AA);
+    cv::putText(out, options.title, cv::Point(6, 18), cv::FONT_HERSHEY_SIMPLEX, 0.5, kText, 1,
+                cv::LINE_AA);
   // Scale bar: 1 m (or the map's width if smaller).
   const double bar_m = std::min(1.0, rows * res);
   const int bar_px = static_cast<int>(std::lround(bar_m / res * scale));
@@ -96,11 +99,13 @@ cv::Mat RenderHeightMap(const HeightMap& map, const RenderOptions& options) {
   cv::line(out, cv::Point(6, by), cv::Point(6 + bar_px, by), kText, 2);
   char label[64];
   std::snprintf(label, sizeof(label), "%.2g m   x right, y up", bar_m);
-  cv::putText(out, label, cv::Point(12 + bar_px, by + 5), cv::FONT_HERSHEY_SIMPLEX, 0.4, kText, 1, cv::LINE_AA);
+  cv::putText(out, label, cv::Point(12 + bar_px, by + 5), cv::FONT_HERSHEY_SIMPLEX, 0.4, kText, 1,
+              cv::LINE_AA);
   if (options.colour_bar) {
     const int x0 = 6 + big.cols + 10, bh = std::max(40, big.rows - 20), y0 = top + 10;
     cv::Mat ramp(bh, 1, CV_8UC1);
-    for (int r = 0; r < bh; ++r) ramp.at<uchar>(r, 0) = cv::saturate_cast<uchar>(255.0 * (bh - 1 - r) / (bh - 1));
+    for (int r = 0; r < bh; ++r)
+      ramp.at<uchar>(r, 0) = cv::saturate_cast<uchar>(255.0 * (bh - 1 - r) / (bh - 1));
     cv::Mat ramp_colour;
     cv::applyColorMap(ramp, ramp_colour, cv::COLORMAP_VIRIDIS);
     cv::resize(ramp_colour, ramp_colour, cv::Size(14, bh), 0, 0, cv::INTER_NEAREST);
@@ -110,8 +115,8 @@ cv::Mat RenderHeightMap(const HeightMap& map, const RenderOptions& options) {
       const double v = hi - (hi - lo) * t / 4.0;
       const int y = y0 + (bh - 1) * t / 4;
       cv::line(out, cv::Point(x0 + 14, y), cv::Point(x0 + 18, y), kText, 1);
-      cv::putText(out, Metres(v), cv::Point(x0 + 20, y + 4), cv::FONT_HERSHEY_SIMPLEX, 0.35, kText, 1,
-                  cv::LINE_AA);
+      cv::putText(out, Metres(v), cv::Point(x0 + 20, y + 4), cv::FONT_HERSHEY_SIMPLEX, 0.35, kText,
+                  1, cv::LINE_AA);
     }
   }
   return out;
@@ -132,8 +137,8 @@ cv::Mat TileImages(const std::vector<cv::Mat>& images, int columns, int gap) {
               cv::Scalar(255, 255, 255));
   for (int k = 0; k < n; ++k) {
     const int r = k / columns, c = k % columns;
-    images[k].copyTo(out(cv::Rect(gap + c * (cell_w + gap), gap + r * (cell_h + gap), images[k].cols,
-                                  images[k].rows)));
+    images[k].copyTo(out(cv::Rect(gap + c * (cell_w + gap), gap + r * (cell_h + gap),
+                                  images[k].cols, images[k].rows)));
   }
   return out;
 }
@@ -143,7 +148,8 @@ void WritePng(const std::string& path, const cv::Mat& image) {
   if (!cv::imencode(".png", image, bytes)) STRIDE_THROW_INPUT(path << ": could not encode PNG");
   const std::string tmp = path + ".tmp";
   FILE* f = std::fopen(tmp.c_str(), "wb");
-  if (!f) STRIDE_THROW_INPUT(path << ": cannot write (check that the directory exists and is writable)");
+  if (!f)
+    STRIDE_THROW_INPUT(path << ": cannot write (check that the directory exists and is writable)");
   const bool ok = std::fwrite(bytes.data(), 1, bytes.size(), f) == bytes.size();
   const bool closed = std::fclose(f) == 0;
   std::error_code ec;

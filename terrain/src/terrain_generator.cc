@@ -37,7 +37,10 @@ using Layer = HeightMap::Layer;
 // frame (centred on 0), the elevation to add to, and the `forbidden` mask.
 struct Canvas {
   Canvas(int rows, int cols, double resolution)
-      : rows(rows), cols(cols), resolution(resolution), height(Layer::Zero(rows, cols)),
+      : rows(rows),
+        cols(cols),
+        resolution(resolution),
+        height(Layer::Zero(rows, cols)),
         forbidden(Layer::Zero(rows, cols)) {
     x0 = -(rows - 1) * resolution / 2.0;
     y0 = -(cols - 1) * resolution / 2.0;
@@ -248,7 +251,8 @@ void DrawPits(const TerrainOptions& o, double d, RandomStream& rng, Canvas& cv) 
     const double su = rng.Uniform(o.pits.size[0], o.pits.size[1]);
     const double sv = rng.Uniform(o.pits.size[0], o.pits.size[1]);
     const double yaw = RandomYaw(rng);
-    cv.ForEachInRect(cx, cy, yaw, su / 2, sv / 2, [&](int i, int j, double, double) { pit(i, j) = 1; });
+    cv.ForEachInRect(cx, cy, yaw, su / 2, sv / 2,
+                     [&](int i, int j, double, double) { pit(i, j) = 1; });
   }
   cv.height -= pit * static_cast<float>(depth);
   if (depth > o.steppable.deep_depth) cv.forbidden = cv.forbidden.cwiseMax(pit);
@@ -264,14 +268,15 @@ void DrawWalls(const TerrainOptions& o, double d, RandomStream& rng, Canvas& cv)
   const double span = 2.0 * std::max(cv.HalfX(), cv.HalfY());
   Layer wall = Layer::Zero(cv.rows, cv.cols);
   for (int k = 0; k < o.walls.count; ++k) {
-    const double along = (k - (o.walls.count - 1) / 2.0) * (span / (o.walls.count + 1)) +
-                         rng.Uniform(-0.3, 0.3);
+    const double along =
+        (k - (o.walls.count - 1) / 2.0) * (span / (o.walls.count + 1)) + rng.Uniform(-0.3, 0.3);
     const double door_at = rng.Uniform(-2.0, 2.0);
     const double corridor = rng.Uniform(0.6, 1.2);  // length of the side walls
     cv.ForEach([&](int i, int j, double x, double y) {
       const double u = c * x + s * y - along, v = -s * x + c * y - door_at;
       const bool main_wall = std::abs(u) <= t && std::abs(v) > door / 2;
-      const bool side_wall = std::abs(u) <= corridor / 2 && std::abs(std::abs(v) - door / 2 - t) <= t;
+      const bool side_wall =
+          std::abs(u) <= corridor / 2 && std::abs(std::abs(v) - door / 2 - t) <= t;
       if (main_wall || side_wall) wall(i, j) = 1;
     });
   }
@@ -292,7 +297,8 @@ void DrawSteppingStones(const TerrainOptions& o, double d, RandomStream& rng, Ca
     const double fu = std::floor(u), fv = std::floor(v);
     const double ru = (u - fu) * pitch, rv = (v - fv) * pitch;
     if (ru <= size && rv <= size) {
-      const double unit = LatticeValue(key, 0, static_cast<std::int64_t>(fu), static_cast<std::int64_t>(fv));
+      const double unit =
+          LatticeValue(key, 0, static_cast<std::int64_t>(fu), static_cast<std::int64_t>(fv));
       cv.height(i, j) += static_cast<float>(jitter * unit);
     } else {
       cv.height(i, j) -= static_cast<float>(o.stepping_stones.depth);
@@ -308,12 +314,13 @@ void DrawMixed(const TerrainOptions& o, double d, RandomStream& rng, Canvas& cv)
   // feature types drawn on top of it.
   RandomStream base = rng.Fork(0);
   DrawRough(o, d, base, cv, 0.5);
-  std::vector<TerrainType> pool = {TerrainType::kSlope, TerrainType::kSteps, TerrainType::kStairs,
-                                   TerrainType::kObstacles, TerrainType::kRails, TerrainType::kGaps,
-                                   TerrainType::kPits, TerrainType::kWalls};
+  std::vector<TerrainType> pool = {
+      TerrainType::kSlope, TerrainType::kSteps, TerrainType::kStairs, TerrainType::kObstacles,
+      TerrainType::kRails, TerrainType::kGaps,  TerrainType::kPits,   TerrainType::kWalls};
   const int n = std::min<int>(o.mixed.components, static_cast<int>(pool.size()));
   for (int k = 0; k < n; ++k) {
-    const auto pick = static_cast<std::size_t>(rng.UniformInt(k, static_cast<std::int64_t>(pool.size()) - 1));
+    const auto pick =
+        static_cast<std::size_t>(rng.UniformInt(k, static_cast<std::int64_t>(pool.size()) - 1));
     std::swap(pool[k], pool[pick]);
     RandomStream part = rng.Fork(static_cast<std::uint64_t>(k) + 1);
     Draw(pool[k], o, d, part, cv);
@@ -322,18 +329,30 @@ void DrawMixed(const TerrainOptions& o, double d, RandomStream& rng, Canvas& cv)
 
 void Draw(TerrainType type, const TerrainOptions& o, double d, RandomStream& rng, Canvas& cv) {
   switch (type) {
-    case TerrainType::kFlat: return;
-    case TerrainType::kSlope: return DrawSlope(o, d, rng, cv);
-    case TerrainType::kRough: return DrawRough(o, d, rng, cv, 1.0);
-    case TerrainType::kSteps: return DrawSteps(o, d, rng, cv);
-    case TerrainType::kStairs: return DrawStairs(o, d, rng, cv);
-    case TerrainType::kObstacles: return DrawObstacles(o, d, rng, cv);
-    case TerrainType::kRails: return DrawRails(o, d, rng, cv);
-    case TerrainType::kGaps: return DrawGaps(o, d, rng, cv);
-    case TerrainType::kPits: return DrawPits(o, d, rng, cv);
-    case TerrainType::kWalls: return DrawWalls(o, d, rng, cv);
-    case TerrainType::kSteppingStones: return DrawSteppingStones(o, d, rng, cv);
-    case TerrainType::kMixed: return DrawMixed(o, d, rng, cv);
+    case TerrainType::kFlat:
+      return;
+    case TerrainType::kSlope:
+      return DrawSlope(o, d, rng, cv);
+    case TerrainType::kRough:
+      return DrawRough(o, d, rng, cv, 1.0);
+    case TerrainType::kSteps:
+      return DrawSteps(o, d, rng, cv);
+    case TerrainType::kStairs:
+      return DrawStairs(o, d, rng, cv);
+    case TerrainType::kObstacles:
+      return DrawObstacles(o, d, rng, cv);
+    case TerrainType::kRails:
+      return DrawRails(o, d, rng, cv);
+    case TerrainType::kGaps:
+      return DrawGaps(o, d, rng, cv);
+    case TerrainType::kPits:
+      return DrawPits(o, d, rng, cv);
+    case TerrainType::kWalls:
+      return DrawWalls(o, d, rng, cv);
+    case TerrainType::kSteppingStones:
+      return DrawSteppingStones(o, d, rng, cv);
+    case TerrainType::kMixed:
+      return DrawMixed(o, d, rng, cv);
   }
 }
 
@@ -346,11 +365,12 @@ void ReadRamp(const Config& c, const char* key, Ramp* ramp, double min, double m
   ramp->at1 = v[1];
 }
 
-void ReadRange(const Config& c, const char* key, std::array<double, 2>* range, double min, double max) {
+void ReadRange(const Config& c, const char* key, std::array<double, 2>* range, double min,
+               double max) {
   c.Read(key, range, min, max);
   if ((*range)[0] > (*range)[1])
-    STRIDE_THROW_INPUT(c.Where(key) << ": expected [low, high] with low <= high, got [" << (*range)[0]
-                                    << ", " << (*range)[1] << "]");
+    STRIDE_THROW_INPUT(c.Where(key) << ": expected [low, high] with low <= high, got ["
+                                    << (*range)[0] << ", " << (*range)[1] << "]");
 }
 
 }  // namespace

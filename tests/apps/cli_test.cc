@@ -36,7 +36,8 @@ class Cli : public ::testing::Test {
  protected:
   void SetUp() override {
     dir_ = fs::temp_directory_path() /
-           ("stride_cli_" + std::string(::testing::UnitTest::GetInstance()->current_test_info()->name()));
+           ("stride_cli_" +
+            std::string(::testing::UnitTest::GetInstance()->current_test_info()->name()));
     fs::remove_all(dir_);
     fs::create_directories(dir_);
   }
@@ -67,8 +68,8 @@ TEST_F(Cli, NoOrUnknownSubcommandOrFlagIsExitTwo) {
 }
 
 TEST_F(Cli, TerrainWritesMapAndPictureAndJson) {
-  const Result r = RunStride("terrain --type stairs --difficulty 0.5 --seed 1 --out " + P("t.npz") + " --png " +
-                       P("t.png") + " --json");
+  const Result r = RunStride("terrain --type stairs --difficulty 0.5 --seed 1 --out " + P("t.npz") +
+                             " --png " + P("t.png") + " --json");
   ASSERT_EQ(r.code, 0) << r.output;
   EXPECT_NE(r.output.find("\"type\":\"stairs\""), std::string::npos) << r.output;
   EXPECT_NE(r.output.find("\"rows\":200"), std::string::npos) << r.output;
@@ -80,10 +81,13 @@ TEST_F(Cli, TerrainWritesMapAndPictureAndJson) {
 }
 
 TEST_F(Cli, SameSeedSameBytesAcrossRuns) {
-  ASSERT_EQ(RunStride("terrain --type mixed --difficulty 0.8 --seed 9 --out " + P("a.npz")).code, 0);
-  ASSERT_EQ(RunStride("terrain --type mixed --difficulty 0.8 --seed 9 --out " + P("b.npz")).code, 0);
+  ASSERT_EQ(RunStride("terrain --type mixed --difficulty 0.8 --seed 9 --out " + P("a.npz")).code,
+            0);
+  ASSERT_EQ(RunStride("terrain --type mixed --difficulty 0.8 --seed 9 --out " + P("b.npz")).code,
+            0);
   std::ifstream a(P("a.npz"), std::ios::binary), b(P("b.npz"), std::ios::binary);
-  const std::string sa((std::istreambuf_iterator<char>(a)), {}), sb((std::istreambuf_iterator<char>(b)), {});
+  const std::string sa((std::istreambuf_iterator<char>(a)), {}),
+      sb((std::istreambuf_iterator<char>(b)), {});
   EXPECT_EQ(sa, sb);
 }
 

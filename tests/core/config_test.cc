@@ -20,7 +20,8 @@ std::string MessageOf(const std::function<void()>& f) {
 }
 
 TEST(Config, ReadsValuesAndKeepsDefaults) {
-  const Config c = Config::FromString("a: 1.5\nn: 3\nflag: true\nname: x\nlist: [1, 2]\n", "t.yaml");
+  const Config c =
+      Config::FromString("a: 1.5\nn: 3\nflag: true\nname: x\nlist: [1, 2]\n", "t.yaml");
   double a = 0, missing = 7;
   int n = 0;
   bool flag = false;
@@ -59,7 +60,8 @@ TEST(Config, WrongTypeAndOutOfRangeNameKeyAndExpectation) {
   int i = 0;
   bool b = false;
   std::string msg = MessageOf([&] { s.Read("v", &v, 0, 1); });
-  EXPECT_NE(msg.find("c.yaml: s.v: expected a number in [0, 1], got 'high'"), std::string::npos) << msg;
+  EXPECT_NE(msg.find("c.yaml: s.v: expected a number in [0, 1], got 'high'"), std::string::npos)
+      << msg;
   msg = MessageOf([&] { s.Read("w", &w, 0, 1); });
   EXPECT_NE(msg.find("s.w"), std::string::npos) << msg;
   EXPECT_NE(msg.find("got '5'"), std::string::npos) << msg;
@@ -76,19 +78,26 @@ TEST(Config, ListItemsAndChoicesAreChecked) {
   std::string k = "a";
   std::array<double, 2> shortlist{};
   EXPECT_NE(MessageOf([&] { c.Read("r", &r); }).find("r[1]"), std::string::npos);
-  EXPECT_NE(MessageOf([&] { c.ReadStringList("t", &t, {"a", "b"}); }).find("t[1]: expected one of a, b"),
+  EXPECT_NE(MessageOf([&] {
+              c.ReadStringList("t", &t, {"a", "b"});
+            }).find("t[1]: expected one of a, b"),
             std::string::npos);
-  EXPECT_NE(MessageOf([&] { c.ReadChoice("k", &k, {"a", "b"}); }).find("expected one of a, b"),
+  EXPECT_NE(MessageOf([&] {
+              c.ReadChoice("k", &k, {"a", "b"});
+            }).find("expected one of a, b"),
             std::string::npos);
   EXPECT_NE(MessageOf([&] { c.Read("short", &shortlist); }).find("a list of 2 numbers"),
             std::string::npos);
 }
 
 TEST(Config, MalformedYamlAndMissingFileAreInputErrors) {
-  EXPECT_NE(MessageOf([] { Config::FromString("a: [1, 2\n", "bad.yaml"); }).find("bad.yaml: invalid YAML"),
+  EXPECT_NE(MessageOf([] {
+              Config::FromString("a: [1, 2\n", "bad.yaml");
+            }).find("bad.yaml: invalid YAML"),
             std::string::npos);
-  EXPECT_NE(MessageOf([] { Config::FromString("- 1\n- 2\n", "list.yaml"); }).find("expected a mapping"),
-            std::string::npos);
+  EXPECT_NE(
+      MessageOf([] { Config::FromString("- 1\n- 2\n", "list.yaml"); }).find("expected a mapping"),
+      std::string::npos);
   EXPECT_NE(MessageOf([] { Config::LoadFile("/nonexistent/x.yaml"); }).find("cannot read"),
             std::string::npos);
 }

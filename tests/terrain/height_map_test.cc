@@ -65,7 +65,8 @@ TEST(HeightMap, BilinearInterpolationIsExactOnAPlane) {
       m.elevation()(i, j) = static_cast<float>(0.5 * p.x() - 0.25 * p.y() + 2.0);
     }
   for (double x = 1.0; x <= 2.75; x += 0.13)
-    for (double y = -1.0; y <= 0.25; y += 0.11) EXPECT_NEAR(m.HeightAt({x, y}), 0.5 * x - 0.25 * y + 2.0, 1e-5);
+    for (double y = -1.0; y <= 0.25; y += 0.11)
+      EXPECT_NEAR(m.HeightAt({x, y}), 0.5 * x - 0.25 * y + 2.0, 1e-5);
   // Outside: NaN.
   EXPECT_TRUE(std::isnan(m.HeightAt({0.0, 0.0})));
   // Border band: nearest border value (clamped), still inside the map.
@@ -114,8 +115,8 @@ TEST(HeightMap, SubMapKeepsPositionsAndPadsWithNaN) {
   EXPECT_EQ(s.rows(), 4);
   EXPECT_EQ(s.cols(), 3);
   EXPECT_TRUE(s.origin().isApprox(m.CellCenter({4, -1})));
-  EXPECT_EQ(s.elevation()(0, 1), 40.0f);  // cell (4, 0)
-  EXPECT_EQ(s.elevation()(1, 2), 51.0f);  // cell (5, 1)
+  EXPECT_EQ(s.elevation()(0, 1), 40.0f);         // cell (4, 0)
+  EXPECT_EQ(s.elevation()(1, 2), 51.0f);         // cell (5, 1)
   EXPECT_TRUE(std::isnan(s.elevation()(0, 0)));  // j = -1: outside
   EXPECT_TRUE(std::isnan(s.elevation()(2, 1)));  // i = 6: outside
   EXPECT_TRUE(std::isnan(s.layer("steppable")(3, 0)));

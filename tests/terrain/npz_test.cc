@@ -4,9 +4,9 @@
 
 #include <cmath>
 #include <cstdio>
-#include <functional>
 #include <filesystem>
 #include <fstream>
+#include <functional>
 #include <iterator>
 
 #include "stride/core/error.h"
@@ -21,7 +21,8 @@ class NpzTest : public ::testing::Test {
  protected:
   void SetUp() override {
     dir_ = fs::temp_directory_path() /
-           ("stride_npz_" + std::string(::testing::UnitTest::GetInstance()->current_test_info()->name()));
+           ("stride_npz_" +
+            std::string(::testing::UnitTest::GetInstance()->current_test_info()->name()));
     fs::remove_all(dir_);
     fs::create_directories(dir_);
   }
@@ -115,9 +116,11 @@ TEST_F(NpzTest, NpyRoundTripAndHeaderIsNumpyShaped) {
 }
 
 TEST_F(NpzTest, BadFilesAreClearInputErrors) {
-  EXPECT_NE(MessageOf([&] { LoadHeightMap(Path("missing.npz")); }).find("cannot read"), std::string::npos);
+  EXPECT_NE(MessageOf([&] { LoadHeightMap(Path("missing.npz")); }).find("cannot read"),
+            std::string::npos);
   Write(Path("text.npz"), "this is not a zip file");
-  EXPECT_NE(MessageOf([&] { LoadHeightMap(Path("text.npz")); }).find("not a readable .npz"), std::string::npos);
+  EXPECT_NE(MessageOf([&] { LoadHeightMap(Path("text.npz")); }).find("not a readable .npz"),
+            std::string::npos);
   SaveHeightMap(SampleMap(), Path("good.npz"));
   const std::string good = Bytes(Path("good.npz"));
   Write(Path("truncated.npz"), good.substr(0, good.size() / 2));
@@ -129,11 +132,13 @@ TEST_F(NpzTest, BadFilesAreClearInputErrors) {
   std::vector<std::uint8_t> enc = EncodeNpy(big_endian);
   std::string s(enc.begin(), enc.end());
   s.replace(s.find("<f4"), 3, ">f4");
-  EXPECT_NE(MessageOf([&] { DecodeNpy(reinterpret_cast<const std::uint8_t*>(s.data()), s.size(), "x"); })
-                .find("unsupported dtype"),
+  EXPECT_NE(MessageOf([&] {
+              DecodeNpy(reinterpret_cast<const std::uint8_t*>(s.data()), s.size(), "x");
+            }).find("unsupported dtype"),
             std::string::npos);
   // Data shorter than the shape says.
-  EXPECT_NE(MessageOf([&] { DecodeNpy(enc.data(), enc.size() - 1, "x"); }).find("needs 8"), std::string::npos);
+  EXPECT_NE(MessageOf([&] { DecodeNpy(enc.data(), enc.size() - 1, "x"); }).find("needs 8"),
+            std::string::npos);
 }
 
 TEST_F(NpzTest, MapFilesMissingOrMalformedFieldsNameTheField) {
@@ -150,11 +155,13 @@ TEST_F(NpzTest, MapFilesMissingOrMalformedFieldsNameTheField) {
   auto a = base();
   a.erase("resolution");
   WriteNpz(Path("nores.npz"), a);
-  EXPECT_NE(MessageOf([&] { LoadHeightMap(Path("nores.npz")); }).find("no 'resolution'"), std::string::npos);
+  EXPECT_NE(MessageOf([&] { LoadHeightMap(Path("nores.npz")); }).find("no 'resolution'"),
+            std::string::npos);
   a = base();
   a["resolution"] = NpyArray::From(DType::kFloat64, {}, &neg);
   WriteNpz(Path("negres.npz"), a);
-  EXPECT_NE(MessageOf([&] { LoadHeightMap(Path("negres.npz")); }).find("'resolution' must be"), std::string::npos);
+  EXPECT_NE(MessageOf([&] { LoadHeightMap(Path("negres.npz")); }).find("'resolution' must be"),
+            std::string::npos);
   a = base();
   a["elevation"] = NpyArray::From(DType::kFloat32, {4}, e);
   WriteNpz(Path("flat.npz"), a);
@@ -162,18 +169,23 @@ TEST_F(NpzTest, MapFilesMissingOrMalformedFieldsNameTheField) {
   a = base();
   a["steppable"] = NpyArray::From(DType::kFloat32, {4, 1}, e);
   WriteNpz(Path("layer.npz"), a);
-  EXPECT_NE(MessageOf([&] { LoadHeightMap(Path("layer.npz")); }).find("layer 'steppable'"), std::string::npos);
+  EXPECT_NE(MessageOf([&] { LoadHeightMap(Path("layer.npz")); }).find("layer 'steppable'"),
+            std::string::npos);
   a = base();
   a["origin"] = NpyArray::From(DType::kFloat64, {1}, origin);
   WriteNpz(Path("origin.npz"), a);
-  EXPECT_NE(MessageOf([&] { LoadHeightMap(Path("origin.npz")); }).find("'origin'"), std::string::npos);
+  EXPECT_NE(MessageOf([&] { LoadHeightMap(Path("origin.npz")); }).find("'origin'"),
+            std::string::npos);
 }
 
 TEST_F(NpzTest, UnwritablePathIsAnInputErrorAndLeavesNothing) {
-  EXPECT_NE(MessageOf([&] { SaveHeightMap(SampleMap(), Path("no/such/dir/m.npz")); }).find("cannot write"),
+  EXPECT_NE(MessageOf([&] {
+              SaveHeightMap(SampleMap(), Path("no/such/dir/m.npz"));
+            }).find("cannot write"),
             std::string::npos);
   const float f[1] = {1};
-  EXPECT_THROW(WriteNpy(Path("no/such/dir/m.npy"), NpyArray::From(DType::kFloat32, {1}, f)), InputError);
+  EXPECT_THROW(WriteNpy(Path("no/such/dir/m.npy"), NpyArray::From(DType::kFloat32, {1}, f)),
+               InputError);
 }
 
 }  // namespace

@@ -4,9 +4,9 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <functional>
 #include <map>
-#include <cstring>
 #include <numbers>
 
 #include "stride/core/config.h"
@@ -22,8 +22,10 @@ double MaxNeighbourJump(const HeightMap& m) {
   double jump = 0;
   for (int i = 0; i < m.rows(); ++i)
     for (int j = 0; j < m.cols(); ++j) {
-      if (i + 1 < m.rows()) jump = std::max(jump, static_cast<double>(std::abs(h(i + 1, j) - h(i, j))));
-      if (j + 1 < m.cols()) jump = std::max(jump, static_cast<double>(std::abs(h(i, j + 1) - h(i, j))));
+      if (i + 1 < m.rows())
+        jump = std::max(jump, static_cast<double>(std::abs(h(i + 1, j) - h(i, j))));
+      if (j + 1 < m.cols())
+        jump = std::max(jump, static_cast<double>(std::abs(h(i, j + 1) - h(i, j))));
     }
   return jump;
 }
@@ -33,7 +35,8 @@ double GradientPercentile(const HeightMap& m, double q) {
   std::vector<double> g;
   for (int i = 1; i + 1 < m.rows(); ++i)
     for (int j = 1; j + 1 < m.cols(); ++j)
-      g.push_back(std::hypot(h(i + 1, j) - h(i - 1, j), h(i, j + 1) - h(i, j - 1)) / (2 * m.resolution()));
+      g.push_back(std::hypot(h(i + 1, j) - h(i - 1, j), h(i, j + 1) - h(i, j - 1)) /
+                  (2 * m.resolution()));
   std::sort(g.begin(), g.end());
   return g[static_cast<std::size_t>(q * (g.size() - 1))];
 }
@@ -54,7 +57,8 @@ double MeanAbsGradient(const HeightMap& m) {
   const Layer& h = m.elevation();
   double sum = 0;
   for (int i = 0; i + 1 < m.rows(); ++i)
-    for (int j = 0; j + 1 < m.cols(); ++j) sum += std::abs(h(i + 1, j) - h(i, j)) + std::abs(h(i, j + 1) - h(i, j));
+    for (int j = 0; j + 1 < m.cols(); ++j)
+      sum += std::abs(h(i + 1, j) - h(i, j)) + std::abs(h(i, j + 1) - h(i, j));
   return sum / (m.rows() * m.cols());
 }
 
@@ -62,18 +66,30 @@ double MeanAbsGradient(const HeightMap& m) {
 double DifficultyStatistic(TerrainType type, const HeightMap& m) {
   const Layer& h = m.elevation();
   switch (type) {
-    case TerrainType::kFlat: return h.cwiseAbs().maxCoeff();
-    case TerrainType::kSlope: return GradientPercentile(m, 0.9);          // steepest slope
-    case TerrainType::kRough: return StdDev(m);                           // roughness
-    case TerrainType::kSteps: return MaxNeighbourJump(m);                 // step height
-    case TerrainType::kStairs: return MaxNeighbourJump(m);                // riser height
-    case TerrainType::kObstacles: return h.cwiseAbs().maxCoeff();         // tallest box
-    case TerrainType::kRails: return h.maxCoeff();                        // rail height
-    case TerrainType::kGaps: return Fraction(m, [](float v) { return v < -0.5f; });  // gap width
-    case TerrainType::kPits: return -h.minCoeff();                        // pit depth
-    case TerrainType::kWalls: return Fraction(m, [](float v) { return v > 0.5f; });  // narrower doors
-    case TerrainType::kSteppingStones: return Fraction(m, [](float v) { return v < -0.5f; });
-    case TerrainType::kMixed: return MeanAbsGradient(m);
+    case TerrainType::kFlat:
+      return h.cwiseAbs().maxCoeff();
+    case TerrainType::kSlope:
+      return GradientPercentile(m, 0.9);  // steepest slope
+    case TerrainType::kRough:
+      return StdDev(m);  // roughness
+    case TerrainType::kSteps:
+      return MaxNeighbourJump(m);  // step height
+    case TerrainType::kStairs:
+      return MaxNeighbourJump(m);  // riser height
+    case TerrainType::kObstacles:
+      return h.cwiseAbs().maxCoeff();  // tallest box
+    case TerrainType::kRails:
+      return h.maxCoeff();  // rail height
+    case TerrainType::kGaps:
+      return Fraction(m, [](float v) { return v < -0.5f; });  // gap width
+    case TerrainType::kPits:
+      return -h.minCoeff();  // pit depth
+    case TerrainType::kWalls:
+      return Fraction(m, [](float v) { return v > 0.5f; });  // narrower doors
+    case TerrainType::kSteppingStones:
+      return Fraction(m, [](float v) { return v < -0.5f; });
+    case TerrainType::kMixed:
+      return MeanAbsGradient(m);
   }
   return 0;
 }
@@ -99,7 +115,8 @@ TEST(TerrainGenerator, SameSeedGivesIdenticalMapsAndOtherSeedsDiffer) {
   for (TerrainType t : AllTerrainTypes()) {
     const HeightMap a = GenerateTerrain(o, t, 0.6, 42);
     const HeightMap b = GenerateTerrain(o, t, 0.6, 42);
-    ASSERT_EQ(0, std::memcmp(a.elevation().data(), b.elevation().data(), a.elevation().size() * sizeof(float)))
+    ASSERT_EQ(0, std::memcmp(a.elevation().data(), b.elevation().data(),
+                             a.elevation().size() * sizeof(float)))
         << TerrainTypeName(t);
     EXPECT_TRUE(a.layer("steppable") == b.layer("steppable")) << TerrainTypeName(t);
     if (t == TerrainType::kFlat) continue;
@@ -130,16 +147,21 @@ TEST(TerrainGenerator, DifficultyMakesEveryTypeMonotonicallyHarder) {
 TEST(TerrainGenerator, DifficultyStatisticsMatchTheConfiguredRamps) {
   const TerrainOptions o;
   // d = 1 hits the top of each ramp.
-  EXPECT_NEAR(DifficultyStatistic(TerrainType::kSteps, GenerateTerrain(o, TerrainType::kSteps, 1.0, 5)),
-              o.steps.height.at1, 1e-5);
-  EXPECT_NEAR(DifficultyStatistic(TerrainType::kStairs, GenerateTerrain(o, TerrainType::kStairs, 1.0, 5)),
-              o.stairs.step_height.at1, 1e-5);
-  EXPECT_NEAR(DifficultyStatistic(TerrainType::kRough, GenerateTerrain(o, TerrainType::kRough, 1.0, 5)),
-              o.rough.rms.at1, 1e-4);
-  EXPECT_NEAR(DifficultyStatistic(TerrainType::kRails, GenerateTerrain(o, TerrainType::kRails, 0.0, 5)),
-              o.rails.height.at0, 1e-6);
-  EXPECT_NEAR(DifficultyStatistic(TerrainType::kPits, GenerateTerrain(o, TerrainType::kPits, 0.5, 5)),
-              o.pits.depth.At(0.5), 1e-6);
+  EXPECT_NEAR(
+      DifficultyStatistic(TerrainType::kSteps, GenerateTerrain(o, TerrainType::kSteps, 1.0, 5)),
+      o.steps.height.at1, 1e-5);
+  EXPECT_NEAR(
+      DifficultyStatistic(TerrainType::kStairs, GenerateTerrain(o, TerrainType::kStairs, 1.0, 5)),
+      o.stairs.step_height.at1, 1e-5);
+  EXPECT_NEAR(
+      DifficultyStatistic(TerrainType::kRough, GenerateTerrain(o, TerrainType::kRough, 1.0, 5)),
+      o.rough.rms.at1, 1e-4);
+  EXPECT_NEAR(
+      DifficultyStatistic(TerrainType::kRails, GenerateTerrain(o, TerrainType::kRails, 0.0, 5)),
+      o.rails.height.at0, 1e-6);
+  EXPECT_NEAR(
+      DifficultyStatistic(TerrainType::kPits, GenerateTerrain(o, TerrainType::kPits, 0.5, 5)),
+      o.pits.depth.At(0.5), 1e-6);
 }
 
 TEST(TerrainGenerator, FlatIsAllSteppable) {
@@ -194,7 +216,8 @@ TEST(TerrainGenerator, FloorsOfDeepGapsAndPitsAreNotSteppable) {
   double floor_steppable = 0;
   int n = 0;
   for (Eigen::Index k = 0; k < shallow.elevation().size(); ++k)
-    if (shallow.elevation().data()[k] < -0.05f) floor_steppable += shallow.layer("steppable").data()[k], ++n;
+    if (shallow.elevation().data()[k] < -0.05f)
+      floor_steppable += shallow.layer("steppable").data()[k], ++n;
   EXPECT_GT(floor_steppable / n, 0.5);
 }
 
@@ -243,7 +266,8 @@ TEST(TerrainTypes, NamesRoundTrip) {
 }
 
 TEST(TerrainOptions, ShippedConfigHoldsExactlyTheBuiltInDefaults) {
-  const TerrainOptions shipped = TerrainOptions::LoadFile(STRIDE_SOURCE_DIR "/configs/terrain.yaml");
+  const TerrainOptions shipped =
+      TerrainOptions::LoadFile(STRIDE_SOURCE_DIR "/configs/terrain.yaml");
   const TerrainOptions defaults;
   for (TerrainType t : AllTerrainTypes()) {
     const HeightMap a = GenerateTerrain(shipped, t, 0.7, 11);
@@ -267,7 +291,8 @@ TEST(TerrainOptions, StrictLoadingNamesFileKeyAndExpectation) {
   EXPECT_NE(m.find("t.yaml"), std::string::npos) << m;
   EXPECT_NE(m.find("terrain.types.stairs.step_hieght"), std::string::npos) << m;
   m = message("terrain:\n  map:\n    resolution: -1\n");
-  EXPECT_NE(m.find("terrain.map.resolution: expected a number in [0.005, 1]"), std::string::npos) << m;
+  EXPECT_NE(m.find("terrain.map.resolution: expected a number in [0.005, 1]"), std::string::npos)
+      << m;
   m = message("terrain:\n  types:\n    obstacles:\n      size: [1.0, 0.5]\n");
   EXPECT_NE(m.find("low <= high"), std::string::npos) << m;
   m = message("terrain:\n  types:\n    rough:\n      octaves: many\n");

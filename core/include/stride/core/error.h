@@ -37,27 +37,27 @@ namespace internal {
 
 /// Throws stride::InputError with a message assembled by stream insertion:
 ///   STRIDE_THROW_INPUT("map.npz: 'resolution' must be > 0, got " << r);
-#define STRIDE_THROW_INPUT(stream_expr)        \
-  do {                                         \
-    std::ostringstream stride_msg_;            \
-    stride_msg_ << stream_expr;                \
+#define STRIDE_THROW_INPUT(stream_expr)            \
+  do {                                             \
+    std::ostringstream stride_msg_;                \
+    stride_msg_ << stream_expr;                    \
     throw ::stride::InputError(stride_msg_.str()); \
   } while (false)
 
 /// Always-on internal invariant.
-#define STRIDE_CHECK(condition)                                                      \
-  do {                                                                               \
+#define STRIDE_CHECK(condition)                                                              \
+  do {                                                                                       \
     if (!(condition)) ::stride::internal::ThrowInternal(#condition, __FILE__, __LINE__, ""); \
   } while (false)
 
 /// Always-on internal invariant with a streamed detail message.
-#define STRIDE_CHECK_MSG(condition, stream_expr)                                    \
-  do {                                                                              \
-    if (!(condition)) {                                                             \
-      std::ostringstream stride_msg_;                                               \
-      stride_msg_ << stream_expr;                                                   \
+#define STRIDE_CHECK_MSG(condition, stream_expr)                                            \
+  do {                                                                                      \
+    if (!(condition)) {                                                                     \
+      std::ostringstream stride_msg_;                                                       \
+      stride_msg_ << stream_expr;                                                           \
       ::stride::internal::ThrowInternal(#condition, __FILE__, __LINE__, stride_msg_.str()); \
-    }                                                                               \
+    }                                                                                       \
   } while (false)
 
 #ifndef NDEBUG

@@ -15,7 +15,6 @@
 // shape rows x cols (checked in release builds too).
 
 #include <Eigen/Core>
-
 #include <map>
 #include <optional>
 #include <string>

@@ -81,7 +81,7 @@ struct TerrainOptions {
   SteppableOptions steppable;
 
   struct Slope {
-    Ramp gradient{0.05, 0.75};       ///< rise over run (0.75 ~ 37 deg)
+    Ramp gradient{0.05, 0.75};        ///< rise over run (0.75 ~ 37 deg)
     double pyramid_probability{0.5};  ///< else a plane
     double platform{1.0};             ///< m, side of the pyramid's flat top
   } slope;
@@ -101,10 +101,10 @@ struct TerrainOptions {
     double platform{1.0};          ///< m, side of the central landing
   } stairs;
   struct Obstacles {
-    Ramp height{0.05, 0.30};                ///< m, tallest box (others 50-100% of it)
-    int count{30};                          ///< boxes per map
-    std::array<double, 2> size{0.2, 1.0};   ///< m, side range
-    double negative_probability{0.3};       ///< share of boxes sunk into the ground
+    Ramp height{0.05, 0.30};               ///< m, tallest box (others 50-100% of it)
+    int count{30};                         ///< boxes per map
+    std::array<double, 2> size{0.2, 1.0};  ///< m, side range
+    double negative_probability{0.3};      ///< share of boxes sunk into the ground
   } obstacles;
   struct Rails {
     Ramp height{0.03, 0.25};                ///< m, bar height
