@@ -5,6 +5,8 @@ pkg_check_modules(LIBZIP REQUIRED IMPORTED_TARGET libzip)
 stride_find_opencv(core imgproc imgcodecs)
 
 add_library(stride_terrain
+  src/feature_window.cc
+  src/footprint.cc
   src/height_map.cc
   src/map_io.cc
   src/npz.cc
