@@ -18,7 +18,14 @@ void RegisterTerrainCommand(CLI::App& root);
 /// `stride map info ...`
 void RegisterMapCommand(CLI::App& root);
 
+/// `stride datagen ...`, `stride dataset info ...`, `stride bench datagen`
+void RegisterDatagenCommands(CLI::App& root);
+
+/// `stride rollout ...` and `stride bench rollout`
+void RegisterRolloutCommands(CLI::App& root);
+
 /// The `stride bench` group, created on first use; each module's benchmark
+/// adds itself as a subcommand of it (`stride bench infer`, ...).
 CLI::App& BenchCommand(CLI::App& root);
 
 /// Prints `value` as one line of JSON on stdout.

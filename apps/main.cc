@@ -18,6 +18,8 @@ int main(int argc, char** argv) {
 
   stride::app::RegisterTerrainCommand(app);
   stride::app::RegisterMapCommand(app);
+  stride::app::RegisterRolloutCommands(app);
+  stride::app::RegisterDatagenCommands(app);
 
   try {
     app.parse(argc, argv);

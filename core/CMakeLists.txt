@@ -5,7 +5,9 @@ configure_file(include/stride/core/version.h.in
 add_library(stride_core
   src/config.cc
   src/error.cc
+  src/progress.cc
   src/random.cc
+  src/robot.cc
 )
 add_library(stride::core ALIAS stride_core)
 target_include_directories(stride_core PUBLIC

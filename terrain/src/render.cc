@@ -14,6 +14,8 @@ namespace stride::terrain {
 namespace {
 
 const cv::Scalar kText(30, 30, 30);
+constexpr int kMargin = 6;        // pixels left of (and, without a title, above) the map
+constexpr int kTitleHeight = 26;  // pixels above the map with a title
 
 std::string Metres(double v) {
   char buf[32];
@@ -33,7 +35,7 @@ cv::Mat RenderHeightMap(const HeightMap& map, const RenderOptions& options) {
     lo -= 0.5;
     hi += 0.5;
   }
-  const int scale = options.scale > 0 ? options.scale : std::max(1, 400 / std::max(rows, cols));
+  const int scale = RenderScale(map, options);
 
   // Height in [0, 255] for the colour map; hill shading from the gradient
   // (light from the upper left of the picture, 45 degrees up).
@@ -85,10 +87,10 @@ cv::Mat RenderHeightMap(const HeightMap& map, const RenderOptions& options) {
   cv::resize(colour, big, cv::Size(W * scale, H * scale), 0, 0, cv::INTER_NEAREST);
 
   // Canvas: title above, axes label below, colour bar on the right.
-  const int top = options.title.empty() ? 6 : 26, bottom = 26;
+  const int top = options.title.empty() ? kMargin : kTitleHeight, bottom = 26;
   const int bar = options.colour_bar ? 90 : 0;
   cv::Mat out(big.rows + top + bottom, big.cols + 12 + bar, CV_8UC3, cv::Scalar(255, 255, 255));
-  big.copyTo(out(cv::Rect(6, top, big.cols, big.rows)));
+  big.copyTo(out(cv::Rect(kMargin, top, big.cols, big.rows)));
   if (!options.title.empty())
     cv::putText(out, options.title, cv::Point(6, 18), cv::FONT_HERSHEY_SIMPLEX, 0.5, kText, 1,
                 cv::LINE_AA);
@@ -120,6 +122,18 @@ cv::Mat RenderHeightMap(const HeightMap& map, const RenderOptions& options) {
     }
   }
   return out;
+}
+
+int RenderScale(const HeightMap& map, const RenderOptions& options) {
+  return options.scale > 0 ? options.scale : std::max(1, 400 / std::max(map.rows(), map.cols()));
+}
+
+Eigen::Vector2d MapToPixel(const HeightMap& map, const RenderOptions& options, const Eigen::Vector2d& position) {
+  const double scale = RenderScale(map, options);
+  const double top = options.title.empty() ? kMargin : kTitleHeight;
+  const double u = (position.x() - map.origin().x()) / map.resolution() + 0.5;
+  const double v = (position.y() - map.origin().y()) / map.resolution() + 0.5;
+  return {kMargin + u * scale, top + (map.cols() - v) * scale};
 }
 
 cv::Mat TileImages(const std::vector<cv::Mat>& images, int columns, int gap) {

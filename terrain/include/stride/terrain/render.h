@@ -30,6 +30,12 @@ struct RenderOptions {
 /// Renders `map` into a BGR image.
 cv::Mat RenderHeightMap(const HeightMap& map, const RenderOptions& options = {});
 
+/// Pixels per cell RenderHeightMap uses for `map` with `options`.
+int RenderScale(const HeightMap& map, const RenderOptions& options);
+/// Where a map-frame position lands in RenderHeightMap's picture (pixel x, y),
+/// for drawing on top of it.
+Eigen::Vector2d MapToPixel(const HeightMap& map, const RenderOptions& options, const Eigen::Vector2d& position);
+
 /// Tiles images into a grid of `columns` (row by row), on a white background.
 cv::Mat TileImages(const std::vector<cv::Mat>& images, int columns, int gap = 8);
 

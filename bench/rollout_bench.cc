@@ -1,0 +1,204 @@
+// `stride bench rollout`: how fast the physics trials run, one world per
+// thread, and (with --acceptance) the success rates and label checks of the
+// acceptance cases of issue 3.
+
+#include "rollout_bench.h"
+
+#include <unistd.h>
+
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <iostream>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "../apps/commands.h"
+#include "stride/core/random.h"
+#include "stride/core/robot.h"
+#include "stride/datagen/acceptance.h"
+#include "stride/datagen/rollout.h"
+
+namespace stride::app {
+namespace {
+
+struct BenchArgs {
+  std::string robot{"configs/robots/anymal_c.yaml"};
+  std::string config;
+  double sim_seconds{60.0};
+  bool acceptance{false};
+  int trials{40};
+  std::int64_t seed{0};
+  bool json{false};
+};
+
+struct SpeedResult {
+  std::int64_t steps{0};
+  double sim_time{0.0};
+  double wall_time{0.0};  // of the slowest thread
+  int successes{0};
+  int trials{0};
+};
+
+// Each thread walks its own robot to goals 1.5 m ahead (no pushes) until it
+// has simulated `sim_seconds`.
+SpeedResult MeasureSpeed(const terrain::HeightMap& map, const RobotDescription& robot,
+                         datagen::RolloutOptions options, double sim_seconds, int threads) {
+  options.pushes.enabled = false;
+  std::vector<SpeedResult> per(threads);
+  std::vector<std::thread> pool;
+  for (int t = 0; t < threads; ++t)
+    pool.emplace_back([&, t] {
+      datagen::RolloutRunner runner(map, robot, options);
+      const datagen::Pose2 start{0.0, 0.0, 0.0}, goal{1.5, 0.0, 0.0};
+      runner.CheckPoses(start, goal);
+      const auto begin = std::chrono::steady_clock::now();
+      for (int k = 0; per[t].sim_time < sim_seconds; ++k) {
+        const datagen::TrialResult r =
+            runner.RunTrial(start, goal, RandomStream(7, {std::uint64_t(t), std::uint64_t(k)}));
+        per[t].steps += r.steps;
+        per[t].sim_time = per[t].steps * runner.simulation().time_step();
+        per[t].successes += r.outcome == datagen::TrialOutcome::kSuccess;
+        ++per[t].trials;
+      }
+      per[t].wall_time =
+          std::chrono::duration<double>(std::chrono::steady_clock::now() - begin).count();
+    });
+  for (std::thread& th : pool) th.join();
+  SpeedResult sum;
+  for (const SpeedResult& p : per) {
+    sum.steps += p.steps;
+    sum.sim_time += p.sim_time;
+    sum.wall_time = std::max(sum.wall_time, p.wall_time);
+    sum.successes += p.successes;
+    sum.trials += p.trials;
+  }
+  return sum;
+}
+
+void RunSpeed(const BenchArgs& a, const RobotDescription& robot,
+              const datagen::RolloutOptions& options) {
+  struct Ground {
+    const char* name;
+    terrain::HeightMap map;
+  };
+  const std::vector<Ground> grounds = {{"flat", datagen::FlatTestMap()},
+                                       {"rough", datagen::RoughTestMap()}};
+  nlohmann::json rows = nlohmann::json::array();
+  if (!a.json)
+    std::printf("%-6s %7s %12s %14s %12s %9s %9s\n", "ground", "threads", "steps/s", "steps/s/core",
+                "RTF/core", "speedup", "success");
+  for (const Ground& g : grounds) {
+    double single = 0.0;
+    for (const int threads : {1, 2}) {
+      const SpeedResult r = MeasureSpeed(g.map, robot, options, a.sim_seconds, threads);
+      const double steps_per_s = r.steps / r.wall_time;
+      const double rtf_per_core = r.sim_time / r.wall_time / threads;
+      if (threads == 1) single = steps_per_s;
+      const double speedup = steps_per_s / single;
+      if (a.json) {
+        rows.push_back({{"ground", g.name},
+                        {"threads", threads},
+                        {"steps_per_s", steps_per_s},
+                        {"real_time_factor_per_core", rtf_per_core},
+                        {"speedup", speedup},
+                        {"success", r.successes},
+                        {"trials", r.trials}});
+      } else {
+        std::printf("%-6s %7d %12.0f %14.0f %11.1fx %8.2fx %4d/%-4d\n", g.name, threads,
+                    steps_per_s, steps_per_s / threads, rtf_per_core, speedup, r.successes,
+                    r.trials);
+      }
+    }
+  }
+  if (a.json)
+    PrintJson({{"benchmark", "rollout"},
+               {"time_step", options.simulation.time_step},
+               {"hardware_threads", std::thread::hardware_concurrency()},
+               {"rows", rows}});
+}
+
+void RunAcceptanceTable(const BenchArgs& a, const RobotDescription& robot,
+                        const datagen::RolloutOptions& options) {
+  const bool terminal = isatty(fileno(stderr));
+  const std::size_t cases = datagen::AcceptanceCases().size();
+  std::size_t done = 0;
+  const auto begin = std::chrono::steady_clock::now();
+  const auto rows = datagen::RunAcceptance(
+      robot, options, a.trials, static_cast<std::uint64_t>(a.seed),
+      [&](const datagen::AcceptanceRow& r) {
+        ++done;
+        const double elapsed =
+            std::chrono::duration<double>(std::chrono::steady_clock::now() - begin).count();
+        const double eta = elapsed / done * (cases - done);
+        std::fprintf(
+            stderr,
+            terminal ? "\r[%zu/%zu] %-16s eta %4.0f s   " : "[%zu/%zu] %s done, eta %.0f s\n", done,
+            cases, r.name.c_str(), eta);
+      });
+  if (terminal) std::fprintf(stderr, "\n");
+  const auto checks = datagen::CheckAcceptance(rows);
+  if (a.json) {
+    nlohmann::json jr = nlohmann::json::array(), jc = nlohmann::json::array();
+    const auto num = [](double v) {
+      return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr);
+    };
+    for (const auto& r : rows)
+      jr.push_back({{"case", r.name},
+                    {"trials", r.trials},
+                    {"success_rate", r.success_rate},
+                    {"time", num(r.labels.time)},
+                    {"energy", num(r.labels.energy)},
+                    {"risk", r.labels.risk}});
+    for (const auto& c : checks)
+      jc.push_back(
+          {{"requirement", c.requirement}, {"measured", c.measured}, {"passed", c.passed}});
+    PrintJson(
+        {{"benchmark", "rollout_acceptance"}, {"seed", a.seed}, {"cases", jr}, {"checks", jc}});
+    return;
+  }
+  std::printf("%-16s %6s %8s %8s %10s %6s\n", "case", "K", "success", "time s", "energy J", "risk");
+  for (const auto& r : rows)
+    std::printf("%-16s %6d %7.1f%% %8.2f %10.1f %6.3f\n", r.name.c_str(), r.trials,
+                100 * r.success_rate, r.labels.time, r.labels.energy, r.labels.risk);
+  std::printf("\n");
+  for (const auto& c : checks)
+    std::printf("[%s] %s: %s\n", c.passed ? "pass" : "FAIL", c.requirement.c_str(),
+                c.measured.c_str());
+}
+
+}  // namespace
+
+void RegisterRolloutBench(CLI::App& root) {
+  auto args = std::make_shared<BenchArgs>();
+  CLI::App* cmd =
+      BenchCommand(root).add_subcommand("rollout",
+                                        "Physics trial speed (steps/s, real-time factor, 1 and 2 "
+                                        "threads); --acceptance: issue 3's table");
+  cmd->add_option("--robot", args->robot, "Robot description")->capture_default_str();
+  cmd->add_option("--config", args->config,
+                  "Trial settings (configs/rollout.yaml); built-in defaults if absent");
+  cmd->add_option("--sim-seconds", args->sim_seconds, "Simulated seconds per thread and case")
+      ->check(CLI::Range(0.1, 1e5));
+  cmd->add_flag("--acceptance", args->acceptance,
+                "Run the acceptance cases instead of the speed table");
+  cmd->add_option("--trials", args->trials, "Trials per acceptance case")
+      ->check(CLI::Range(1, 100000));
+  cmd->add_option("--seed", args->seed, "Seed of the acceptance trials")
+      ->check(CLI::NonNegativeNumber);
+  cmd->add_flag("--json", args->json, "Print one line of JSON");
+  cmd->callback([args] {
+    const RobotDescription robot = LoadRobot(args->robot);
+    const datagen::RolloutOptions options = args->config.empty()
+                                                ? datagen::RolloutOptions{}
+                                                : datagen::RolloutOptions::LoadFile(args->config);
+    if (args->acceptance) {
+      RunAcceptanceTable(*args, robot, options);
+    } else {
+      RunSpeed(*args, robot, options);
+    }
+  });
+}
+
+}  // namespace stride::app

@@ -1,0 +1,24 @@
+# datagen: Bullet world, robot model, gait controller, disturbances, trial runner.
+# Bullet is private to this module: no public header includes it.
+find_package(Bullet REQUIRED)
+find_package(OpenSSL REQUIRED)  # sha256 of dataset chunks
+
+add_library(stride_datagen
+  src/leg_kinematics.cc
+  src/robot_simulation.cc
+  src/trot_controller.cc
+  src/rollout.cc
+  src/acceptance.cc
+  src/dataset_files.cc
+  src/dataset_info.cc
+  src/dataset_job.cc
+)
+add_library(stride::datagen ALIAS stride_datagen)
+target_include_directories(stride_datagen PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+# Debian's BulletConfig gives paths relative to BULLET_ROOT_DIR.
+target_include_directories(stride_datagen SYSTEM PRIVATE ${BULLET_ROOT_DIR}/${BULLET_INCLUDE_DIR})
+target_compile_definitions(stride_datagen PRIVATE ${BULLET_DEFINITIONS})
+target_link_libraries(stride_datagen
+  PUBLIC stride::core stride::terrain Eigen3::Eigen
+  PRIVATE BulletDynamics BulletCollision LinearMath OpenSSL::Crypto)
+

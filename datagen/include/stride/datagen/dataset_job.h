@@ -1,0 +1,114 @@
+#pragma once
+
+// The dataset generation job (DESIGN.md, "Dataset" and "Labels"): random
+// terrains, start and goal poses on them, K disturbed trials per sample,
+// written as chunks of samples with a manifest. Resumable, sharded and
+// deterministic: chunk c holds samples [c*C, (c+1)*C) and its bytes depend
+// only on the configuration and those sample indices, never on the thread
+// count, the shard split or interruptions.
+
+#include <array>
+#include <cstdint>
+#include <map>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+#include "stride/core/robot.h"
+#include "stride/datagen/rollout.h"
+#include "stride/terrain/terrain_generator.h"
+
+namespace stride {
+class Config;
+}
+
+namespace stride::datagen {
+
+struct DatagenOptions {
+  std::uint64_t seed{1};     ///< every random draw comes from (seed, index)
+  std::int64_t samples{96};  ///< planned samples
+  int chunk_size{32};        ///< samples per chunk file
+  int trials{12};            ///< K trials per sample
+
+  struct TerrainMix {
+    /// Relative weight of each type (by name); types absent have weight 0.
+    std::map<std::string, double> weights;
+    std::array<double, 2> difficulty{0.0, 1.0};  ///< uniform range of d
+    int samples_per_terrain{8};
+  } terrain;
+
+  struct Sampling {
+    double goal_radius{0.6};  ///< m, goals uniform in the disc of this radius around the start
+    int start_attempts{200};  ///< start draws before falling back to torso-clear-only starts
+  } sampling;
+
+  struct Patch {
+    int size{50};           ///< P cells: the cost network's receptive field
+    int feature_stride{2};  ///< s: the map pass's output stride
+  } patch;
+
+  // Resolved sub-configurations (paths are relative to the datagen config file).
+  std::string terrain_config;  ///< path of the terrain YAML ("" = built-in defaults)
+  std::string robot_config;    ///< path of the robot YAML
+  std::string rollout_config;  ///< path of the rollout YAML ("" = built-in defaults)
+  terrain::TerrainOptions terrain_options;
+  RobotDescription robot;
+  RolloutOptions rollout;
+
+  /// The resolved configuration as JSON: this section with every value
+  /// explicit, plus the terrain, robot and rollout files' contents. Stored in
+  /// the manifest; a resume with a different one is refused.
+  nlohmann::json resolved;
+
+  /// Loads configs/datagen.yaml-style files (a `datagen` section) and the
+  /// files it names. @throws InputError naming the file and key.
+  static DatagenOptions LoadFile(const std::string& path);
+  /// Recomputes `resolved` after fields were overridden (e.g. --samples).
+  void Resolve();
+  /// @throws InputError naming the bad field.
+  void Validate() const;
+
+  std::int64_t num_chunks() const { return (samples + chunk_size - 1) / chunk_size; }
+};
+
+struct JobOptions {
+  int threads{0};  ///< 0: all cores
+  int shard{0};    ///< this process takes chunks with c % num_shards == shard
+  int num_shards{1};
+  bool quiet{false};  ///< no progress output
+};
+
+struct JobSummary {
+  std::int64_t samples_generated{0};  ///< by this run
+  std::int64_t chunks_generated{0};
+  std::int64_t chunks_reused{0};  ///< verified and kept from an earlier run
+  std::int64_t chunks_owned{0};
+  std::int64_t trials{0};
+  std::array<std::int64_t, 4> outcomes{};  ///< by TrialOutcome, this run
+  double wall_time{0.0};
+  nlohmann::json manifest;  ///< the manifest after this run
+};
+
+/// Runs (or resumes) the job into `directory`.
+/// @throws InputError on a config that differs from the directory's
+///         manifest (naming the keys), an unwritable directory, a full disk,
+///         a shard index out of range.
+JobSummary RunDatagen(const DatagenOptions& options, const std::string& directory,
+                      const JobOptions& job);
+
+/// One labelled sample, as it is stored (DESIGN.md, "Dataset").
+struct LabelledSample {
+  std::vector<float> patch;  ///< P*P heights relative to the start
+  std::array<float, 3> start{};
+  std::array<float, 3> goal{};
+  float time{0}, energy{0}, risk{0};
+  std::uint8_t n_success{0};
+  std::vector<std::uint8_t> outcome;  ///< K codes
+  std::uint32_t terrain_id{0};
+  std::uint8_t terrain_type{0};
+  float difficulty{0};
+  std::uint64_t index{0};
+  std::int64_t steps{0};  ///< physics steps (not stored)
+};
+
+}  // namespace stride::datagen

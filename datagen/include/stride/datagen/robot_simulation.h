@@ -1,0 +1,104 @@
+#pragma once
+
+// A Bullet world holding one terrain (a HeightMap as a height field) and one
+// quadruped (a btMultiBody built from a RobotDescription). Bullet stays
+// behind this interface: nothing here includes a Bullet header.
+//
+// Colliders, chosen for speed (see notes on Bullet costs): the base box, a
+// sphere at each foot and (optionally) a capsule along each shank; hips and
+// thighs pass through terrain. Only the robot collides with the terrain (no
+// self-collision). Joints are driven by torques
+// the caller gives each step; joint position limits are the controller's job
+// (the simulated joints have none).
+//
+// One world per thread; a world is not thread-safe. Identical calls give
+// bit-identical results (Reset clears every cached contact).
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+#include <array>
+#include <cstdint>
+#include <memory>
+#include <optional>
+
+#include "stride/core/robot.h"
+#include "stride/terrain/height_map.h"
+
+namespace stride::datagen {
+
+using JointVector = Eigen::Matrix<double, RobotDescription::kJoints, 1>;
+
+/// What the simulation measures after a step (world frame unless stated).
+struct RobotState {
+  Eigen::Vector3d position{Eigen::Vector3d::Zero()};               ///< base centre, m
+  Eigen::Quaterniond orientation{Eigen::Quaterniond::Identity()};  ///< base to world
+  Eigen::Vector3d linear_velocity{Eigen::Vector3d::Zero()};        ///< m/s
+  Eigen::Vector3d angular_velocity{Eigen::Vector3d::Zero()};       ///< rad/s
+  JointVector q{JointVector::Zero()};   ///< rad, leg-major: LF HAA, LF HFE, LF KFE, RF HAA, ...
+  JointVector qd{JointVector::Zero()};  ///< rad/s
+  std::array<bool, RobotDescription::kLegs> foot_contact{};   ///< foot sphere touches terrain
+  std::array<bool, RobotDescription::kLegs> shank_contact{};  ///< shank capsule touches terrain
+  bool base_contact{false};                                   ///< base box touches terrain
+};
+
+class RobotSimulation {
+ public:
+  struct Options {
+    /// s; 1/400 is the usual rate for legged robots with stiff joint PD; at
+    /// 1/200 the explicit PD of the light shank starts to ring. Range (0, 0.02].
+    double time_step{1.0 / 400.0};
+    /// Constraint solver iterations; contacts of four feet converge in a few,
+    /// each costs time. Range [1, 100].
+    int solver_iterations{10};
+    /// m, collision margin of the base box; small so the box is the box. (0, 0.05].
+    double margin{0.002};
+    /// A capsule on each shank (knee to just above the foot), so legs cannot
+    /// pass through steps and edges; costs a few percent of speed on rough
+    /// ground. Off: only the feet and the base collide.
+    bool shank_colliders{true};
+    /// @throws InputError naming the field and its bound.
+    void Validate() const;
+  };
+
+  /// Builds the world. The terrain cells are the height-field vertices;
+  /// unknown (NaN) cells become the lowest known height.
+  /// @throws InputError if options are invalid or the map has no known cell.
+  RobotSimulation(const terrain::HeightMap& map, const RobotDescription& robot,
+                  const Options& options);
+  RobotSimulation(const terrain::HeightMap& map, const RobotDescription& robot)
+      : RobotSimulation(map, robot, Options{}) {}
+  ~RobotSimulation();
+  RobotSimulation(const RobotSimulation&) = delete;
+  RobotSimulation& operator=(const RobotSimulation&) = delete;
+
+  /// Places the base at `position` with yaw `yaw` (roll = pitch = 0), joints
+  /// at `q`, all velocities zero, no contacts remembered.
+  void Reset(const Eigen::Vector3d& position, double yaw, const JointVector& q);
+  /// Coulomb friction coefficient of the feet (the terrain's is 1; Bullet
+  /// multiplies the two). Range [0, 10].
+  void SetFootFriction(double friction);
+  /// Applies joint torques (N·m) and a force on the base centre (N, world)
+  /// for one time step, then steps.
+  void Step(const JointVector& torque, const Eigen::Vector3d& base_force) noexcept;
+
+  const RobotState& state() const { return state_; }
+  double time_step() const { return options_.time_step; }
+  /// Steps taken since construction.
+  std::int64_t steps() const { return steps_; }
+  /// Foot centres in the world frame, as Bullet places the foot colliders.
+  std::array<Eigen::Vector3d, RobotDescription::kLegs> FootColliderPositions() const;
+  /// Height of the terrain surface hit by a vertical ray at (x, y), or
+  /// nullopt when the ray misses it.
+  std::optional<double> CastRayDown(const Eigen::Vector2d& xy) const;
+
+ private:
+  struct Bullet;
+  void ReadState() noexcept;
+
+  Options options_;
+  std::unique_ptr<Bullet> bullet_;
+  RobotState state_;
+  std::int64_t steps_{0};
+};
+
+}  // namespace stride::datagen

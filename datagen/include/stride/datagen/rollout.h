@@ -1,0 +1,167 @@
+#pragma once
+
+// Trials and labels (DESIGN.md, "Labels"; paper, "Learned Motion Cost"): the
+// robot is dropped at the start pose, settles, then is commanded naively
+// towards the goal (velocity towards the goal in the base frame, yaw rate
+// towards the goal yaw, saturated at the robot's limits) while random pushes
+// hit its base. K trials with independent random streams give the labels:
+// time and energy averaged over successes, risk = failures / K.
+
+#include <Eigen/Core>
+#include <array>
+#include <cstdint>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "stride/core/random.h"
+#include "stride/core/robot.h"
+#include "stride/datagen/robot_simulation.h"
+#include "stride/datagen/trot_controller.h"
+#include "stride/terrain/height_map.h"
+
+namespace stride {
+class Config;
+}
+
+namespace stride::datagen {
+
+/// A planar pose in the map frame: x, y (m), yaw (rad).
+struct Pose2 {
+  double x{0.0};
+  double y{0.0};
+  double yaw{0.0};
+};
+
+/// The dataset's outcome codes (DESIGN.md, "Dataset": outcome uint8).
+enum class TrialOutcome : std::uint8_t { kSuccess = 0, kFall = 1, kTimeout = 2, kStuck = 3 };
+/// "success", "fall", "timeout", "stuck".
+const char* OutcomeName(TrialOutcome outcome);
+
+struct RolloutOptions {
+  RobotSimulation::Options simulation;
+  TrotController::Options controller;
+
+  /// Naive goal-directed command.
+  struct Command {
+    /// 1/s, velocity per metre of goal distance, then saturated. (0, 20]
+    double position_gain{1.5};
+    /// 1/s, yaw rate per radian of yaw error, then saturated. (0, 20]
+    double yaw_gain{1.5};
+  } command;
+
+  struct Trial {
+    /// m, success radius around the goal. (0, 1]
+    double position_tolerance{0.1};
+    /// rad, success yaw band. (0, pi]
+    double yaw_tolerance{0.2};
+    /// Time limit = base + distance / (f * max_speed) + |turn| / (f * max_yaw_rate),
+    /// with base in s, [0, 600], and f in (0, 1] the fraction of top speed it allows.
+    double time_limit_base{3.0};
+    double time_limit_speed_fraction{0.4};
+    /// s without progress that ends a trial as stuck. (0, 600]
+    double stuck_time{3.0};
+    /// m (yaw counted as turn_radius * rad): what counts as progress. (0, 1]
+    double stuck_progress{0.03};
+    /// m, weighs yaw error against distance in the progress measure. [0, 5]
+    double turn_radius{0.3};
+    /// rad, base tilt beyond which the robot has fallen. (0, pi/2]
+    double fall_angle{0.8};
+    /// s standing after the drop, before the clock starts. [0, 10]
+    double settle_time{0.5};
+    /// m, feet above the highest ground under them at spawn. [0, 1]
+    double drop_clearance{0.03};
+    /// Per-trial foot friction = robot foot_friction x a factor drawn from
+    /// this range, [0, 10]; 0.6-1.25 of 0.8 spans wet rock to dry concrete.
+    std::array<double, 2> friction_scale{0.6, 1.25};
+  } trial;
+
+  /// Random horizontal pushes on the base centre, in a random direction. The
+  /// defaults give impulses of 10-105 N·s (0.2-2.1 m/s on 49 kg), about one
+  /// per second: on flat ground 85-88 % of 0.5 m trials succeed, so pushes
+  /// matter without dominating the labels.
+  struct Pushes {
+    bool enabled{true};
+    /// 1/s, Poisson arrival rate range, drawn per trial. [0, 100]
+    std::array<double, 2> rate{0.5, 1.0};
+    /// N, horizontal magnitude range, drawn per push. [0, 10000]
+    std::array<double, 2> force{100.0, 350.0};
+    /// s, duration range, drawn per push. [0, 10]
+    std::array<double, 2> duration{0.1, 0.3};
+  } pushes;
+
+  /// Reads configs/rollout.yaml-style keys over the defaults; unknown keys are errors.
+  /// @throws InputError naming the file and key.
+  static RolloutOptions FromConfig(const Config& config);
+  static RolloutOptions LoadFile(const std::string& path);
+  /// @throws InputError naming the bad field.
+  void Validate() const;
+};
+
+struct TrialResult {
+  TrialOutcome outcome{TrialOutcome::kTimeout};
+  double time{0.0};       ///< s of walking until the trial ended (to the goal for a success)
+  double energy{0.0};     ///< J, ∫ Σ_joints |τ·q̇| dt over the walk
+  double friction{0.0};   ///< foot friction coefficient drawn for this trial
+  int pushes{0};          ///< pushes that started
+  std::int64_t steps{0};  ///< physics steps, settling included
+  /// Base x, y, yaw every 0.05 s (only when recording paths).
+  std::vector<std::array<float, 3>> path;
+};
+
+struct Labels {
+  double time{0.0};    ///< s, mean over successes; NaN without success
+  double energy{0.0};  ///< J, mean over successes; NaN without success
+  double risk{1.0};    ///< failures / trials
+  int n_success{0};
+};
+/// @pre !trials.empty()
+Labels ComputeLabels(const std::vector<TrialResult>& trials);
+
+struct RolloutResult {
+  std::vector<TrialResult> trials;
+  Labels labels;
+  std::int64_t steps{0};
+  double sim_time{0.0};   ///< s simulated, settling included
+  double wall_time{0.0};  ///< s
+};
+
+/// Runs trials on one map with one robot; owns one Bullet world (not thread-safe;
+/// one runner per thread). The map must outlive the runner.
+class RolloutRunner {
+ public:
+  /// @throws InputError on invalid options or a map without known cells.
+  RolloutRunner(const terrain::HeightMap& map, const RobotDescription& robot,
+                const RolloutOptions& options);
+
+  /// @throws InputError if start or goal is off the map or on unknown cells,
+  ///         or the start puts the robot's body inside the terrain.
+  void CheckPoses(const Pose2& start, const Pose2& goal) const;
+
+  /// One trial; all its randomness (friction, pushes) comes from `rng`.
+  /// @pre CheckPoses(start, goal) passed.
+  TrialResult RunTrial(const Pose2& start, const Pose2& goal, RandomStream rng,
+                       bool record_path = false);
+
+  /// `trials` trials, trial k drawing from base.Fork(k); checks the poses first.
+  /// `progress` (may be empty) is called after each trial with the number done.
+  RolloutResult Run(const Pose2& start, const Pose2& goal, int trials, const RandomStream& base,
+                    bool record_paths = false, const std::function<void(int)>& progress = {});
+
+  /// The time limit for a motion from start to goal, s.
+  double TimeLimit(const Pose2& start, const Pose2& goal) const;
+
+  const RobotSimulation& simulation() const { return simulation_; }
+
+ private:
+  const terrain::HeightMap& map_;
+  RobotDescription robot_;
+  RolloutOptions options_;
+  RobotSimulation simulation_;
+  TrotController controller_;
+};
+
+/// Wraps an angle to (-pi, pi].
+double WrapAngle(double a);
+
+}  // namespace stride::datagen

@@ -1,0 +1,112 @@
+#pragma once
+
+// A model-based trot that follows a body velocity and yaw-rate command
+// (issue 3, "Locomotion controller"). Deliberately the same naive, blind
+// controller on every terrain: the cost network learns what it costs.
+//
+//  - Gait: diagonal pairs alternate with a fixed period; a duty factor above
+//    0.5 gives short four-foot support phases.
+//  - Swing legs: the foot moves from lift-off to a Raibert target (hip
+//    position + v·T_stance/2 + k·(v − v_cmd)) along a curve that lifts by the
+//    swing height first and sets down last; touchdown aims a little below
+//    the mean foothold so a foot stepping down a little still finds ground;
+//    a swing foot that touches in the second half of swing becomes a stance
+//    foot at once (step up).
+//  - Stance legs: inverse kinematics of the stance foot against the desired
+//    base pose (level, at standing height above the feet, at a reference
+//    position that runs at the commanded velocity) gives joint targets;
+//    joint velocity targets carry the body at the commanded velocity; joint
+//    PD plus a gravity feedforward (−Jᵀ f, the body weight shared by the stance
+//    feet), clamped at the torque limits; a joint at its speed limit gets
+//    no torque that would speed it up further. The height, roll and pitch
+//    error of the base thus enter every stance joint's target.
+
+#include <array>
+
+#include "stride/core/robot.h"
+#include "stride/datagen/leg_kinematics.h"
+#include "stride/datagen/robot_simulation.h"
+
+namespace stride {
+class Config;
+}
+
+namespace stride::datagen {
+
+/// Horizontal velocity in the base's heading frame and yaw rate.
+struct BodyCommand {
+  double forward{0.0};   ///< m/s
+  double lateral{0.0};   ///< m/s, +y (left)
+  double yaw_rate{0.0};  ///< rad/s
+};
+
+class TrotController {
+ public:
+  struct Options {
+    /// s, one full gait cycle. Shorter steps react faster to pushes but cost
+    /// more energy; ANYmal trots at 0.6-0.8 s cycles. Range [0.2, 2].
+    double gait_period{0.5};
+    /// Fraction of a cycle each foot is on the ground. 0.5 is a pure trot;
+    /// a little more gives a moment of four-foot support. Range [0.5, 0.8].
+    double duty_factor{0.55};
+    /// m, apex of the swing foot above its straight path; clears small
+    /// obstacles, larger costs time and energy. Range [0.01, 0.3].
+    double swing_height{0.12};
+    /// m, how far below the estimated ground the swing aims at touchdown, so
+    /// a foot stepping down keeps reaching. Range [0, 0.1].
+    double touchdown_depth{0.02};
+    /// s, Raibert velocity-error gain of the foot target. Range [0, 0.5].
+    double raibert_gain{0.1};
+    /// N·m/rad and N·m·s/rad, stance joint PD. Stiff enough to carry 50 kg
+    /// on two legs with the feedforward; more rings at 400 Hz. Range (0, 2000].
+    double stance_kp{200.0};
+    double stance_kd{5.0};
+    /// Swing joint PD: softer, the leg is light. Range (0, 2000].
+    double swing_kp{80.0};
+    double swing_kd{2.0};
+    /// 1/s, how fast a base height error is corrected by the stance legs'
+    /// velocity targets (on top of their position targets). Range [0, 50].
+    double height_gain{5.0};
+    /// 1/s, same for roll and pitch. Range [0, 50].
+    double attitude_gain{5.0};
+    /// Reads the keys of `config` over the defaults, rejects unknown ones.
+    /// @throws InputError naming the key.
+    void Read(const Config& config);
+    /// @throws InputError naming the field and its bound.
+    void Validate() const;
+  };
+
+  TrotController(const RobotDescription& robot, const Options& options);
+
+  /// Starts a new gait at phase 0 from the current state (all feet stance).
+  void Reset(const RobotState& state) noexcept;
+  /// Joint torques for the next step. With `walk` false all four feet stay
+  /// in stance (standing, settling) and the gait clock does not run.
+  JointVector Compute(const RobotState& state, const BodyCommand& command, double dt,
+                      bool walk) noexcept;
+
+  /// Joint angles that put every foot under its hip at standing height.
+  JointVector StandingPose() const noexcept;
+  /// Torque limits per joint, N·m.
+  const JointVector& torque_limit() const { return torque_limit_; }
+  /// Whether each leg is in stance now.
+  const std::array<bool, RobotDescription::kLegs>& stance() const { return stance_; }
+
+ private:
+  static constexpr int kLegs = RobotDescription::kLegs;
+
+  RobotDescription robot_;
+  Options options_;
+  std::array<LegKinematics, kLegs> legs_;
+  std::array<double, kLegs> phase_offset_{};
+  JointVector torque_limit_, velocity_limit_, lower_, upper_;
+  double weight_{0.0};  // N
+
+  double clock_{0.0};                                   // s since Reset, gait time
+  Eigen::Vector2d reference_{Eigen::Vector2d::Zero()};  // stance reference base position, world
+  std::array<bool, kLegs> stance_{};
+  std::array<Eigen::Vector3d, kLegs> liftoff_{};    // world foot centre at lift-off
+  std::array<Eigen::Vector3d, kLegs> touchdown_{};  // world foot centre at last touchdown
+};
+
+}  // namespace stride::datagen

@@ -1,0 +1,620 @@
+#include "stride/datagen/dataset_job.h"
+
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+#include <exception>
+#include <filesystem>
+#include <memory>
+#include <mutex>
+#include <numbers>
+#include <thread>
+
+#include "stride/core/config.h"
+#include "stride/core/error.h"
+#include "stride/core/progress.h"
+#include "stride/core/random.h"
+#include "stride/core/version.h"
+#include "stride/datagen/dataset_files.h"
+#include "stride/terrain/feature_window.h"
+#include "stride/terrain/footprint.h"
+#include "stride/terrain/npz.h"
+
+namespace stride::datagen {
+namespace {
+
+namespace fs = std::filesystem;
+
+// Stream tags: every draw is seeded from (seed, {tag, index}).
+constexpr std::uint64_t kTerrainTag = 0x7e77a1;
+constexpr std::uint64_t kSampleTag = 0x5a3b1e;
+constexpr std::uint64_t kTrialTag = 0x7b1a15;
+
+// YAML scalars become numbers or booleans where they read as such.
+nlohmann::json YamlToJson(const YAML::Node& node) {
+  if (node.IsMap()) {
+    nlohmann::json j = nlohmann::json::object();
+    for (const auto& kv : node) j[kv.first.as<std::string>()] = YamlToJson(kv.second);
+    return j;
+  }
+  if (node.IsSequence()) {
+    nlohmann::json j = nlohmann::json::array();
+    for (const auto& item : node) j.push_back(YamlToJson(item));
+    return j;
+  }
+  if (!node.IsDefined() || node.IsNull()) return nullptr;
+  const std::string& s = node.Scalar();
+  if (s == "true") return true;
+  if (s == "false") return false;
+  char* end = nullptr;
+  const long long i = std::strtoll(s.c_str(), &end, 10);
+  if (!s.empty() && end == s.c_str() + s.size()) return i;
+  const double d = std::strtod(s.c_str(), &end);
+  if (!s.empty() && end == s.c_str() + s.size()) return d;
+  return s;
+}
+
+nlohmann::json FileAsJson(const std::string& path) {
+  if (path.empty()) return nlohmann::json::object();
+  return YamlToJson(Config::LoadFile(path).node());
+}
+
+std::string ResolvePath(const std::string& base_file, const std::string& path) {
+  if (path.empty() || fs::path(path).is_absolute()) return path;
+  return (fs::path(base_file).parent_path() / path).lexically_normal().string();
+}
+
+// --- Drawing samples -------------------------------------------------------------
+
+struct TerrainDraw {
+  terrain::TerrainType type{terrain::TerrainType::kFlat};
+  double difficulty{0};
+  std::uint64_t map_seed{0};
+};
+
+TerrainDraw DrawTerrain(const DatagenOptions& o, std::uint64_t terrain_id) {
+  RandomStream rng(o.seed, {kTerrainTag, terrain_id});
+  double total = 0;
+  for (const auto& [name, w] : o.terrain.weights) total += w;
+  double pick = rng.Uniform() * total;
+  TerrainDraw draw;
+  // std::map iterates in name order: the pick is independent of file order.
+  for (const auto& [name, w] : o.terrain.weights) {
+    if (w <= 0) continue;
+    draw.type = *terrain::ParseTerrainType(name);
+    if (pick < w) break;
+    pick -= w;
+  }
+  draw.difficulty = rng.Uniform(o.terrain.difficulty[0], o.terrain.difficulty[1]);
+  draw.map_seed = rng.NextU64();
+  return draw;
+}
+
+// The robot can stand at `pose`: torso box clear of the terrain, every foot box
+// touching steppable ground (the planner's reachability abstraction, level).
+bool CanStand(const terrain::HeightMap& map, const RobotDescription& robot, const Pose2& pose,
+              bool require_footholds) {
+  const double ground = map.HeightAt({pose.x, pose.y});
+  if (std::isnan(ground)) return false;
+  const double base_z = ground + robot.standing_height;
+  const Eigen::Rotation2Dd turn(pose.yaw);
+  const auto footprint = [&](const BoxDescription& box) {
+    terrain::Footprint f;
+    f.center = Eigen::Vector2d(pose.x, pose.y) + turn * box.center.head<2>();
+    f.yaw = pose.yaw;
+    f.half_size = box.size.head<2>() / 2;
+    return f;
+  };
+  const auto torso = terrain::SampleFootprint(map, footprint(robot.torso_box));
+  if (torso.unknown > 0 ||
+      torso.max_height > base_z + robot.torso_box.center.z() - robot.torso_box.size.z() / 2)
+    return false;
+  if (!require_footholds) return true;
+  const auto& steppable = map.layer("steppable");
+  for (const auto& foot : robot.foot_boxes) {
+    const auto s = terrain::SampleFootprint(map, footprint(foot), &steppable);
+    const double bottom = base_z + foot.center.z() - foot.size.z() / 2;
+    const double top = base_z + foot.center.z() + foot.size.z() / 2;
+    if (s.unknown > 0 || s.masked == 0 || s.max_height > top || s.max_height_masked < bottom)
+      return false;
+  }
+  return true;
+}
+
+struct Draws {
+  Pose2 start, goal;
+};
+
+// Start where the robot can stand and the feature window is on the map; goal
+// uniform in the disc of goal_radius, any yaw, on the map.
+Draws DrawPoses(const DatagenOptions& o, const terrain::HeightMap& map, RolloutRunner& runner,
+                std::uint64_t index) {
+  RandomStream rng(o.seed, {kSampleTag, index});
+  const Eigen::Vector2d lo = map.CellCenter({0, 0}),
+                        hi = map.CellCenter({map.rows() - 1, map.cols() - 1});
+  const auto draw_goal = [&](const Pose2& start, Pose2* goal) {
+    for (int k = 0; k < 100; ++k) {
+      const double r = o.sampling.goal_radius * std::sqrt(rng.Uniform());
+      const double a = rng.Uniform(-std::numbers::pi, std::numbers::pi);
+      goal->x = start.x + r * std::cos(a);
+      goal->y = start.y + r * std::sin(a);
+      goal->yaw = WrapAngle(rng.Uniform(-std::numbers::pi, std::numbers::pi));
+      if (map.Contains({goal->x, goal->y}) && !std::isnan(map.HeightAt({goal->x, goal->y})))
+        return true;
+    }
+    return false;
+  };
+  // Pass 0: feet on steppable ground. Pass 1 (maps with no such place, e.g.
+  // the steepest slopes): torso clear only, so hard terrain still has samples.
+  for (int pass = 0; pass < 2; ++pass) {
+    for (int attempt = 0; attempt < o.sampling.start_attempts; ++attempt) {
+      Draws d;
+      d.start.x = rng.Uniform(lo.x(), hi.x());
+      d.start.y = rng.Uniform(lo.y(), hi.y());
+      d.start.yaw = WrapAngle(rng.Uniform(-std::numbers::pi, std::numbers::pi));
+      if (!terrain::FeatureWindowAt(map, {d.start.x, d.start.y}, o.patch.size,
+                                    o.patch.feature_stride)
+               .inside)
+        continue;
+      if (!CanStand(map, o.robot, d.start, pass == 0)) continue;
+      if (!draw_goal(d.start, &d.goal)) continue;
+      try {
+        runner.CheckPoses(d.start, d.goal);
+      } catch (const InputError&) {
+        continue;
+      }
+      return d;
+    }
+  }
+  STRIDE_THROW_INPUT("sample " << index
+                               << ": found no start pose where the robot fits on its terrain after "
+                               << 2 * o.sampling.start_attempts << " draws");
+}
+
+// One thread's world: the terrain it last generated and a runner on it.
+struct Worker {
+  std::int64_t terrain_id{-1};
+  TerrainDraw draw;
+  std::unique_ptr<terrain::HeightMap> map;
+  std::unique_ptr<RolloutRunner> runner;
+};
+
+LabelledSample LabelSample(const DatagenOptions& o, Worker& w, std::uint64_t index) {
+  const auto terrain_id = static_cast<std::int64_t>(index / o.terrain.samples_per_terrain);
+  if (w.terrain_id != terrain_id) {
+    w.runner.reset();
+    w.draw = DrawTerrain(o, static_cast<std::uint64_t>(terrain_id));
+    w.map = std::make_unique<terrain::HeightMap>(terrain::GenerateTerrain(
+        o.terrain_options, w.draw.type, w.draw.difficulty, w.draw.map_seed));
+    w.terrain_id = terrain_id;
+  }
+  // A fresh world for every sample: a Bullet world carries solver and contact
+  // state from one trial to the next, so a reused one would make a sample's
+  // labels depend on which samples its thread ran before.
+  w.runner = std::make_unique<RolloutRunner>(*w.map, o.robot, o.rollout);
+  const Draws d = DrawPoses(o, *w.map, *w.runner, index);
+  const RolloutResult r =
+      w.runner->Run(d.start, d.goal, o.trials, RandomStream(o.seed, {kTrialTag, index}));
+
+  LabelledSample s;
+  const auto window = terrain::FeatureWindowAt(*w.map, {d.start.x, d.start.y}, o.patch.size,
+                                               o.patch.feature_stride);
+  const auto patch = terrain::ExtractPatch(*w.map, window, w.map->HeightAt({d.start.x, d.start.y}));
+  s.patch.assign(patch.data(), patch.data() + patch.size());
+  s.start = {static_cast<float>(d.start.x), static_cast<float>(d.start.y),
+             static_cast<float>(d.start.yaw)};
+  s.goal = {static_cast<float>(d.goal.x), static_cast<float>(d.goal.y),
+            static_cast<float>(d.goal.yaw)};
+  s.time = static_cast<float>(r.labels.time);
+  s.energy = static_cast<float>(r.labels.energy);
+  s.risk = static_cast<float>(r.labels.risk);
+  s.n_success = static_cast<std::uint8_t>(r.labels.n_success);
+  for (const auto& t : r.trials) s.outcome.push_back(static_cast<std::uint8_t>(t.outcome));
+  s.terrain_id = static_cast<std::uint32_t>(terrain_id);
+  s.terrain_type = static_cast<std::uint8_t>(w.draw.type);
+  s.difficulty = static_cast<float>(w.draw.difficulty);
+  s.index = index;
+  s.steps = r.steps;
+  return s;
+}
+
+// --- Chunks --------------------------------------------------------------------
+
+template <typename T>
+terrain::NpyArray Array(terrain::DType dtype, std::vector<std::size_t> shape,
+                        const std::vector<T>& v) {
+  return terrain::NpyArray::From(dtype, std::move(shape), v.data());
+}
+
+// Writes chunk c (its samples in index order) and then its record.
+nlohmann::json WriteChunk(const DatagenOptions& o, const std::string& dir, std::int64_t chunk,
+                          const std::vector<LabelledSample>& samples) {
+  using terrain::DType;
+  const std::size_t n = samples.size(), P = static_cast<std::size_t>(o.patch.size),
+                    K = static_cast<std::size_t>(o.trials);
+  std::vector<float> patch, start, goal, time, energy, risk, difficulty;
+  std::vector<std::uint8_t> n_success, outcome, terrain_type;
+  std::vector<std::uint32_t> terrain_id;
+  std::vector<std::uint64_t> index;
+  nlohmann::json stats = {
+      {"samples", n},    {"trials", n * K},   {"outcomes", {0, 0, 0, 0}},
+      {"risk_sum", 0.0}, {"with_success", 0}, {"per_type", nlohmann::json::object()}};
+  double time_max = 0, energy_max = 0;
+  for (const auto& s : samples) {
+    patch.insert(patch.end(), s.patch.begin(), s.patch.end());
+    start.insert(start.end(), s.start.begin(), s.start.end());
+    goal.insert(goal.end(), s.goal.begin(), s.goal.end());
+    time.push_back(s.time);
+    energy.push_back(s.energy);
+    risk.push_back(s.risk);
+    n_success.push_back(s.n_success);
+    outcome.insert(outcome.end(), s.outcome.begin(), s.outcome.end());
+    terrain_id.push_back(s.terrain_id);
+    terrain_type.push_back(s.terrain_type);
+    difficulty.push_back(s.difficulty);
+    index.push_back(s.index);
+    for (std::uint8_t code : s.outcome)
+      stats["outcomes"][code] = stats["outcomes"][code].get<std::int64_t>() + 1;
+    stats["risk_sum"] = stats["risk_sum"].get<double>() + s.risk;
+    if (s.n_success > 0) {
+      stats["with_success"] = stats["with_success"].get<std::int64_t>() + 1;
+      time_max = std::max(time_max, static_cast<double>(s.time));
+      energy_max = std::max(energy_max, static_cast<double>(s.energy));
+    }
+    auto& t = stats["per_type"]
+                   [terrain::TerrainTypeName(static_cast<terrain::TerrainType>(s.terrain_type))];
+    if (t.is_null()) t = {{"samples", 0}, {"risk_sum", 0.0}};
+    t["samples"] = t["samples"].get<std::int64_t>() + 1;
+    t["risk_sum"] = t["risk_sum"].get<double>() + s.risk;
+  }
+  stats["time_max"] = time_max;
+  stats["energy_max"] = energy_max;
+
+  terrain::NpzArrays arrays;
+  arrays["patch"] = Array(DType::kFloat32, {n, P, P}, patch);
+  arrays["start"] = Array(DType::kFloat32, {n, 3}, start);
+  arrays["goal"] = Array(DType::kFloat32, {n, 3}, goal);
+  arrays["time"] = Array(DType::kFloat32, {n}, time);
+  arrays["energy"] = Array(DType::kFloat32, {n}, energy);
+  arrays["risk"] = Array(DType::kFloat32, {n}, risk);
+  arrays["n_success"] = Array(DType::kUInt8, {n}, n_success);
+  arrays["outcome"] = Array(DType::kUInt8, {n, K}, outcome);
+  arrays["terrain_id"] = Array(DType::kUInt32, {n}, terrain_id);
+  arrays["terrain_type"] = Array(DType::kUInt8, {n}, terrain_type);
+  arrays["difficulty"] = Array(DType::kFloat32, {n}, difficulty);
+  arrays["index"] = Array(DType::kUInt64, {n}, index);
+  const std::string file = dir + "/" + ChunkFileName(chunk);
+  terrain::WriteNpz(file, arrays, /*compress=*/true);
+
+  nlohmann::json record = {
+      {"chunk", chunk}, {"file", ChunkFileName(chunk)}, {"first", samples.front().index},
+      {"count", n},     {"sha256", Sha256OfFile(file)}, {"bytes", fs::file_size(file)},
+      {"stats", stats}};
+  WriteJsonFileAtomic(dir + "/" + ChunkRecordName(chunk), record);
+  return record;
+}
+
+std::int64_t ChunkCount(const DatagenOptions& o, std::int64_t chunk) {
+  return std::min<std::int64_t>(o.chunk_size, o.samples - chunk * o.chunk_size);
+}
+
+// A chunk from an earlier run counts when its file and record exist, agree
+// on the sample range and its bytes match the recorded sha256.
+bool VerifyChunk(const DatagenOptions& o, const std::string& dir, std::int64_t chunk) {
+  const std::string file = dir + "/" + ChunkFileName(chunk),
+                    rec = dir + "/" + ChunkRecordName(chunk);
+  if (!fs::exists(file) || !fs::exists(rec)) return false;
+  try {
+    const nlohmann::json r = ReadJsonFile(rec);
+    return r.value("first", -1) == chunk * o.chunk_size &&
+           r.value("count", -1) == ChunkCount(o, chunk) &&
+           r.value("sha256", "") == Sha256OfFile(file);
+  } catch (const InputError&) {
+    return false;
+  }
+}
+
+nlohmann::json BuildManifest(const DatagenOptions& o, const std::string& dir) {
+  nlohmann::json chunks = nlohmann::json::array();
+  std::int64_t completed = 0, trials = 0, with_success = 0;
+  std::array<std::int64_t, 4> outcomes{};
+  double risk_sum = 0, time_max = 0, energy_max = 0;
+  nlohmann::json per_type = nlohmann::json::object();
+  for (std::int64_t c = 0; c < o.num_chunks(); ++c) {
+    const std::string rec = dir + "/" + ChunkRecordName(c);
+    if (!fs::exists(rec) || !fs::exists(dir + "/" + ChunkFileName(c))) continue;
+    nlohmann::json r;
+    try {
+      r = ReadJsonFile(rec);
+    } catch (const InputError&) {
+      continue;
+    }
+    const auto& s = r["stats"];
+    completed += r["count"].get<std::int64_t>();
+    trials += s["trials"].get<std::int64_t>();
+    with_success += s["with_success"].get<std::int64_t>();
+    for (int k = 0; k < 4; ++k) outcomes[k] += s["outcomes"][k].get<std::int64_t>();
+    risk_sum += s["risk_sum"].get<double>();
+    time_max = std::max(time_max, s["time_max"].get<double>());
+    energy_max = std::max(energy_max, s["energy_max"].get<double>());
+    for (auto it = s["per_type"].begin(); it != s["per_type"].end(); ++it) {
+      auto& t = per_type[it.key()];
+      if (t.is_null()) t = {{"samples", 0}, {"risk_sum", 0.0}};
+      t["samples"] = t["samples"].get<std::int64_t>() + it.value()["samples"].get<std::int64_t>();
+      t["risk_sum"] = t["risk_sum"].get<double>() + it.value()["risk_sum"].get<double>();
+    }
+    chunks.push_back({{"index", c},
+                      {"file", r["file"]},
+                      {"first", r["first"]},
+                      {"count", r["count"]},
+                      {"sha256", r["sha256"]},
+                      {"bytes", r["bytes"]}});
+  }
+  for (auto it = per_type.begin(); it != per_type.end(); ++it) {
+    it.value()["risk_mean"] =
+        it.value()["risk_sum"].get<double>() / it.value()["samples"].get<double>();
+    it.value().erase("risk_sum");
+  }
+  nlohmann::json types = nlohmann::json::array();
+  for (auto t : terrain::AllTerrainTypes()) types.push_back(terrain::TerrainTypeName(t));
+  nlohmann::json m = {{"format", "stride-dataset/1"},
+                      {"program_version", kVersion},
+                      {"config", o.resolved},
+                      {"config_hash", Sha256OfString(o.resolved.dump())},
+                      {"seed", o.seed},
+                      {"samples_planned", o.samples},
+                      {"chunk_size", o.chunk_size},
+                      {"chunks_planned", o.num_chunks()},
+                      {"trials", o.trials},
+                      {"patch",
+                       {{"size", o.patch.size},
+                        {"feature_stride", o.patch.feature_stride},
+                        {"resolution", o.terrain_options.resolution}}},
+                      {"terrain_types", types},
+                      {"outcome_codes", {"success", "fall", "timeout", "stuck"}},
+                      {"arrays",
+                       {"patch", "start", "goal", "time", "energy", "risk", "n_success", "outcome",
+                        "terrain_id", "terrain_type", "difficulty", "index"}},
+                      {"chunks", chunks},
+                      {"chunks_completed", chunks.size()},
+                      {"samples_completed", completed},
+                      {"complete", completed == o.samples},
+                      {"label_stats",
+                       {{"samples", completed},
+                        {"trials", trials},
+                        {"samples_with_success", with_success},
+                        {"outcomes",
+                         {{"success", outcomes[0]},
+                          {"fall", outcomes[1]},
+                          {"timeout", outcomes[2]},
+                          {"stuck", outcomes[3]}}},
+                        {"risk_mean", completed ? risk_sum / completed : 0.0},
+                        {"time_max", time_max},
+                        {"energy_max", energy_max},
+                        {"per_type", per_type}}}};
+  return m;
+}
+
+}  // namespace
+
+DatagenOptions DatagenOptions::LoadFile(const std::string& path) {
+  const Config root = Config::LoadFile(path);
+  const Config c = root.Child("datagen");
+  root.RejectUnknownKeys();
+  DatagenOptions o;
+  std::int64_t seed = static_cast<std::int64_t>(o.seed);
+  c.Read("seed", &seed, 0, std::numeric_limits<std::int64_t>::max());
+  o.seed = static_cast<std::uint64_t>(seed);
+  c.Read("samples", &o.samples, 1, 1'000'000'000'000LL);
+  c.Read("chunk_size", &o.chunk_size, 1, 1'000'000);
+  c.Read("trials", &o.trials, 1, 255);
+  c.Read("robot", &o.robot_config);
+  c.Read("rollout", &o.rollout_config);
+  {
+    const Config t = c.ChildOrEmpty("terrain");
+    t.Read("config", &o.terrain_config);
+    t.Read("difficulty", &o.terrain.difficulty, 0.0, 1.0);
+    if (o.terrain.difficulty[0] > o.terrain.difficulty[1])
+      STRIDE_THROW_INPUT(t.Where("difficulty") << ": expected [low, high] with low <= high");
+    t.Read("samples_per_terrain", &o.terrain.samples_per_terrain, 1, 1'000'000);
+    if (t.Has("mix")) {
+      const Config mix = t.Child("mix");
+      o.terrain.weights.clear();
+      for (const auto& key : mix.Keys()) {
+        if (!terrain::ParseTerrainType(key))
+          STRIDE_THROW_INPUT(mix.Where(key) << ": unknown terrain type (expected one of "
+                                            << terrain::TerrainTypeList() << ")");
+        double w = 0;
+        mix.Read(key, &w, 0.0, 1e9);
+        o.terrain.weights[key] = w;
+      }
+    }
+    t.RejectUnknownKeys();
+  }
+  {
+    const Config s = c.ChildOrEmpty("sampling");
+    s.Read("goal_radius", &o.sampling.goal_radius, 0.0, 10.0);
+    s.Read("start_attempts", &o.sampling.start_attempts, 1, 1'000'000);
+    s.RejectUnknownKeys();
+  }
+  {
+    const Config p = c.ChildOrEmpty("patch");
+    p.Read("size", &o.patch.size, 1, 4096);
+    p.Read("feature_stride", &o.patch.feature_stride, 1, 64);
+    p.RejectUnknownKeys();
+  }
+  c.RejectUnknownKeys();
+  if (o.robot_config.empty())
+    STRIDE_THROW_INPUT(c.Where("robot") << ": missing (expected the robot file)");
+  o.robot_config = ResolvePath(path, o.robot_config);
+  o.rollout_config = ResolvePath(path, o.rollout_config);
+  o.terrain_config = ResolvePath(path, o.terrain_config);
+  o.terrain_options = o.terrain_config.empty()
+                          ? terrain::TerrainOptions{}
+                          : terrain::TerrainOptions::LoadFile(o.terrain_config);
+  o.robot = LoadRobot(o.robot_config);
+  o.rollout =
+      o.rollout_config.empty() ? RolloutOptions{} : RolloutOptions::LoadFile(o.rollout_config);
+  if (o.terrain.weights.empty())
+    for (auto t : terrain::AllTerrainTypes()) o.terrain.weights[terrain::TerrainTypeName(t)] = 1.0;
+  o.Validate();
+  o.Resolve();
+  return o;
+}
+
+void DatagenOptions::Validate() const {
+  if (samples < 1) STRIDE_THROW_INPUT("datagen.samples: expected >= 1, got " << samples);
+  if (chunk_size < 1) STRIDE_THROW_INPUT("datagen.chunk_size: expected >= 1, got " << chunk_size);
+  if (trials < 1 || trials > 255)
+    STRIDE_THROW_INPUT("datagen.trials: expected 1 to 255, got " << trials);
+  double total = 0;
+  for (const auto& [name, w] : terrain.weights) total += w;
+  if (!(total > 0)) STRIDE_THROW_INPUT("datagen.terrain.mix: at least one type needs a weight > 0");
+  const double rows = terrain_options.size[0] / terrain_options.resolution;
+  const double cols = terrain_options.size[1] / terrain_options.resolution;
+  if (patch.size > std::min(rows, cols))
+    STRIDE_THROW_INPUT("datagen.patch.size: " << patch.size
+                                              << " cells is larger than the terrain maps (" << rows
+                                              << " x " << cols << " cells)");
+}
+
+void DatagenOptions::Resolve() {
+  nlohmann::json mix = nlohmann::json::object();
+  for (const auto& [name, w] : terrain.weights) mix[name] = w;
+  resolved = {
+      {"datagen",
+       {{"seed", seed},
+        {"samples", samples},
+        {"chunk_size", chunk_size},
+        {"trials", trials},
+        {"terrain",
+         {{"mix", mix},
+          {"difficulty", terrain.difficulty},
+          {"samples_per_terrain", terrain.samples_per_terrain}}},
+        {"sampling",
+         {{"goal_radius", sampling.goal_radius}, {"start_attempts", sampling.start_attempts}}},
+        {"patch", {{"size", patch.size}, {"feature_stride", patch.feature_stride}}}}},
+      {"terrain", FileAsJson(terrain_config)},
+      {"robot", FileAsJson(robot_config)},
+      {"rollout", FileAsJson(rollout_config)}};
+}
+
+JobSummary RunDatagen(const DatagenOptions& o, const std::string& dir, const JobOptions& job) {
+  if (job.num_shards < 1) STRIDE_THROW_INPUT("--num-shards: expected >= 1, got " << job.num_shards);
+  if (job.shard < 0 || job.shard >= job.num_shards)
+    STRIDE_THROW_INPUT("--shard: expected 0 to " << job.num_shards - 1 << " (with --num-shards "
+                                                 << job.num_shards << "), got " << job.shard);
+  o.Validate();
+  std::error_code ec;
+  fs::create_directories(fs::path(dir) / "chunks", ec);
+  if (ec || !fs::is_directory(fs::path(dir) / "chunks"))
+    STRIDE_THROW_INPUT(dir << ": cannot create the dataset directory"
+                           << (ec ? ": " + ec.message() : ""));
+  const std::string manifest_path = dir + "/manifest.json";
+  {
+    DirectoryLock lock(dir);
+    if (fs::exists(manifest_path)) {
+      const nlohmann::json old = ReadJsonFile(manifest_path);
+      const auto diff = DiffJson(old.value("config", nlohmann::json::object()), o.resolved);
+      if (!diff.empty()) {
+        std::string keys;
+        for (std::size_t k = 0; k < diff.size() && k < 20; ++k) keys += "\n  " + diff[k];
+        if (diff.size() > 20) keys += "\n  ... (" + std::to_string(diff.size() - 20) + " more)";
+        STRIDE_THROW_INPUT(
+            dir << " holds a dataset made with another configuration; refusing to mix them. "
+                << "Keys that differ (there -> here):" << keys
+                << "\nUse another --out directory, or the original configuration to resume.");
+      }
+    }
+    WriteJsonFileAtomic(manifest_path, BuildManifest(o, dir));
+  }
+
+  JobSummary summary;
+  std::vector<std::int64_t> pending;
+  for (std::int64_t c = job.shard; c < o.num_chunks(); c += job.num_shards) {
+    ++summary.chunks_owned;
+    if (VerifyChunk(o, dir, c)) {
+      ++summary.chunks_reused;
+    } else {
+      pending.push_back(c);
+    }
+  }
+  std::vector<std::uint64_t> queue;
+  for (std::int64_t c : pending)
+    for (std::int64_t k = 0; k < ChunkCount(o, c); ++k)
+      queue.push_back(static_cast<std::uint64_t>(c * o.chunk_size + k));
+
+  const int threads = std::max(
+      1, job.threads > 0 ? job.threads : static_cast<int>(std::thread::hardware_concurrency()));
+  ProgressReporter progress("datagen", "samples", static_cast<std::int64_t>(queue.size()));
+  progress.set_quiet(job.quiet);
+
+  struct ChunkState {
+    std::vector<LabelledSample> samples;
+    std::int64_t remaining{0};
+  };
+  std::map<std::int64_t, ChunkState> chunk_state;
+  for (std::int64_t c : pending) {
+    chunk_state[c].samples.resize(static_cast<std::size_t>(ChunkCount(o, c)));
+    chunk_state[c].remaining = ChunkCount(o, c);
+  }
+  std::mutex mutex;  // guards chunk_state bookkeeping and summary
+  std::atomic<std::size_t> next{0};
+  std::atomic<bool> stop{false};
+  std::exception_ptr failure;
+  const auto begin = std::chrono::steady_clock::now();
+
+  const auto work = [&] {
+    Worker worker;
+    try {
+      while (!stop) {
+        const std::size_t k = next++;
+        if (k >= queue.size()) break;
+        const std::uint64_t index = queue[k];
+        LabelledSample s = LabelSample(o, worker, index);
+        const auto chunk =
+            static_cast<std::int64_t>(index / static_cast<std::uint64_t>(o.chunk_size));
+        std::vector<LabelledSample> finished;
+        {
+          std::lock_guard<std::mutex> lock(mutex);
+          ++summary.samples_generated;
+          summary.trials += o.trials;
+          for (auto code : s.outcome) ++summary.outcomes[code];
+          ChunkState& st = chunk_state[chunk];
+          st.samples[index - static_cast<std::uint64_t>(chunk * o.chunk_size)] = std::move(s);
+          if (--st.remaining == 0) finished = std::move(st.samples);
+        }
+        if (!finished.empty()) {
+          WriteChunk(o, dir, chunk, finished);
+          {
+            DirectoryLock lock(dir);
+            WriteJsonFileAtomic(manifest_path, BuildManifest(o, dir));
+          }
+          std::lock_guard<std::mutex> lock(mutex);
+          ++summary.chunks_generated;
+        }
+        progress.Advance();
+      }
+    } catch (...) {
+      std::lock_guard<std::mutex> lock(mutex);
+      if (!failure) failure = std::current_exception();
+      stop = true;
+    }
+  };
+  std::vector<std::thread> pool;
+  for (int t = 0; t < threads; ++t) pool.emplace_back(work);
+  for (auto& t : pool) t.join();
+  progress.Finish();
+  if (failure) std::rethrow_exception(failure);
+
+  {
+    DirectoryLock lock(dir);
+    summary.manifest = BuildManifest(o, dir);
+    WriteJsonFileAtomic(manifest_path, summary.manifest);
+  }
+  summary.wall_time =
+      std::chrono::duration<double>(std::chrono::steady_clock::now() - begin).count();
+  return summary;
+}
+
+}  // namespace stride::datagen

@@ -1,0 +1,241 @@
+#include "stride/datagen/trot_controller.h"
+
+#include <Eigen/Geometry>
+#include <Eigen/LU>
+#include <algorithm>
+#include <cmath>
+
+#include "stride/core/config.h"
+#include "stride/core/error.h"
+
+namespace stride::datagen {
+namespace {
+
+// The joint angle limits keep this margin so that the PD never pushes a
+// joint onto its stop (rad).
+constexpr double kLimitMargin = 0.02;
+// Largest horizontal distance of a Raibert foot target from its nominal spot,
+// m: keeps a swing target inside the leg's workspace after a hard push.
+constexpr double kMaxStepOffset = 0.22;
+// Largest distance of the stance reference position from the base, m.
+constexpr double kMaxReferenceLag = 0.05;
+
+double SmoothStep(double s) {
+  s = std::clamp(s, 0.0, 1.0);
+  return s * s * (3.0 - 2.0 * s);
+}
+
+void CheckRange(const char* name, double v, double lo, double hi) {
+  if (!(v >= lo && v <= hi))
+    STRIDE_THROW_INPUT("controller." << name << ": expected a number in [" << lo << ", " << hi
+                                     << "], got " << v);
+}
+
+}  // namespace
+
+void TrotController::Options::Read(const Config& c) {
+  c.Read("gait_period", &gait_period, 0.2, 2.0);
+  c.Read("duty_factor", &duty_factor, 0.5, 0.8);
+  c.Read("swing_height", &swing_height, 0.01, 0.3);
+  c.Read("touchdown_depth", &touchdown_depth, 0.0, 0.1);
+  c.Read("raibert_gain", &raibert_gain, 0.0, 0.5);
+  c.Read("stance_kp", &stance_kp, 1e-3, 2000.0);
+  c.Read("stance_kd", &stance_kd, 0.0, 2000.0);
+  c.Read("swing_kp", &swing_kp, 1e-3, 2000.0);
+  c.Read("swing_kd", &swing_kd, 0.0, 2000.0);
+  c.Read("height_gain", &height_gain, 0.0, 50.0);
+  c.Read("attitude_gain", &attitude_gain, 0.0, 50.0);
+  c.RejectUnknownKeys();
+}
+
+void TrotController::Options::Validate() const {
+  CheckRange("gait_period", gait_period, 0.2, 2.0);
+  CheckRange("duty_factor", duty_factor, 0.5, 0.8);
+  CheckRange("swing_height", swing_height, 0.01, 0.3);
+  CheckRange("touchdown_depth", touchdown_depth, 0.0, 0.1);
+  CheckRange("raibert_gain", raibert_gain, 0.0, 0.5);
+  CheckRange("stance_kp", stance_kp, 1e-3, 2000.0);
+  CheckRange("stance_kd", stance_kd, 0.0, 2000.0);
+  CheckRange("swing_kp", swing_kp, 1e-3, 2000.0);
+  CheckRange("swing_kd", swing_kd, 0.0, 2000.0);
+  CheckRange("height_gain", height_gain, 0.0, 50.0);
+  CheckRange("attitude_gain", attitude_gain, 0.0, 50.0);
+}
+
+TrotController::TrotController(const RobotDescription& robot, const Options& options)
+    : robot_(robot),
+      options_(options),
+      legs_{LegKinematics(robot, 0), LegKinematics(robot, 1), LegKinematics(robot, 2),
+            LegKinematics(robot, 3)} {
+  options_.Validate();
+  for (int leg = 0; leg < kLegs; ++leg) {
+    // Diagonal pairs: front-left with hind-right, front-right with hind-left.
+    const LegPlacement& p = robot.legs[leg];
+    phase_offset_[leg] = (p.front() == (p.side() > 0)) ? 0.0 : 0.5;
+    for (int j = 0; j < 3; ++j) {
+      const JointDescription& d = robot.joint(j);
+      torque_limit_[3 * leg + j] = d.torque;
+      velocity_limit_[3 * leg + j] = d.velocity;
+      lower_[3 * leg + j] = d.lower + kLimitMargin;
+      upper_[3 * leg + j] = d.upper - kLimitMargin;
+    }
+  }
+  weight_ = robot.TotalMass() * 9.81;
+  stance_.fill(true);
+}
+
+JointVector TrotController::StandingPose() const noexcept {
+  JointVector q;
+  for (int leg = 0; leg < kLegs; ++leg) {
+    const LegKinematics& k = legs_[leg];
+    const Eigen::Vector3d foot(k.hip_position().x(), k.hip_position().y() + k.hip_offset(),
+                               robot_.foot_radius - robot_.standing_height);
+    Eigen::Vector3d ql;
+    k.Inverse(foot, &ql);
+    q.segment<3>(3 * leg) = ql;
+  }
+  return q.cwiseMax(lower_).cwiseMin(upper_);
+}
+
+void TrotController::Reset(const RobotState& state) noexcept {
+  clock_ = 0.0;
+  stance_.fill(true);
+  reference_ = state.position.head<2>();
+  const Eigen::Matrix3d r = state.orientation.toRotationMatrix();
+  for (int leg = 0; leg < kLegs; ++leg) {
+    const Eigen::Vector3d foot =
+        state.position + r * legs_[leg].Forward(state.q.segment<3>(3 * leg));
+    liftoff_[leg] = touchdown_[leg] = foot;
+  }
+}
+
+JointVector TrotController::Compute(const RobotState& state, const BodyCommand& command, double dt,
+                                    bool walk) noexcept {
+  const Eigen::Matrix3d r = state.orientation.toRotationMatrix();
+  const double yaw = std::atan2(r(1, 0), r(0, 0));
+  const Eigen::Matrix3d heading =
+      Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ()).toRotationMatrix();
+  const Eigen::Matrix3d tilt = heading.transpose() * r;  // roll and pitch only
+  const double roll = std::atan2(tilt(2, 1), tilt(2, 2));
+  const double pitch = -std::asin(std::clamp(tilt(2, 0), -1.0, 1.0));
+
+  std::array<Eigen::Vector3d, kLegs> foot;
+  for (int leg = 0; leg < kLegs; ++leg)
+    foot[leg] = state.position + r * legs_[leg].Forward(state.q.segment<3>(3 * leg));
+
+  // --- Gait schedule.
+  const double period = options_.gait_period, duty = options_.duty_factor;
+  const double stance_time = duty * period;
+  std::array<double, kLegs> swing_phase{};
+  for (int leg = 0; leg < kLegs; ++leg) {
+    bool scheduled_stance = true;
+    if (walk) {
+      const double phi = std::fmod(clock_ / period + phase_offset_[leg], 1.0);
+      scheduled_stance = phi < duty;
+      swing_phase[leg] = scheduled_stance ? 0.0 : (phi - duty) / (1.0 - duty);
+    }
+    if (scheduled_stance) {
+      stance_[leg] = true;
+    } else if (stance_[leg] && swing_phase[leg] < 0.5) {
+      // Lift-off (a leg still in stance past mid-swing touched down early).
+      stance_[leg] = false;
+      liftoff_[leg] = foot[leg];
+    } else if (!stance_[leg] && swing_phase[leg] >= 0.5 && state.foot_contact[leg]) {
+      stance_[leg] = true;  // early touchdown
+    }
+    if (stance_[leg]) touchdown_[leg] = foot[leg];
+  }
+  if (walk) clock_ += dt;
+
+  int stance_count = 0;
+  double ground_feet = 0.0;  // mean foot-centre height of the last footholds
+  for (int leg = 0; leg < kLegs; ++leg) {
+    stance_count += stance_[leg] ? 1 : 0;
+    ground_feet += touchdown_[leg].z() / kLegs;
+  }
+  const double base_z_des = ground_feet - robot_.foot_radius + robot_.standing_height;
+
+  // Desired base motion in the world frame.
+  const Eigen::Vector3d v_cmd_world =
+      heading * Eigen::Vector3d(command.forward, command.lateral, 0.0);
+  const Eigen::Vector3d v_des(v_cmd_world.x(), v_cmd_world.y(),
+                              options_.height_gain * (base_z_des - state.position.z()));
+  const Eigen::Vector3d w_des = heading * Eigen::Vector3d(-options_.attitude_gain * roll,
+                                                          -options_.attitude_gain * pitch, 0.0) +
+                                Eigen::Vector3d(0.0, 0.0, command.yaw_rate);
+  // The reference position runs at the commanded velocity and stays within
+  // kMaxReferenceLag of the base, so a push does not wind it up.
+  reference_ += dt * v_cmd_world.head<2>();
+  const Eigen::Vector2d lag = reference_ - state.position.head<2>();
+  if (lag.norm() > kMaxReferenceLag)
+    reference_ = state.position.head<2>() + lag * (kMaxReferenceLag / lag.norm());
+  const Eigen::Vector3d base_des(reference_.x(), reference_.y(), base_z_des);
+  const Eigen::Vector3d v_heading = heading.transpose() * state.linear_velocity;
+
+  JointVector torque;
+  for (int leg = 0; leg < kLegs; ++leg) {
+    const LegKinematics& k = legs_[leg];
+    const Eigen::Vector3d q = state.q.segment<3>(3 * leg);
+    const Eigen::Vector3d qd = state.qd.segment<3>(3 * leg);
+    const Eigen::Matrix3d jac = k.Jacobian(q);
+    Eigen::Vector3d q_des, qd_des = Eigen::Vector3d::Zero(), tau_ff = Eigen::Vector3d::Zero();
+    double kp, kd;
+    if (stance_[leg]) {
+      // The foot's target is where it would be, in the heading frame, under
+      // a level base at standing height and at the reference position: a
+      // tilt lengthens the legs on the low side and shortens them on the
+      // high side; a drift from the reference pushes back.
+      const Eigen::Vector3d d = foot[leg] - base_des;
+      Eigen::Vector3d target = heading.transpose() * d;
+      target.z() = d.z();
+      k.Inverse(target, &q_des);
+      const Eigen::Vector3d rel = foot[leg] - state.position;
+      const Eigen::Vector3d v_foot_world = -(v_des + w_des.cross(rel));
+      const Eigen::Vector3d v_foot = r.transpose() * v_foot_world;
+      const Eigen::FullPivLU<Eigen::Matrix3d> lu(jac);
+      if (lu.isInvertible()) qd_des = lu.solve(v_foot);
+      const Eigen::Vector3d f_ground(0.0, 0.0, weight_ / std::max(stance_count, 1));
+      tau_ff = -jac.transpose() * (r.transpose() * f_ground);
+      kp = options_.stance_kp;
+      kd = options_.stance_kd;
+    } else {
+      const double s = swing_phase[leg];
+      // Raibert target relative to the base, in the heading frame.
+      const Eigen::Vector2d nominal(k.hip_position().x(), k.hip_position().y() + k.hip_offset());
+      const double turn = 0.5 * command.yaw_rate * stance_time;
+      const Eigen::Vector2d turned = Eigen::Rotation2Dd(turn) * nominal;
+      const Eigen::Vector2d v_cmd(command.forward, command.lateral);
+      Eigen::Vector2d offset = (turned - nominal) + 0.5 * stance_time * v_cmd +
+                               options_.raibert_gain * (v_heading.head<2>() - v_cmd);
+      if (offset.norm() > kMaxStepOffset) offset *= kMaxStepOffset / offset.norm();
+      const Eigen::Vector2d target_xy =
+          state.position.head<2>() + (heading.topLeftCorner<2, 2>() * (nominal + offset));
+      // Lift first, move across high, set down last: a foot crossing an edge
+      // does so near the apex. Vertically: rise to liftoff + swing height in
+      // the first 30 %, hold, descend to touchdown in the last 30 %.
+      const double s_h = SmoothStep((s - 0.15) / 0.6);
+      // Aim a little below the mean foothold: a step up is found early
+      // (contact), a small step down is still reached.
+      const double z_end = ground_feet - options_.touchdown_depth;
+      const double z_apex = std::max(liftoff_[leg].z(), z_end) + options_.swing_height;
+      Eigen::Vector3d p;
+      p.head<2>() = (1.0 - s_h) * liftoff_[leg].head<2>() + s_h * target_xy;
+      p.z() = s < 0.5 ? liftoff_[leg].z() + (z_apex - liftoff_[leg].z()) * SmoothStep(s / 0.3)
+                      : z_end + (z_apex - z_end) * SmoothStep((1.0 - s) / 0.3);
+      k.Inverse(r.transpose() * (p - state.position), &q_des);
+      kp = options_.swing_kp;
+      kd = options_.swing_kd;
+    }
+    for (int j = 0; j < 3; ++j) {
+      const int i = 3 * leg + j;
+      const double qt = std::clamp(q_des[j], lower_[i], upper_[i]);
+      double t = kp * (qt - q[j]) + kd * (qd_des[j] - qd[j]) + tau_ff[j];
+      // A drive at its speed limit cannot drive faster, only brake.
+      if (std::abs(qd[j]) >= velocity_limit_[i] && t * qd[j] > 0.0) t = 0.0;
+      torque[i] = std::clamp(t, -torque_limit_[i], torque_limit_[i]);
+    }
+  }
+  return torque;
+}
+
+}  // namespace stride::datagen

@@ -1,0 +1,312 @@
+#include "stride/datagen/rollout.h"
+
+#include <gtest/gtest.h>
+#include <sys/wait.h>
+
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <fstream>
+#include <sstream>
+#include <string>
+
+#include "stride/core/config.h"
+#include "stride/core/error.h"
+#include "stride/datagen/acceptance.h"
+#include "stride/terrain/map_io.h"
+#include "test_robot.h"
+
+namespace stride::datagen {
+namespace {
+
+using testing::DefaultRobot;
+
+RolloutOptions NoPushes() {
+  RolloutOptions o;
+  o.pushes.enabled = false;
+  return o;
+}
+
+TEST(Rollout, WalksToAGoalHalfAMetreAheadOnFlatGround) {
+  const terrain::HeightMap map = FlatTestMap();
+  RolloutRunner runner(map, DefaultRobot(), NoPushes());
+  const RolloutResult r = runner.Run({0, 0, 0}, {0.5, 0, 0}, 3, RandomStream(1));
+  ASSERT_EQ(r.trials.size(), 3u);
+  for (const TrialResult& t : r.trials) {
+    EXPECT_EQ(t.outcome, TrialOutcome::kSuccess);
+    EXPECT_GT(t.time, 0.5);
+    EXPECT_LT(t.time, 3.0);
+    EXPECT_GT(t.energy, 10.0);
+    EXPECT_GE(t.friction, 0.6 * DefaultRobot().foot_friction);
+    EXPECT_LE(t.friction, 1.25 * DefaultRobot().foot_friction);
+    EXPECT_EQ(t.pushes, 0);
+  }
+  // Friction is drawn per trial.
+  EXPECT_NE(r.trials[0].friction, r.trials[1].friction);
+  EXPECT_NE(r.trials[1].friction, r.trials[2].friction);
+  EXPECT_EQ(r.labels.n_success, 3);
+  EXPECT_EQ(r.labels.risk, 0.0);
+  EXPECT_GT(r.steps, 0);
+  EXPECT_NEAR(r.sim_time, r.steps * runner.simulation().time_step(), 1e-9);
+}
+
+TEST(Rollout, SameSeedSameBytesOtherSeedOtherTrajectories) {
+  const terrain::HeightMap map = FlatTestMap();
+  RolloutOptions o;  // with pushes
+  RolloutRunner a(map, DefaultRobot(), o);
+  const RolloutResult r1 = a.Run({0, 0, 0}, {0.5, 0.1, 0.3}, 3, RandomStream(5));
+  // Again on the same (reused) world, and on a fresh one.
+  const RolloutResult r2 = a.Run({0, 0, 0}, {0.5, 0.1, 0.3}, 3, RandomStream(5));
+  RolloutRunner b(map, DefaultRobot(), o);
+  const RolloutResult r3 = b.Run({0, 0, 0}, {0.5, 0.1, 0.3}, 3, RandomStream(5));
+  for (const RolloutResult* r : {&r2, &r3})
+    for (std::size_t k = 0; k < 3; ++k) {
+      EXPECT_EQ(r->trials[k].outcome, r1.trials[k].outcome);
+      EXPECT_EQ(r->trials[k].time, r1.trials[k].time);
+      EXPECT_EQ(r->trials[k].energy, r1.trials[k].energy);
+      EXPECT_EQ(r->trials[k].steps, r1.trials[k].steps);
+    }
+  const RolloutResult other = a.Run({0, 0, 0}, {0.5, 0.1, 0.3}, 3, RandomStream(6));
+  bool differs = false;
+  for (std::size_t k = 0; k < 3; ++k) differs |= other.trials[k].energy != r1.trials[k].energy;
+  EXPECT_TRUE(differs);
+}
+
+TEST(Rollout, CrossesMildRoughGround) {
+  const terrain::HeightMap map = RoughTestMap();
+  RolloutRunner runner(map, DefaultRobot(), NoPushes());
+  const RolloutResult r = runner.Run({0, 0, 0}, {1.0, 0.2, 0.5}, 2, RandomStream(8));
+  EXPECT_EQ(r.labels.n_success, 2);
+}
+
+TEST(Rollout, ClimbsALowStepAndAGentleSlope) {
+  const terrain::HeightMap step = StepTestMap(0.1);
+  RolloutRunner on_step(step, DefaultRobot(), NoPushes());
+  EXPECT_EQ(on_step.Run({0, 0, 0}, {1.0, 0, 0}, 1, RandomStream(2)).labels.n_success, 1);
+  const terrain::HeightMap slope = SlopeTestMap(10.0);
+  RolloutRunner on_slope(slope, DefaultRobot(), NoPushes());
+  EXPECT_EQ(on_slope.Run({0, 0, 0}, {0.5, 0, 0}, 1, RandomStream(2)).labels.n_success, 1);
+}
+
+TEST(Rollout, SteepSlopeAndHighStepFail) {
+  const terrain::HeightMap steep = SlopeTestMap(40.0);
+  RolloutRunner on_slope(steep, DefaultRobot(), NoPushes());
+  const RolloutResult s = on_slope.Run({0, 0, 0}, {0.5, 0, 0}, 2, RandomStream(2));
+  EXPECT_EQ(s.labels.n_success, 0);
+  const terrain::HeightMap wall = StepTestMap(0.35);
+  RolloutRunner at_step(wall, DefaultRobot(), NoPushes());
+  const RolloutResult w = at_step.Run({0, 0, 0}, {1.0, 0, 0}, 2, RandomStream(2));
+  EXPECT_EQ(w.labels.n_success, 0);
+  EXPECT_EQ(w.labels.risk, 1.0);
+  EXPECT_TRUE(std::isnan(w.labels.time));
+}
+
+TEST(Rollout, ViolentPushesKnockTheRobotOver) {
+  const terrain::HeightMap map = FlatTestMap();
+  RolloutOptions o;
+  o.pushes.rate = {20.0, 20.0};
+  o.pushes.force = {1500.0, 1500.0};
+  o.pushes.duration = {0.2, 0.2};
+  RolloutRunner runner(map, DefaultRobot(), o);
+  const RolloutResult r = runner.Run({0, 0, 0}, {0.5, 0, 0}, 2, RandomStream(3));
+  for (const TrialResult& t : r.trials) {
+    EXPECT_EQ(t.outcome, TrialOutcome::kFall);
+    EXPECT_GE(t.pushes, 1);
+    // A fallen robot ends its trial at once.
+    EXPECT_LT(t.time, 2.0);
+  }
+}
+
+TEST(Rollout, TimeAndEnergyGrowWithDistance) {
+  const terrain::HeightMap map = FlatTestMap();
+  RolloutRunner runner(map, DefaultRobot(), NoPushes());
+  const Labels near = runner.Run({0, 0, 0}, {0.2, 0, 0}, 1, RandomStream(4)).labels;
+  const Labels far = runner.Run({0, 0, 0}, {0.8, 0, 0}, 1, RandomStream(4)).labels;
+  EXPECT_LT(near.time, far.time);
+  EXPECT_LT(near.energy, far.energy);
+}
+
+TEST(Rollout, TimeLimitGrowsWithDistanceAndTurn) {
+  const terrain::HeightMap map = FlatTestMap();
+  const RolloutRunner runner(map, DefaultRobot(), {});
+  const RobotDescription& r = DefaultRobot();
+  const RolloutOptions::Trial t;
+  EXPECT_NEAR(runner.TimeLimit({0, 0, 0}, {1.0, 0, M_PI / 2}),
+              t.time_limit_base + 1.0 / (t.time_limit_speed_fraction * r.max_speed) +
+                  (M_PI / 2) / (t.time_limit_speed_fraction * r.max_yaw_rate),
+              1e-9);
+  // The turn is the short way round.
+  EXPECT_NEAR(runner.TimeLimit({0, 0, 3.0}, {0, 0, -3.0}),
+              runner.TimeLimit({0, 0, 0}, {0, 0, 2 * M_PI - 6.0}), 1e-9);
+}
+
+TEST(Rollout, LabelsAverageOverSuccesses) {
+  std::vector<TrialResult> trials(4);
+  trials[0].outcome = TrialOutcome::kSuccess, trials[0].time = 1.0, trials[0].energy = 10.0;
+  trials[1].outcome = TrialOutcome::kFall, trials[1].time = 0.2, trials[1].energy = 99.0;
+  trials[2].outcome = TrialOutcome::kSuccess, trials[2].time = 2.0, trials[2].energy = 30.0;
+  trials[3].outcome = TrialOutcome::kStuck;
+  const Labels l = ComputeLabels(trials);
+  EXPECT_EQ(l.n_success, 2);
+  EXPECT_DOUBLE_EQ(l.time, 1.5);
+  EXPECT_DOUBLE_EQ(l.energy, 20.0);
+  EXPECT_DOUBLE_EQ(l.risk, 0.5);
+  trials[0].outcome = trials[2].outcome = TrialOutcome::kTimeout;
+  const Labels none = ComputeLabels(trials);
+  EXPECT_TRUE(std::isnan(none.time));
+  EXPECT_TRUE(std::isnan(none.energy));
+  EXPECT_EQ(none.risk, 1.0);
+  EXPECT_STREQ(OutcomeName(TrialOutcome::kStuck), "stuck");
+}
+
+TEST(Rollout, BadPosesAreInputErrors) {
+  terrain::HeightMap map = FlatTestMap();
+  // A 0.45 m block at (1, 1): under the standing base (bottom at 0.4 m).
+  for (int i = 0; i < map.rows(); ++i)
+    for (int j = 0; j < map.cols(); ++j)
+      if ((map.CellCenter({i, j}) - Eigen::Vector2d(1.0, 1.0)).norm() < 0.1)
+        map.elevation()(i, j) = 0.45f;
+  const RolloutRunner runner(map, DefaultRobot(), {});
+  EXPECT_NO_THROW(runner.CheckPoses({0, 0, 0}, {0.5, 0, 0}));
+  EXPECT_THROW(runner.CheckPoses({9, 0, 0}, {0.5, 0, 0}), InputError);    // start off the map
+  EXPECT_THROW(runner.CheckPoses({0, 0, 0}, {0.5, -9, 0}), InputError);   // goal off the map
+  EXPECT_THROW(runner.CheckPoses({-1.45, 0, 0}, {0, 0, 0}), InputError);  // body over the border
+  try {
+    runner.CheckPoses({1.1, 1.0, 0.0}, {0, 0, 0});
+    FAIL() << "start inside an obstacle accepted";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("obstacle"), std::string::npos) << e.what();
+  }
+  map.elevation()(50, 40) = std::nanf("");
+  const RolloutRunner unknown(map, DefaultRobot(), {});
+  EXPECT_THROW(unknown.CheckPoses({0, 0, 0}, map.CellCenter({50, 40}).x() > 0
+                                                 ? Pose2{map.CellCenter({50, 40}).x(),
+                                                         map.CellCenter({50, 40}).y(), 0}
+                                                 : Pose2{}),
+               InputError);
+}
+
+TEST(Rollout, ConfigFileHoldsTheDefaultsAndRejectsTypos) {
+  const RolloutOptions file =
+      RolloutOptions::LoadFile(std::string(STRIDE_SOURCE_DIR) + "/configs/rollout.yaml");
+  const RolloutOptions defaults;
+  EXPECT_EQ(file.simulation.time_step, defaults.simulation.time_step);
+  EXPECT_EQ(file.simulation.shank_colliders, defaults.simulation.shank_colliders);
+  EXPECT_EQ(file.controller.gait_period, defaults.controller.gait_period);
+  EXPECT_EQ(file.controller.swing_height, defaults.controller.swing_height);
+  EXPECT_EQ(file.controller.stance_kp, defaults.controller.stance_kp);
+  EXPECT_EQ(file.command.position_gain, defaults.command.position_gain);
+  EXPECT_EQ(file.trial.position_tolerance, defaults.trial.position_tolerance);
+  EXPECT_EQ(file.trial.friction_scale, defaults.trial.friction_scale);
+  EXPECT_EQ(file.pushes.force, defaults.pushes.force);
+  EXPECT_EQ(file.pushes.rate, defaults.pushes.rate);
+  EXPECT_EQ(file.pushes.duration, defaults.pushes.duration);
+  EXPECT_NO_THROW(defaults.Validate());
+  EXPECT_THROW(RolloutOptions::FromConfig(Config::FromString("trial: {stuck_tme: 2}", "r.yaml")),
+               InputError);
+  try {
+    RolloutOptions::FromConfig(Config::FromString("pushes: {force: [300, 100]}", "r.yaml"));
+    FAIL() << "reversed range accepted";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("pushes.force"), std::string::npos) << e.what();
+  }
+}
+
+TEST(Acceptance, ChecksJudgeTheTable) {
+  std::vector<AcceptanceRow> rows;
+  for (const AcceptanceCase& c : AcceptanceCases()) {
+    AcceptanceRow r;
+    r.name = c.name;
+    r.trials = 40;
+    r.success_rate = 1.0;
+    r.labels.risk = 0.0;
+    r.labels.time = 1.0;
+    r.labels.energy = 100.0;
+    rows.push_back(r);
+  }
+  const auto set = [&](const std::string& name, double success, double time, double energy) {
+    for (AcceptanceRow& r : rows)
+      if (r.name == name)
+        r.success_rate = success, r.labels.risk = 1 - success, r.labels.time = time,
+        r.labels.energy = energy;
+  };
+  set("flat_0.5_pushes", 0.8, 1.2, 120);
+  set("slope_10_up", 0.9, 1.1, 130);
+  set("slope_40_up", 0.0, NAN, NAN);
+  set("step_0.35", 0.0, NAN, NAN);
+  set("step_0.20", 0.5, 2, 300);
+  set("step_0.30", 0.1, 2, 300);
+  set("flat_0.2", 1, 0.5, 50);
+  set("flat_0.4", 1, 0.9, 90);
+  set("flat_0.6", 1, 1.2, 130);
+  for (const AcceptanceCheck& c : CheckAcceptance(rows))
+    EXPECT_TRUE(c.passed) << c.requirement << ": " << c.measured;
+  set("step_0.30", 0.9, 2, 300);  // risk falls from 0.5 to 0.1: beyond noise at K = 40
+  set("flat_0.6", 1, 0.8, 130);
+  int failed = 0;
+  for (const AcceptanceCheck& c : CheckAcceptance(rows)) failed += !c.passed;
+  EXPECT_EQ(failed, 2);
+}
+
+// The command line: --json output, determinism and exit codes.
+std::string RunStride(const std::string& args, int* code) {
+  const std::string out = std::string(STRIDE_BINARY_DIR) + "/rollout_cli_test.out";
+  *code = std::system((std::string(STRIDE_EXE) + " " + args + " > " + out + " 2>&1").c_str());
+  std::ifstream in(out);
+  std::stringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+TEST(RolloutCommand, JsonIsDeterministicAndBadInputExitsWithTwo) {
+  const std::string map = std::string(STRIDE_BINARY_DIR) + "/rollout_cli_test_map.npz";
+  terrain::SaveHeightMap(FlatTestMap(), map);
+  const std::string robot = testing::DefaultRobotPath();
+  const std::string base = "rollout --robot " + robot + " --map " + map +
+                           " --start 0,0,0 --goal 0.4,0,0 --trials 2 --json";
+  int code = -1;
+  const std::string a = RunStride(base + " --seed 3", &code);
+  ASSERT_EQ(code, 0) << a;
+  EXPECT_NE(a.find("\"trials\":[{"), std::string::npos) << a;
+  EXPECT_NE(a.find("\"outcome\":\""), std::string::npos) << a;
+  EXPECT_NE(a.find("\"labels\":{"), std::string::npos) << a;
+  EXPECT_NE(a.find("\"real_time_factor\""), std::string::npos) << a;
+  const std::string b = RunStride(base + " --seed 3", &code);
+  // Identical apart from the wall-clock fields.
+  const auto labels = [](const std::string& s) { return s.substr(0, s.find("\"sim\"")); };
+  EXPECT_EQ(labels(a), labels(b));
+  EXPECT_NE(labels(a), labels(RunStride(base + " --seed 4", &code)));
+  const std::string png = std::string(STRIDE_BINARY_DIR) + "/rollout_cli_test_paths.png";
+  std::remove(png.c_str());
+  RunStride(base + " --seed 3 --no-pushes --png " + png, &code);
+  EXPECT_EQ(code, 0);
+  std::ifstream picture(png, std::ios::binary);
+  char magic[4] = {};
+  picture.read(magic, 4);
+  EXPECT_EQ(std::string(magic + 1, 3), "PNG");
+
+  const auto exit_code = [](int status) { return WIFEXITED(status) ? WEXITSTATUS(status) : -1; };
+  std::string msg = RunStride(
+      "rollout --robot " + robot + " --map " + map + " --start 9,0,0 --goal 0.4,0,0", &code);
+  EXPECT_EQ(exit_code(code), 2) << msg;
+  EXPECT_NE(msg.find("start"), std::string::npos) << msg;
+  msg = RunStride("rollout --robot " + robot + " --map " + map + " --start 0,0,0 --goal 0.4,9,0",
+                  &code);
+  EXPECT_EQ(exit_code(code), 2) << msg;
+  EXPECT_NE(msg.find("goal"), std::string::npos) << msg;
+  // A robot file with reversed joint limits.
+  std::ifstream in(robot);
+  std::stringstream text;
+  text << in.rdbuf();
+  std::string bad = text.str();
+  bad.replace(bad.find("lower: -1.6, upper: 1.6"), 23, "lower: 1.6, upper: -1.6");
+  const std::string bad_robot = std::string(STRIDE_BINARY_DIR) + "/rollout_cli_bad_robot.yaml";
+  std::ofstream(bad_robot) << bad;
+  msg = RunStride(
+      "rollout --robot " + bad_robot + " --map " + map + " --start 0,0,0 --goal 0.4,0,0", &code);
+  EXPECT_EQ(exit_code(code), 2) << msg;
+  EXPECT_NE(msg.find("leg.joints.hfe"), std::string::npos) << msg;
+}
+
+}  // namespace
+}  // namespace stride::datagen
