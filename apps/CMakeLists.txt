@@ -7,11 +7,17 @@ add_executable(stride
   map_command.cc
   rollout_command.cc
   datagen_command.cc
+  infer_command.cc
+  plan_command.cc
   ${PROJECT_SOURCE_DIR}/bench/rollout_bench.cc
   ${PROJECT_SOURCE_DIR}/bench/datagen_bench.cc
+  ${PROJECT_SOURCE_DIR}/bench/plan_bench.cc
 )
 target_link_libraries(stride PRIVATE
-  stride::core stride::terrain stride::datagen
+  stride::core stride::terrain stride::datagen stride::inference stride::planner
   stride::opencv_core stride::opencv_imgproc
   CLI11::CLI11 nlohmann_json::nlohmann_json)
 
+# stride bench infer runs the PyTorch peer through Debian's Python.
+set_source_files_properties(infer_command.cc PROPERTIES COMPILE_DEFINITIONS
+  "STRIDE_PYTHON_DEFAULT=\"${STRIDE_PYTHON}\";STRIDE_SOURCE_DEFAULT=\"${PROJECT_SOURCE_DIR}\"")

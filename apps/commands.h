@@ -21,6 +21,12 @@ void RegisterMapCommand(CLI::App& root);
 /// `stride datagen ...`, `stride dataset info ...`, `stride bench datagen`
 void RegisterDatagenCommands(CLI::App& root);
 
+/// `stride plan ...`, `stride bench plan`
+void RegisterPlanCommand(CLI::App& root);
+
+/// `stride infer ...` and `stride bench infer ...`
+void RegisterInferCommands(CLI::App& root);
+
 /// `stride rollout ...` and `stride bench rollout`
 void RegisterRolloutCommands(CLI::App& root);
 

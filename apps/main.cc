@@ -20,6 +20,8 @@ int main(int argc, char** argv) {
   stride::app::RegisterMapCommand(app);
   stride::app::RegisterRolloutCommands(app);
   stride::app::RegisterDatagenCommands(app);
+  stride::app::RegisterInferCommands(app);
+  stride::app::RegisterPlanCommand(app);
 
   try {
     app.parse(argc, argv);

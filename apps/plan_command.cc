@@ -1,0 +1,159 @@
+// `stride plan`: one planning query with the learned motion cost.
+
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <opencv2/core.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include "../bench/plan_bench.h"
+#include "commands.h"
+#include "stride/core/error.h"
+#include "stride/core/robot.h"
+#include "stride/datagen/dataset_files.h"
+#include "stride/inference/cost_model.h"
+#include "stride/planner/planner.h"
+#include "stride/terrain/map_io.h"
+#include "stride/terrain/render.h"
+
+namespace stride::app {
+namespace {
+
+struct PlanArgs {
+  std::string weights, map, start, goal, config, out, png, robot{"configs/robots/anymal_c.yaml"};
+  std::string exploration;
+  std::int64_t seed{-1};
+  int threads{0};
+  bool shortest{false};
+};
+
+void DrawPlan(const terrain::HeightMap& map, const planner::PlanResult& r, const std::string& path,
+              const std::string& title) {
+  terrain::HeightMap shown = map;
+  shown.SetLayer("steppable", r.foothold);  // hatch what is not a foothold
+  terrain::RenderOptions o;
+  o.scale = std::max(2, 800 / std::max(map.rows(), map.cols()));
+  o.title = title;
+  cv::Mat im = terrain::RenderHeightMap(shown, o);
+  const auto px = [&](const Eigen::Vector3d& p) {
+    const Eigen::Vector2d q = terrain::MapToPixel(shown, o, p.head<2>());
+    return cv::Point(static_cast<int>(q.x()), static_cast<int>(q.y()));
+  };
+  // Graph: each undirected pair once, coloured by the larger risk (green 0 -> red 1).
+  for (std::size_t e = 0; e + 1 < r.graph_edges.size(); e += 2) {
+    const float risk = std::max(r.graph_risk[e], r.graph_risk[e + 1]);
+    const cv::Scalar colour(40, 255 * (1 - risk), 255 * risk);
+    cv::line(im, px(r.vertices[r.graph_edges[e][0]]), px(r.vertices[r.graph_edges[e][1]]), colour, 1, cv::LINE_AA);
+  }
+  for (std::size_t k = 0; k + 1 < r.path.size(); ++k)
+    cv::line(im, px(r.path[k].position), px(r.path[k + 1].position), cv::Scalar(255, 255, 255), 4, cv::LINE_AA);
+  for (std::size_t k = 0; k + 1 < r.path.size(); ++k)
+    cv::line(im, px(r.path[k].position), px(r.path[k + 1].position), cv::Scalar(200, 60, 20), 2, cv::LINE_AA);
+  for (const auto& p : r.path) {
+    const cv::Point c = px(p.position);
+    const cv::Point h(c.x + static_cast<int>(10 * std::cos(p.yaw)), c.y - static_cast<int>(10 * std::sin(p.yaw)));
+    cv::arrowedLine(im, c, h, cv::Scalar(200, 60, 20), 2, cv::LINE_AA, 0, 0.4);
+  }
+  terrain::WritePng(path, im);
+}
+
+planner::Pose2D ToPose(const std::array<double, 3>& p) { return {p[0], p[1], p[2]}; }
+
+void Run(const PlanArgs& a) {
+  const terrain::HeightMap map = terrain::LoadHeightMap(a.map);
+  const RobotDescription robot = LoadRobot(a.robot);
+  planner::PlannerOptions options = a.config.empty() ? planner::PlannerOptions{} : planner::PlannerOptions::LoadFile(a.config);
+  if (a.seed >= 0) options.sampling.seed = static_cast<std::uint64_t>(a.seed);
+  const planner::Pose2D start = ToPose(ParsePose(a.start, "--start"));
+  std::vector<planner::Pose2D> goals;
+  if (!a.exploration.empty()) {
+    const nlohmann::json poses = datagen::ReadJsonFile(a.exploration);
+    if (!poses.is_array() || poses.empty())
+      STRIDE_THROW_INPUT(a.exploration << ": expected a JSON list of [x, y, yaw] poses");
+    for (const auto& p : poses) {
+      if (!p.is_array() || p.size() != 3 || !p[0].is_number() || !p[1].is_number() || !p[2].is_number())
+        STRIDE_THROW_INPUT(a.exploration << ": every pose must be [x, y, yaw], got " << p.dump());
+      goals.push_back({p[0].get<double>(), p[1].get<double>(), p[2].get<double>()});
+    }
+  } else {
+    if (a.goal.empty()) STRIDE_THROW_INPUT("--goal is required (or --exploration-path FILE)");
+    goals.push_back(ToPose(ParsePose(a.goal, "--goal")));
+  }
+  if (!a.shortest && a.weights.empty()) STRIDE_THROW_INPUT("--weights is required (or --shortest for the no-cost baseline)");
+  std::unique_ptr<planner::MotionCost> cost;
+  double time_max = 1.0, energy_max = 1.0;
+  if (a.shortest) {
+    cost = std::make_unique<planner::ShortestPathCost>(robot.max_speed, robot.max_yaw_rate, 10.0);
+    time_max = 10.0;
+  } else {
+    auto learned = std::make_unique<planner::LearnedMotionCost>(a.weights, a.threads > 0 ? a.threads : 2);
+    time_max = learned->model().info().time_max;
+    energy_max = learned->model().info().energy_max;
+    cost = std::move(learned);
+  }
+  planner::Planner planner(robot, *cost, options);
+  int reached = 0;
+  const planner::PlanResult r = planner.PlanToFarthest(map, start, goals, &reached);
+
+  nlohmann::json path = nlohmann::json::array(), edges = nlohmann::json::array();
+  for (const auto& p : r.path)
+    path.push_back({{"x", p.position.x()}, {"y", p.position.y()}, {"z", p.position.z()}, {"roll", p.roll},
+                    {"pitch", p.pitch}, {"yaw", p.yaw}});
+  for (const auto& e : r.edges)
+    edges.push_back({{"time", e.time * time_max}, {"energy", e.energy * energy_max}, {"risk", e.risk}, {"cost", e.cost},
+                     {"time_normalized", e.time}, {"energy_normalized", e.energy}});
+  const auto& s = r.stats;
+  nlohmann::json out = {{"status", planner::PlanStatusName(r.status)},
+                        {"path", path},
+                        {"edges", edges},
+                        {"cost", r.cost},
+                        {"cost_before_refinement", r.cost_before_refinement},
+                        {"max_risk", r.max_risk},
+                        {"stats",
+                         {{"vertices", s.vertices}, {"edges", s.edges}, {"pruned", s.pruned}, {"samples", s.samples},
+                          {"processing_s", s.processing_s}, {"sampling_s", s.sampling_s}, {"cost_query_s", s.cost_query_s},
+                          {"search_s", s.search_s}, {"refine_s", s.refine_s}, {"total_s", s.total_s}}}};
+  if (!a.exploration.empty()) out["reached"] = reached;
+  if (!a.out.empty()) {
+    std::ofstream f(a.out);
+    if (!f) STRIDE_THROW_INPUT(a.out << ": cannot write");
+    f << out.dump(1) << "\n";
+    if (!f) STRIDE_THROW_INPUT(a.out << ": write failed");
+  }
+  if (!a.png.empty()) {
+    char title[160];
+    std::snprintf(title, sizeof(title), "%s: %s, cost %.3f, max risk %.2f, %d vertices, %lld edges (%lld pruned)",
+                  a.map.c_str(), planner::PlanStatusName(r.status), r.cost, r.max_risk, s.vertices,
+                  static_cast<long long>(s.edges), static_cast<long long>(s.pruned));
+    DrawPlan(map, r, a.png, title);
+  }
+  std::printf("%s: %zu poses, cost %.3f (%.3f before refinement), max risk %.2f; %d vertices, %lld edges, %lld pruned; "
+              "%.3f s (processing %.3f, sampling %.3f, cost query %.3f, search %.3f, refinement %.3f)\n",
+              planner::PlanStatusName(r.status), r.path.size(), r.cost, r.cost_before_refinement, r.max_risk, s.vertices,
+              static_cast<long long>(s.edges), static_cast<long long>(s.pruned), s.total_s, s.processing_s, s.sampling_s,
+              s.cost_query_s, s.search_s, s.refine_s);
+}
+
+}  // namespace
+
+void RegisterPlanCommand(CLI::App& root) {
+  auto a = std::make_shared<PlanArgs>();
+  CLI::App* cmd = root.add_subcommand("plan", "Plan a path with the learned motion cost (one query)");
+  cmd->add_option("--weights", a->weights, "Cost network weights (.safetensors)");
+  cmd->add_option("--map", a->map, "Height map (.npz)")->required();
+  cmd->add_option("--start", a->start, "Start pose x,y,yaw (map frame, m and rad)")->required();
+  cmd->add_option("--goal", a->goal, "Goal pose x,y,yaw");
+  cmd->add_option("--exploration-path", a->exploration, "Instead of --goal: a JSON list of [x, y, yaw]; plan to the farthest reachable");
+  cmd->add_option("--config", a->config, "Planner config (YAML, a 'planner' section; default: built-in = configs/planner.yaml)");
+  cmd->add_option("--robot", a->robot, "Robot file (reachability boxes, stance height)")->capture_default_str();
+  cmd->add_option("--out", a->out, "Write the result as JSON (path.json)");
+  cmd->add_option("--png", a->png, "Draw map, foothold layer, graph coloured by risk and the path");
+  cmd->add_option("--seed", a->seed, "Sampling seed (overrides the config)");
+  cmd->add_option("--threads", a->threads, "Threads of the cost query (default 2)");
+  cmd->add_flag("--shortest", a->shortest, "No motion cost: the shortest valid path (the paper's baseline)");
+  cmd->callback([a] { Run(*a); });
+
+  RegisterPlanBench(root);
+}
+
+}  // namespace stride::app

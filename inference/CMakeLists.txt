@@ -1,0 +1,33 @@
+# stride::inference: tensors, layers, safetensors reader, model graph, CostModel.
+# Depends on Eigen (and core's error types) only, so a robot can embed it.
+#
+# Portable by default: the compute kernels are compiled three times, for the
+# build's baseline ISA, for x86-64 AVX2+FMA and for AVX-512F, and chosen at
+# run time (STRIDE_INFERENCE_ISA=generic|avx2|avx512 forces one).
+
+find_package(Threads REQUIRED)
+
+add_library(stride_inference
+  src/safetensors.cc
+  src/arch.cc
+  src/kernels_generic.cc
+  src/kernel_dispatch.cc
+  src/cost_model.cc
+)
+add_library(stride::inference ALIAS stride_inference)
+target_include_directories(stride_inference PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(stride_inference
+  PUBLIC stride::core Eigen3::Eigen
+  PRIVATE nlohmann_json::nlohmann_json Threads::Threads)
+
+# Fused multiply-add contraction is wanted in the kernels (vector extensions).
+set_source_files_properties(src/kernels_generic.cc PROPERTIES COMPILE_OPTIONS "-ffp-contract=fast")
+
+if(CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64|amd64")
+  target_sources(stride_inference PRIVATE src/kernels_avx2.cc src/kernels_avx512.cc)
+  target_compile_definitions(stride_inference PRIVATE STRIDE_INFERENCE_X86=1)
+  set_source_files_properties(src/kernels_avx2.cc PROPERTIES
+    COMPILE_OPTIONS "-mavx2;-mfma;-ffp-contract=fast")
+  set_source_files_properties(src/kernels_avx512.cc PROPERTIES
+    COMPILE_OPTIONS "-mavx512f;-mavx2;-mfma;-ffp-contract=fast")
+endif()

@@ -1,0 +1,167 @@
+#pragma once
+
+// CostModel: the learned motion cost (DESIGN.md, "Cost network"), served
+// from a safetensors weights file whose metadata holds the layer graph.
+//
+// Two entry points:
+//  - the map pass: the CNN once over a whole height map, fully
+//    convolutionally, giving a FeatureMap;
+//  - the edge head: for a batch of edges (start x, y, yaw, goal x, y, yaw in
+//    the map frame) the feature at the start plus 10 motion features ->
+//    time (s), energy (J) and risk in [0, 1].
+//
+// Feature window (the contract with datagen's patches): feature (u, v) of a
+// map pass is exactly the CNN applied to the window of `patch_size` x
+// `patch_size` cells whose first cell is (offset + stride * u, offset +
+// stride * v) of the map (offset is 0 for unpadded networks). A start at map
+// position (x, y) uses the feature whose window centre is nearest to the
+// start's cell i = floor((x - origin.x) / resolution + 1/2), ties towards the
+// lower index:  u = ceil((i - offset - (patch_size - 1) / 2) / stride - 1/2)
+// (likewise v from y), clamped to the feature grid. FeatureIndex() computes
+// it; it is the rule of terrain's FeatureWindowAt (datagen's patches).
+//
+// Thread safety: a loaded CostModel is immutable; any number of threads may
+// call its const methods at once (each with its own Workspace, or none).
+
+#include <cstdint>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "stride/inference/safetensors.h"
+
+namespace stride::inference {
+
+/// A height map as the map pass sees it: row-major float32, rows along +x,
+/// cell (i, j) centred at (origin_x + i * resolution, origin_y + j * resolution).
+struct MapView {
+  const float* heights{nullptr};
+  int rows{0};
+  int cols{0};
+  double resolution{0.0};  ///< m per cell; must match the model's
+  double origin_x{0.0};    ///< m
+  double origin_y{0.0};    ///< m
+};
+
+/// The output of a map pass: `channels` planes of rows x cols features, plus
+/// the geometry that maps a start position to its feature.
+struct FeatureMap {
+  int channels{0};
+  int rows{0};
+  int cols{0};
+  std::vector<float> values;  ///< [channels][rows][cols]
+  double resolution{0.0};     ///< of the input map, m
+  double origin_x{0.0};
+  double origin_y{0.0};
+  int stride{1};  ///< input cells per feature
+  int offset{0};  ///< first input cell of feature 0's window
+  int window{1};  ///< receptive field (patch size), cells
+  float At(int c, int u, int v) const {
+    return values[(static_cast<std::size_t>(c) * rows + u) * cols + v];
+  }
+};
+
+/// What a weights file declares (stride.input, stride.normalization, ...).
+struct ModelInfo {
+  std::string arch;        ///< architecture name ("artplanner", ...)
+  double resolution{0.0};  ///< m per cell the network was trained at
+  int patch_size{0};       ///< receptive field, cells
+  int feature_stride{1};
+  std::string heights;     ///< input convention: "raw" or "relative"
+  double time_max{1.0};    ///< s: time = network output * time_max
+  double energy_max{1.0};  ///< J
+  int feature_channels{0};
+  std::int64_t parameters{0};   ///< stored float parameters (BatchNorm included)
+  std::string isa;              ///< kernels in use: generic, avx2 or avx512
+  double check_max_error{0.0};  ///< max abs error of the load-time reference check
+};
+
+/// Reusable scratch memory of one caller; with one per thread, repeated
+/// queries allocate nothing once it has grown to the largest map and batch.
+class Workspace {
+ public:
+  Workspace();
+  ~Workspace();
+  Workspace(Workspace&&) noexcept;
+  Workspace& operator=(Workspace&&) noexcept;
+  struct Impl;
+  Impl& impl() { return *impl_; }
+
+ private:
+  std::unique_ptr<Impl> impl_;
+};
+
+class CostModel {
+ public:
+  struct Options {
+    /// Threads used by one call (map pass and edge head). 1..256; more threads
+    /// than cores only adds overhead.
+    int num_threads{1};
+    /// Kernel instruction set: "" (STRIDE_INFERENCE_ISA if set, else the widest
+    /// this CPU has), "generic", "avx2" or "avx512". Forcing one is for tests.
+    std::string isa;
+    /// Run large stride-1 kernels (9x9 and up, e.g. ArtPlanner's 15x15) as
+    /// tiled FFT convolutions: ~9x fewer operations, same results within
+    /// float rounding. Decided at load (WithOptions keeps the loaded choice).
+    bool fft_convolution{true};
+    /// Check the stored reference input/output at load (a mismatch is an
+    /// error). Off only for tools that inspect broken files.
+    bool verify_reference{true};
+    /// @throws InputError naming the bad field.
+    void Validate() const;
+  };
+
+  /// Loads a weights file. @throws InputError naming the file and what is
+  /// wrong: malformed safetensors, missing/invalid metadata, unknown layer,
+  /// missing, unused or mis-shaped tensor, reference-check mismatch.
+  static CostModel Load(const std::string& path, const Options& options);
+  static CostModel Load(const std::string& path) { return Load(path, Options{}); }
+  /// Same from an already parsed file; `what` names it in messages.
+  static CostModel FromFile(const SafetensorsFile& file, const std::string& what,
+                            const Options& options);
+
+  const ModelInfo& info() const;
+
+  /// The map pass. @throws InputError if the map is smaller than the patch,
+  /// holds NaN/inf (inpaint first), or its resolution differs from the model's.
+  FeatureMap ComputeFeatures(const MapView& map, Workspace* workspace = nullptr) const;
+  /// Same into `features`, reusing its memory (no allocation once it and the
+  /// workspace have grown to the map's size).
+  void ComputeFeatures(const MapView& map, FeatureMap* features, Workspace* workspace) const;
+
+  /// The CNN on one patch_size x patch_size patch (row-major): its feature.
+  std::vector<float> PatchFeature(const float* patch, Workspace* workspace = nullptr) const;
+
+  /// The feature index (u, v) of a start position (see the file comment).
+  std::pair<int, int> FeatureIndex(const FeatureMap& features, double x, double y) const;
+
+  /// Edge head on `count` edges ([count x 6] row-major: start x, y, yaw, goal
+  /// x, y, yaw). Writes [count x 3]: time (s), energy (J), risk.
+  /// `normalized` writes time / time_max and energy / energy_max instead.
+  /// @throws InputError if features come from another model or an edge is not finite.
+  void QueryEdges(const FeatureMap& features, const float* edges, std::int64_t count, float* out,
+                  bool normalized = false, Workspace* workspace = nullptr) const;
+  std::vector<float> QueryEdges(const FeatureMap& features, const std::vector<float>& edges,
+                                bool normalized = false) const;
+
+  /// Same model, other options (threads, ISA); shares the weights.
+  CostModel WithOptions(const Options& options) const;
+
+  struct Impl;
+
+ private:
+  explicit CostModel(std::shared_ptr<const Impl> impl, Options options);
+  std::shared_ptr<const Impl> impl_;
+  Options options_;
+  ModelInfo info_;
+};
+
+/// The 10 motion features of ArtPlanner's network from one edge (map frame):
+/// dx, dy, distance, atan2(dy, dx), wrapped yaw change, its cos and sin, start
+/// yaw, its cos and sin. Computed in double.
+void MotionFeatures(const float edge[6], double out[10]) noexcept;
+
+/// An angle wrapped to (-pi, pi].
+double WrapAngle(double angle) noexcept;
+
+}  // namespace stride::inference

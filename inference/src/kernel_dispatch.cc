@@ -1,0 +1,34 @@
+#include <cstdlib>
+#include <string>
+
+#include "kernels.h"
+#include "stride/core/error.h"
+
+namespace stride::inference::kernels {
+
+const KernelTable& SelectKernels(const std::string& isa) {
+  const char* forced = std::getenv("STRIDE_INFERENCE_ISA");
+  const std::string want = !isa.empty() ? isa : forced != nullptr ? forced : "";
+#if defined(STRIDE_INFERENCE_X86)
+  __builtin_cpu_init();
+  const bool has_avx2 = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
+  const bool has_avx512 = has_avx2 && __builtin_cpu_supports("avx512f");
+  if (want.empty())
+    return has_avx512 ? Avx512Kernels() : has_avx2 ? Avx2Kernels() : GenericKernels();
+  if (want == "avx512") {
+    if (!has_avx512) STRIDE_THROW_INPUT("STRIDE_INFERENCE_ISA=avx512: this CPU has no AVX-512F");
+    return Avx512Kernels();
+  }
+  if (want == "avx2") {
+    if (!has_avx2) STRIDE_THROW_INPUT("STRIDE_INFERENCE_ISA=avx2: this CPU has no AVX2+FMA");
+    return Avx2Kernels();
+  }
+#else
+  if (want.empty()) return GenericKernels();
+#endif
+  if (want == "generic") return GenericKernels();
+  STRIDE_THROW_INPUT("inference ISA (STRIDE_INFERENCE_ISA): expected generic, avx2 or avx512, got '"
+                     << want << "'");
+}
+
+}  // namespace stride::inference::kernels

@@ -1,0 +1,62 @@
+#pragma once
+
+// Compute kernels of the inference engine, compiled once per instruction set
+// (kernels_generic.cc, kernels_avx2.cc, kernels_avx512.cc from the one body in
+// kernels_impl.inc) and chosen at run time (kernel_dispatch.cc).
+//
+// Tensors are channel planes in a "wide" layout: element (c, y, x) of an image
+// sits at c * plane_stride + y * row_stride + x. A valid stride-1 convolution
+// is then one contiguous loop over the input's flat index p: output (y, x) =
+// sum over taps of input[p + tap] with p = y * row_stride + x, so the output
+// keeps the input's row stride and the columns x >= output width hold values
+// that nothing reads. Every buffer has slack after its last element so a
+// vector block may run past the end.
+
+#include <cstddef>
+#include <cstdint>
+#include <string>
+
+namespace stride::inference::kernels {
+
+/// Channels per packed weight block: weights are stored [block][ci][tap][kBlock].
+inline constexpr int kBlock = 8;
+/// Floats of slack every buffer keeps after its last element.
+inline constexpr std::int64_t kSlack = 128;
+
+enum class Epilogue : int { kNone = 0, kRelu = 1, kLeakyRelu = 2 };
+
+struct ConvArgs {
+  const float* in{nullptr};
+  std::int64_t in_plane{0};  ///< input plane stride (floats)
+  int in_channels{0};
+  const std::int64_t* taps{nullptr};  ///< flat offset of each kernel tap
+  int num_taps{0};
+  const float* weights{nullptr};  ///< packed [block][ci][tap][kBlock]
+  const float* bias{nullptr};     ///< [blocks * kBlock]
+  int blocks{0};                  ///< output channel blocks
+  float* out{nullptr};
+  std::int64_t out_plane{0};
+  Epilogue epilogue{Epilogue::kNone};
+  float slope{0.0f};  ///< negative slope of kLeakyRelu
+};
+
+struct KernelTable {
+  const char* name;
+  /// Output pixels [p_begin, p_end) of every output channel block.
+  void (*conv)(const ConvArgs& args, std::int64_t p_begin, std::int64_t p_end) noexcept;
+  /// Pixels per conv block (p ranges should be multiples of it, except the last).
+  int pixel_block;
+};
+
+const KernelTable& GenericKernels();
+#if defined(STRIDE_INFERENCE_X86)
+const KernelTable& Avx2Kernels();
+const KernelTable& Avx512Kernels();
+#endif
+
+/// The kernels named `isa` (generic|avx2|avx512); an empty name means the
+/// environment variable STRIDE_INFERENCE_ISA if set, else the widest this CPU
+/// has. @throws InputError if the name is unknown or the CPU lacks it.
+const KernelTable& SelectKernels(const std::string& isa);
+
+}  // namespace stride::inference::kernels

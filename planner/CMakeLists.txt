@@ -1,0 +1,18 @@
+# planner: map processing, reachability (FCL as the reference), sampling, graph, search, refinement.
+# FCL is private to this module (only reachability.cc includes it).
+find_package(fcl REQUIRED)
+find_package(Ceres REQUIRED)
+stride_find_opencv(core imgproc photo)
+
+add_library(stride_planner
+  src/map_processing.cc
+  src/motion_cost.cc
+  src/planner.cc
+  src/pose_lifting.cc
+  src/reachability.cc
+)
+add_library(stride::planner ALIAS stride_planner)
+target_include_directories(stride_planner PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(stride_planner
+  PUBLIC stride::core stride::terrain stride::inference Eigen3::Eigen
+  PRIVATE fcl Ceres::ceres stride::opencv_core stride::opencv_imgproc stride::opencv_photo)

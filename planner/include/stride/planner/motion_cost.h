@@ -1,0 +1,64 @@
+#pragma once
+
+// The planner's view of the learned motion cost: a narrow interface (as OMPL
+// planners see a cost), so the planner never touches the inference engine's
+// types, and tests can plan with any implementation.
+
+#include <cstdint>
+#include <memory>
+#include <string>
+
+#include "stride/terrain/height_map.h"
+
+namespace stride::inference {
+class CostModel;
+}
+
+namespace stride::planner {
+
+class MotionCost {
+ public:
+  virtual ~MotionCost() = default;
+  /// Prepares queries on `map` (the processed map: no unknown cells), e.g.
+  /// runs the cost network's map pass. @throws InputError if the map does not
+  /// suit the cost (resolution, size).
+  virtual void SetMap(const terrain::HeightMap& map) = 0;
+  /// [count x 6] edges (start x, y, yaw, goal x, y, yaw; map frame) to
+  /// [count x 3]: time and energy normalised by the training maxima, risk.
+  virtual void Query(const float* edges, std::int64_t count, float* out) const = 0;
+};
+
+/// The paper's "No Motion Cost" baseline: time is the planar length plus the
+/// turn at the robot's top speeds (normalised by `time_max`), no energy, no
+/// risk. The planner with it returns the shortest valid path.
+class ShortestPathCost : public MotionCost {
+ public:
+  ShortestPathCost(double max_speed, double max_yaw_rate, double time_max);
+  void SetMap(const terrain::HeightMap&) override {}
+  void Query(const float* edges, std::int64_t count, float* out) const override;
+
+ private:
+  double max_speed_, max_yaw_rate_, time_max_;
+};
+
+/// The learned cost of a stride weights file, through the C++ inference engine.
+class LearnedMotionCost : public MotionCost {
+ public:
+  /// @param threads  threads of the map pass and edge head
+  /// @throws InputError if the weights file is bad.
+  LearnedMotionCost(const std::string& weights, int threads);
+  ~LearnedMotionCost() override;
+  void SetMap(const terrain::HeightMap& map) override;
+  void Query(const float* edges, std::int64_t count, float* out) const override;
+  const inference::CostModel& model() const;
+  /// m per cell the network was trained at.
+  double resolution() const;
+  /// Receptive field, cells.
+  int patch_size() const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace stride::planner

@@ -1,0 +1,25 @@
+#pragma once
+
+// Lifting a 2-D sample (x, y, yaw) to a 3-D base pose (paper, "Reachability
+// Planning"; ArtPlanner's sampler): height from the map plus the stance
+// height, roll and pitch from a plane fitted to the terrain under the
+// robot's footprint.
+
+#include <optional>
+
+#include "stride/planner/reachability.h"
+#include "stride/terrain/height_map.h"
+
+namespace stride::planner {
+
+struct LiftOptions {
+  double stance_height{0.5};  ///< m, base centre above the fitted plane
+  Eigen::Vector2d footprint{0.8, 0.45};  ///< m, area the plane is fitted to (the torso box)
+  double max_tilt{0.6};  ///< rad: a steeper fitted plane (roll or pitch) gives no pose
+};
+
+/// The lifted pose, or nullopt when the footprint leaves the map, covers
+/// fewer than three known cells, or the fitted plane is steeper than max_tilt.
+std::optional<Pose3> LiftPose(const terrain::HeightMap& map, double x, double y, double yaw, const LiftOptions& options);
+
+}  // namespace stride::planner

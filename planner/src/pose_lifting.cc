@@ -1,0 +1,47 @@
+#include "stride/planner/pose_lifting.h"
+
+#include <Eigen/Dense>
+#include <cmath>
+
+#include "stride/terrain/footprint.h"
+
+namespace stride::planner {
+
+std::optional<Pose3> LiftPose(const terrain::HeightMap& map, double x, double y, double yaw, const LiftOptions& o) {
+  if (!map.Contains({x, y})) return std::nullopt;
+  const double c = std::cos(yaw), s = std::sin(yaw);
+  const Eigen::Vector2d half = o.footprint / 2;
+  // Least squares z = a + b u + d v in the robot's heading frame (u forward, v left).
+  Eigen::Matrix3d ata = Eigen::Matrix3d::Zero();
+  Eigen::Vector3d atb = Eigen::Vector3d::Zero();
+  int n = 0;
+  const double ex = std::abs(c) * half.x() + std::abs(s) * half.y(), ey = std::abs(s) * half.x() + std::abs(c) * half.y();
+  const terrain::CellIndex lo = map.CellAt({x - ex, y - ey}), hi = map.CellAt({x + ex, y + ey});
+  for (int i = lo.i; i <= hi.i; ++i)
+    for (int j = lo.j; j <= hi.j; ++j) {
+      const Eigen::Vector2d p = map.CellCenter({i, j});
+      const double u = c * (p.x() - x) + s * (p.y() - y), v = -s * (p.x() - x) + c * (p.y() - y);
+      if (std::abs(u) > half.x() || std::abs(v) > half.y()) continue;
+      if (!map.IsInside({i, j})) return std::nullopt;
+      const float h = map.elevation()(i, j);
+      if (std::isnan(h)) continue;
+      const Eigen::Vector3d row(1.0, u, v);
+      ata += row * row.transpose();
+      atb += row * h;
+      ++n;
+    }
+  if (n < 3) return std::nullopt;
+  const Eigen::Vector3d plane = ata.ldlt().solve(atb);
+  if (!plane.allFinite()) return std::nullopt;
+  Pose3 pose;
+  pose.yaw = yaw;
+  // Uphill along the heading raises the nose: negative pitch (R = Rz Ry Rx).
+  pose.pitch = -std::atan(plane[1]);
+  pose.roll = std::atan(plane[2] * std::cos(pose.pitch));
+  if (std::abs(pose.pitch) > o.max_tilt || std::abs(pose.roll) > o.max_tilt) return std::nullopt;
+  const Eigen::Vector3d normal = (pose.Rotation() * Eigen::Vector3d::UnitZ());
+  pose.position = Eigen::Vector3d(x, y, plane[0]) + o.stance_height * normal;
+  return pose;
+}
+
+}  // namespace stride::planner

@@ -1,0 +1,471 @@
+// CostModel: loading (and every way a weights file can be bad), parity with
+// PyTorch (weights/ and make_case.py run through STRIDE_PYTHON), the feature
+// window contract, ISA paths and threads.
+
+#include "stride/inference/cost_model.h"
+
+#include <fcntl.h>
+#include <gtest/gtest.h>
+#include <sys/file.h>
+#include <unistd.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <numeric>
+#include <random>
+#include <thread>
+
+#include "stride/core/error.h"
+#include "stride/terrain/feature_window.h"
+#include "stride/terrain/height_map.h"
+
+namespace stride::inference {
+namespace {
+
+namespace fs = std::filesystem;
+
+const std::string kSource = STRIDE_SOURCE_DIR;
+
+fs::path DataDir() {
+  const fs::path dir = fs::path(STRIDE_BINARY_DIR) / "inference-test-data";
+  fs::create_directories(dir);
+  return dir;
+}
+
+// The newest modification time of the Python that writes test data.
+fs::file_time_type PythonTime() {
+  fs::file_time_type t = fs::file_time_type::min();
+  for (const char* f : {"weights/export.py", "weights/stride_weights/archs.py",
+                        "weights/stride_weights/graph_net.py", "weights/stride_weights/model_io.py",
+                        "weights/stride_weights/safetensors_io.py", "tests/inference/make_case.py"})
+    t = std::max(t, fs::last_write_time(fs::path(kSource) / f));
+  return t;
+}
+
+// Runs `args` through STRIDE_PYTHON unless `out` is newer than the Python
+// sources; writes to a temporary name first (tests run in parallel).
+std::string Generate(const std::string& out_name, const std::string& args) {
+  const fs::path out = DataDir() / out_name;
+  if (fs::exists(out) && fs::last_write_time(out) > PythonTime()) return out.string();
+  // One generator at a time (ctest -j runs these tests in parallel processes):
+  // the others wait, then find the file.
+  const int lock = ::open((DataDir() / "lock").c_str(), O_CREAT | O_RDWR, 0644);
+  if (lock >= 0) ::flock(lock, LOCK_EX);
+  struct Unlock {
+    int fd;
+    ~Unlock() {
+      if (fd >= 0) ::close(fd);  // releases the lock
+    }
+  } unlock{lock};
+  if (fs::exists(out) && fs::last_write_time(out) > PythonTime()) return out.string();
+  const std::string tmp = out.string() + ".tmp" + std::to_string(::getpid());
+  const std::string cmd = std::string(STRIDE_PYTHON) + " " + args + " --out " + tmp;
+  EXPECT_EQ(std::system(cmd.c_str()), 0) << cmd;
+  fs::rename(tmp, out);
+  return out.string();
+}
+
+std::string Weights(const std::string& arch, int seed) {
+  return Generate(
+      arch + "-" + std::to_string(seed) + ".safetensors",
+      kSource + "/weights/export.py --arch " + arch + " --random --seed " + std::to_string(seed));
+}
+
+SafetensorsFile Case(const std::string& weights, int rows, int cols, int edges, int seed) {
+  const std::string name = fs::path(weights).stem().string() + "-case-" + std::to_string(rows) +
+                           "x" + std::to_string(cols) + "-" + std::to_string(edges) + "-" +
+                           std::to_string(seed) + ".safetensors";
+  const std::string args = kSource + "/tests/inference/make_case.py --weights " + weights +
+                           " --rows " + std::to_string(rows) + " --cols " + std::to_string(cols) +
+                           " --edges " + std::to_string(edges) + " --seed " + std::to_string(seed);
+  return ReadSafetensors(Generate(name, args));
+}
+
+// max |a - b| / max(|b|, rms(b)): relative error with the tensor's own scale as
+// the floor, so near-zero entries do not dominate.
+double MaxRelError(const float* a, const float* b, std::size_t n, std::size_t stride = 1,
+                   std::size_t offset = 0) {
+  double sq = 0.0;
+  std::size_t count = 0;
+  for (std::size_t i = offset; i < n; i += stride) sq += double(b[i]) * b[i], ++count;
+  const double rms = std::sqrt(sq / std::max<std::size_t>(count, 1)) + 1e-12;
+  double worst = 0.0;
+  for (std::size_t i = offset; i < n; i += stride) {
+    const double e = std::abs(double(a[i]) - b[i]) / std::max(std::abs(double(b[i])), rms);
+    if (!(e <= worst)) worst = e;
+  }
+  return worst;
+}
+
+MapView ViewOf(const SafetensorsFile& c) {
+  const StoredTensor& m = c.tensors.at("map");
+  const auto origin = nlohmann::json::parse(c.metadata.at("origin"));
+  return {m.values.data(),
+          static_cast<int>(m.shape[0]),
+          static_cast<int>(m.shape[1]),
+          nlohmann::json::parse(c.metadata.at("resolution")).get<double>(),
+          origin[0].get<double>(),
+          origin[1].get<double>()};
+}
+
+struct Parity {
+  double features{0.0};
+  double time{0.0}, energy{0.0}, risk{0.0};
+};
+
+Parity CheckCase(const CostModel& model, const SafetensorsFile& c) {
+  const FeatureMap f = model.ComputeFeatures(ViewOf(c));
+  const StoredTensor& ref = c.tensors.at("features");
+  EXPECT_EQ(f.channels, ref.shape[0]);
+  EXPECT_EQ(f.rows, ref.shape[1]);
+  EXPECT_EQ(f.cols, ref.shape[2]);
+  Parity p;
+  if (f.values.size() != ref.values.size()) return {1e9, 1e9, 1e9, 1e9};
+  p.features = MaxRelError(f.values.data(), ref.values.data(), ref.values.size());
+  const std::vector<float> out = model.QueryEdges(f, c.tensors.at("edges").values, true);
+  const std::vector<float>& want = c.tensors.at("expected").values;
+  p.time = MaxRelError(out.data(), want.data(), want.size(), 3, 0);
+  p.energy = MaxRelError(out.data(), want.data(), want.size(), 3, 1);
+  p.risk = MaxRelError(out.data(), want.data(), want.size(), 3, 2);
+  // The case must exercise the outputs: most ReLU outputs active.
+  for (int k = 0; k < 2; ++k) {
+    std::size_t active = 0;
+    for (std::size_t i = k; i < want.size(); i += 3) active += want[i] > 0.0f;
+    EXPECT_GT(active, want.size() / 3 / 4) << "output " << k << " is mostly zero: a weak case";
+  }
+  return p;
+}
+
+void ExpectParity(const std::string& what, const Parity& p) {
+  std::cout << "[parity] " << what << ": features " << p.features << ", time " << p.time
+            << ", energy " << p.energy << ", risk " << p.risk << " (max relative error)\n";
+  EXPECT_LT(p.features, 1e-4) << what;
+  EXPECT_LT(p.time, 1e-4) << what;
+  EXPECT_LT(p.energy, 1e-4) << what;
+  EXPECT_LT(p.risk, 1e-4) << what;
+}
+
+std::vector<std::string> Isas() {
+  std::vector<std::string> isas{"generic"};
+#if defined(__x86_64__)
+  __builtin_cpu_init();
+  if (__builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma")) isas.push_back("avx2");
+  if (__builtin_cpu_supports("avx512f")) isas.push_back("avx512");
+#endif
+  return isas;
+}
+
+CostModel::Options WithIsa(const std::string& isa, int threads = 1) {
+  CostModel::Options o;
+  o.isa = isa;
+  o.num_threads = threads;
+  return o;
+}
+
+// ---- Loading ------------------------------------------------------------------
+
+TEST(CostModelTest, LoadsEachArchitectureAndVerifiesItsReference) {
+  for (const auto& [arch, params] : {std::pair<std::string, std::int64_t>{"artplanner", 1035779},
+                                     {"artplanner_light", 0},
+                                     {"stride_small", 0}}) {
+    const CostModel m = CostModel::Load(Weights(arch, 1));
+    EXPECT_EQ(m.info().arch, arch);
+    EXPECT_LE(m.info().check_max_error, 1e-4);
+    if (arch == "artplanner") {
+      EXPECT_EQ(m.info().patch_size, 50);
+      EXPECT_EQ(m.info().feature_stride, 2);
+      EXPECT_EQ(m.info().feature_channels, 64);
+      EXPECT_EQ(m.info().heights, "raw");
+      // Trainable parameters as ArtPlanner counts them, plus BatchNorm statistics.
+      const std::int64_t bn_stats = 2 * (32 + 32 + 64 * 4 + 16 + 64 + 3 * 32);
+      EXPECT_EQ(m.info().parameters, params + bn_stats);
+    }
+  }
+}
+
+TEST(CostModelTest, EnvironmentForcesTheKernelPath) {
+  const std::string w = Weights("stride_small", 1);
+  ::setenv("STRIDE_INFERENCE_ISA", "generic", 1);
+  EXPECT_EQ(CostModel::Load(w).info().isa, "generic");
+  for (const std::string& isa : Isas()) {
+    ::setenv("STRIDE_INFERENCE_ISA", isa.c_str(), 1);
+    EXPECT_EQ(CostModel::Load(w).info().isa, isa);
+  }
+  ::setenv("STRIDE_INFERENCE_ISA", "sse9", 1);
+  EXPECT_THROW(CostModel::Load(w), InputError);
+  ::unsetenv("STRIDE_INFERENCE_ISA");
+  EXPECT_EQ(CostModel::Load(w).info().isa, Isas().back());  // the widest by default
+}
+
+TEST(CostModelTest, OptionsValidate) {
+  EXPECT_NO_THROW(CostModel::Options{}.Validate());
+  CostModel::Options o;
+  o.num_threads = 0;
+  EXPECT_THROW(o.Validate(), InputError);
+  o = {};
+  o.isa = "sse9";
+  EXPECT_THROW(o.Validate(), InputError);
+}
+
+// Loads a modified copy of a good file and expects an InputError containing `part`.
+void ExpectLoadError(const std::function<void(SafetensorsFile&)>& edit, const std::string& part) {
+  SafetensorsFile f = ReadSafetensors(Weights("artplanner_light", 1));
+  edit(f);
+  try {
+    CostModel::FromFile(f, "bad.safetensors", {});
+    FAIL() << "loaded; expected an error containing '" << part << "'";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find(part), std::string::npos) << e.what();
+    EXPECT_NE(std::string(e.what()).find("bad.safetensors"), std::string::npos) << e.what();
+  }
+}
+
+void EditArch(SafetensorsFile& f, const std::function<void(nlohmann::json&)>& edit) {
+  nlohmann::json a = nlohmann::json::parse(f.metadata.at("stride.arch"));
+  edit(a);
+  f.metadata["stride.arch"] = a.dump();
+}
+
+TEST(CostModelTest, RejectsBadWeightsFiles) {
+  ExpectLoadError([](SafetensorsFile& f) { f.tensors.erase("conv6.weight"); },
+                  "missing tensor 'conv6.weight'");
+  ExpectLoadError(
+      [](SafetensorsFile& f) {
+        f.tensors["extra.weight"] = {"F32", {1}, {0.0f}};
+      },
+      "tensor 'extra.weight' is not used");
+  ExpectLoadError(
+      [](SafetensorsFile& f) {
+        f.tensors["conv2.weight"].shape = {24, 24, 9};
+      },
+      "must have shape");
+  ExpectLoadError([](SafetensorsFile& f) { f.tensors["conv2.weight"].dtype = "I32"; },
+                  "has dtype I32, expected a float dtype");
+  ExpectLoadError([](SafetensorsFile& f) { f.tensors["conv3.weight"].values[5] += 0.5f; },
+                  "reference check failed");
+  ExpectLoadError([](SafetensorsFile& f) { f.tensors["bn1.running_var"].values[0] = -1.0f; },
+                  "running_var");
+  ExpectLoadError([](SafetensorsFile& f) { f.tensors.erase("stride.check.output"); },
+                  "stride.check.output");
+  ExpectLoadError([](SafetensorsFile& f) { f.metadata.erase("stride.arch"); }, "stride.arch");
+  ExpectLoadError([](SafetensorsFile& f) { f.metadata["stride.arch"] = "{not json"; },
+                  "not valid JSON");
+  ExpectLoadError([](SafetensorsFile& f) { f.metadata.erase("stride.normalization"); },
+                  "stride.normalization");
+  ExpectLoadError(
+      [](SafetensorsFile& f) {
+        f.metadata["stride.input"] =
+            R"({"resolution":0.04,"patch_size":48,"feature_stride":2,"heights":"raw"})";
+      },
+      "patch_size 48");
+  ExpectLoadError(
+      [](SafetensorsFile& f) {
+        EditArch(f, [](nlohmann::json& a) { a["map_pass"]["nodes"][0]["op"] = "conv3d"; });
+      },
+      "unknown layer op 'conv3d'");
+  ExpectLoadError(
+      [](SafetensorsFile& f) {
+        EditArch(f, [](nlohmann::json& a) { a["map_pass"]["nodes"][2]["input"] = "nowhere"; });
+      },
+      "input 'nowhere'");
+  ExpectLoadError(
+      [](SafetensorsFile& f) {
+        EditArch(f, [](nlohmann::json& a) { a["map_pass"]["nodes"][0]["out_channels"] = 25; });
+      },
+      "shape");
+  ExpectLoadError(
+      [](SafetensorsFile& f) {
+        EditArch(f, [](nlohmann::json& a) { a["map_pass"]["nodes"][0]["padding"] = "x"; });
+      },
+      "'padding'");
+  ExpectLoadError(
+      [](SafetensorsFile& f) {
+        EditArch(f, [](nlohmann::json& a) { a["edge_head"]["outputs"].erase("time"); });
+      },
+      "'time'");
+}
+
+TEST(CostModelTest, IgnoresPyTorchBatchNormCounters) {
+  // A raw state_dict holds bn.num_batches_tracked (I64); it is not a weight.
+  SafetensorsFile f = ReadSafetensors(Weights("artplanner_light", 1));
+  f.tensors["bn1.num_batches_tracked"] = {"I64", {}, {1000.0f}};
+  EXPECT_NO_THROW(CostModel::FromFile(f, "x", {}));
+  f.tensors["conv1.num_batches_tracked"] = {"I64", {}, {1000.0f}};  // conv1 is no BatchNorm
+  EXPECT_THROW(CostModel::FromFile(f, "x", {}), InputError);
+}
+
+TEST(CostModelTest, RejectsAKernelDeclaredZeroSumThatIsNot) {
+  SafetensorsFile f = ReadSafetensors(Weights("stride_small", 1));
+  f.tensors["conv1.weight"].values[0] += 0.1f;
+  EXPECT_THROW(CostModel::FromFile(f, "x", {}), InputError);
+}
+
+TEST(CostModelTest, RejectsBadMaps) {
+  const CostModel m = CostModel::Load(Weights("artplanner_light", 1));
+  std::vector<float> h(60 * 60, 0.0f);
+  EXPECT_THROW(m.ComputeFeatures({h.data(), 40, 60, 0.04, 0, 0}), InputError);  // < receptive field
+  EXPECT_THROW(m.ComputeFeatures({h.data(), 60, 60, 0.05, 0, 0}), InputError);  // resolution
+  h[77] = std::nanf("");
+  EXPECT_THROW(m.ComputeFeatures({h.data(), 60, 60, 0.04, 0, 0}), InputError);  // unknown cell
+}
+
+// ---- Parity with PyTorch --------------------------------------------------------
+
+TEST(CostModelParityTest, MatchesPyTorchOnOddMapsForEveryArchitectureAndIsa) {
+  for (const std::string arch :
+       {"artplanner", "artplanner_light", "stride_small", "stride_small_padded"}) {
+    const std::string w = Weights(arch, 1);
+    const SafetensorsFile c = Case(w, 61, 77, 300, 5);
+    for (const std::string& isa : Isas())
+      ExpectParity(arch + " 61x77 " + isa, CheckCase(CostModel::Load(w, WithIsa(isa)), c));
+  }
+}
+
+TEST(CostModelParityTest, MatchesPyTorchOn200x200MapWithTwoThreads) {
+  const std::string w = Weights("artplanner", 1);
+  const SafetensorsFile c = Case(w, 200, 200, 5000, 7);
+  for (const std::string& isa : Isas())
+    if (isa != "generic")
+      ExpectParity("artplanner 200x200 " + isa + " 2 threads",
+                   CheckCase(CostModel::Load(w, WithIsa(isa, 2)), c));
+}
+
+TEST(CostModelParityTest, DirectAndFftConvolutionAgree) {
+  const std::string w = Weights("artplanner", 1);
+  const SafetensorsFile c = Case(w, 61, 77, 300, 5);
+  CostModel::Options direct;
+  direct.fft_convolution = false;
+  ExpectParity("artplanner 61x77 direct 15x15", CheckCase(CostModel::Load(w, direct), c));
+  const FeatureMap a = CostModel::Load(w, direct).ComputeFeatures(ViewOf(c));
+  const FeatureMap b = CostModel::Load(w).ComputeFeatures(ViewOf(c));
+  const double e = MaxRelError(b.values.data(), a.values.data(), a.values.size());
+  std::cout << "[fft] artplanner 61x77: FFT vs direct max relative error " << e << "\n";
+  EXPECT_LT(e, 1e-4);
+}
+
+TEST(CostModelParityTest, PatchFeatureMatchesPyTorchAndTheMapPassWindow) {
+  for (const std::string arch : {"artplanner", "stride_small"}) {
+    const std::string w = Weights(arch, 1);
+    const CostModel m = CostModel::Load(w);
+    const SafetensorsFile c = Case(w, 61, 77, 300, 5);
+    const FeatureMap f = m.ComputeFeatures(ViewOf(c));
+    const StoredTensor& patches = c.tensors.at("patches");
+    const StoredTensor& patch_feats = c.tensors.at("patch_features");
+    const StoredTensor& edges = c.tensors.at("edges");
+    const int p = m.info().patch_size;
+    const MapView map = ViewOf(c);
+    for (int k = 0; k < patches.shape[0]; ++k) {
+      const auto [u, v] = m.FeatureIndex(f, edges.values[6 * k], edges.values[6 * k + 1]);
+      EXPECT_EQ(u, static_cast<int>(c.tensors.at("patch_index").values[2 * k]));
+      EXPECT_EQ(v, static_cast<int>(c.tensors.at("patch_index").values[2 * k + 1]));
+      // The window of (u, v), cut from the map, is the patch PyTorch used.
+      std::vector<float> window(p * p);
+      for (int i = 0; i < p; ++i)
+        for (int j = 0; j < p; ++j)
+          window[i * p + j] = map.heights[(f.stride * u + i) * map.cols + f.stride * v + j];
+      EXPECT_EQ(
+          0, std::memcmp(window.data(), patches.values.data() + k * p * p, sizeof(float) * p * p));
+      const std::vector<float> pf = m.PatchFeature(window.data());
+      std::vector<float> from_map(f.channels);
+      for (int ch = 0; ch < f.channels; ++ch) from_map[ch] = f.At(ch, u, v);
+      const double vs_torch =
+          MaxRelError(pf.data(), patch_feats.values.data() + k * f.channels, pf.size());
+      const double vs_map = MaxRelError(pf.data(), from_map.data(), pf.size());
+      std::cout << "[patch] " << arch << " start " << k << ": vs torch " << vs_torch
+                << ", vs map pass " << vs_map << "\n";
+      EXPECT_LT(vs_torch, 1e-4);
+      EXPECT_LT(vs_map, 1e-5);
+      if (m.info().heights == "relative") {
+        // A patch relative to its start height gives the same feature (zero-sum first kernel).
+        const float start = window[(p / 2) * p + p / 2];
+        for (float& x : window) x -= start;
+        const std::vector<float> rel = m.PatchFeature(window.data());
+        EXPECT_LT(MaxRelError(rel.data(), from_map.data(), rel.size()), 1e-4);
+      }
+    }
+  }
+}
+
+TEST(CostModelTest, ZeroSumNetworkIgnoresAConstantHeightOffset) {
+  const CostModel m = CostModel::Load(Weights("stride_small", 1));
+  const SafetensorsFile c = Case(Weights("stride_small", 1), 61, 77, 300, 5);
+  MapView view = ViewOf(c);
+  const FeatureMap a = m.ComputeFeatures(view);
+  std::vector<float> shifted(view.heights, view.heights + view.rows * view.cols);
+  for (float& x : shifted) x += 3.25f;
+  view.heights = shifted.data();
+  const FeatureMap b = m.ComputeFeatures(view);
+  EXPECT_LT(MaxRelError(b.values.data(), a.values.data(), a.values.size()), 1e-4);
+}
+
+TEST(CostModelTest, ThreadsAndConcurrentQueriesGiveTheSameCosts) {
+  const std::string w = Weights("artplanner_light", 1);
+  const CostModel one = CostModel::Load(w);
+  const CostModel two = one.WithOptions(WithIsa("", 2));
+  const SafetensorsFile c = Case(w, 61, 77, 300, 5);
+  const FeatureMap f1 = one.ComputeFeatures(ViewOf(c));
+  const FeatureMap f2 = two.ComputeFeatures(ViewOf(c));
+  EXPECT_EQ(f1.values, f2.values);
+  // 3000 edges: several chunks per thread.
+  std::vector<float> edges;
+  for (int r = 0; r < 10; ++r)
+    edges.insert(edges.end(), c.tensors.at("edges").values.begin(),
+                 c.tensors.at("edges").values.end());
+  const std::vector<float> e1 = one.QueryEdges(f1, edges);
+  EXPECT_EQ(e1, two.QueryEdges(f1, edges));
+  std::vector<std::vector<float>> results(4);
+  std::vector<std::thread> pool;
+  for (int t = 0; t < 4; ++t) pool.emplace_back([&, t] { results[t] = two.QueryEdges(f1, edges); });
+  for (auto& th : pool) th.join();
+  for (const auto& r : results) EXPECT_EQ(r, e1);
+  // SI units: time and energy scaled by the file's maxima.
+  const std::vector<float> n = one.QueryEdges(f1, edges, true);
+  EXPECT_NEAR(e1[0], n[0] * one.info().time_max, 1e-4 * std::abs(e1[0]) + 1e-6);
+  EXPECT_NEAR(e1[1], n[1] * one.info().energy_max, 1e-4 * std::abs(e1[1]) + 1e-6);
+  EXPECT_EQ(e1[2], n[2]);
+}
+
+TEST(CostModelTest, FeatureIndexIsTerrainsFeatureWindow) {
+  // datagen stores terrain::FeatureWindowAt's window as a sample's patch; the
+  // engine must read the feature of that same window.
+  const CostModel m = CostModel::Load(Weights("artplanner_light", 1));
+  terrain::HeightMap map(97, 130, 0.04, {-1.3, 0.7});
+  std::vector<float> h(97 * 130, 0.0f);
+  const FeatureMap f = m.ComputeFeatures({h.data(), 97, 130, 0.04, -1.3, 0.7});
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<double> x(-1.3, -1.3 + 97 * 0.04), y(0.7, 0.7 + 130 * 0.04);
+  int inside = 0;
+  for (int k = 0; k < 2000; ++k) {
+    const Eigen::Vector2d p(x(rng), y(rng));
+    const terrain::FeatureWindow w =
+        terrain::FeatureWindowAt(map, p, m.info().patch_size, m.info().feature_stride);
+    const auto [u, v] = m.FeatureIndex(f, p.x(), p.y());
+    if (!w.inside) continue;  // the engine clamps those to the nearest computed feature
+    ++inside;
+    EXPECT_EQ(u, w.feature.i) << p.transpose();
+    EXPECT_EQ(v, w.feature.j) << p.transpose();
+  }
+  EXPECT_GT(inside, 500);
+}
+
+TEST(MotionFeaturesTest, FollowArtPlanner) {
+  const float edge[6] = {1.0f, 2.0f, 3.0f, 4.0f, 6.0f, -3.0f};
+  double f[10];
+  MotionFeatures(edge, f);
+  EXPECT_DOUBLE_EQ(f[0], 3.0);
+  EXPECT_DOUBLE_EQ(f[1], 4.0);
+  EXPECT_DOUBLE_EQ(f[2], 5.0);
+  EXPECT_DOUBLE_EQ(f[3], std::atan2(4.0, 3.0));
+  EXPECT_NEAR(f[4], -6.0 + 2 * M_PI, 1e-12);  // wrapped to (-pi, pi]
+  EXPECT_NEAR(f[5], std::cos(-6.0), 1e-12);
+  EXPECT_DOUBLE_EQ(f[7], 3.0);
+  EXPECT_DOUBLE_EQ(WrapAngle(-M_PI), M_PI);
+  EXPECT_DOUBLE_EQ(WrapAngle(M_PI), M_PI);
+}
+
+}  // namespace
+}  // namespace stride::inference

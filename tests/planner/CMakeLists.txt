@@ -1,0 +1,1 @@
+stride_add_test(planner_test SOURCES map_processing_test.cc planner_test.cc reachability_test.cc LIBS stride::planner)

@@ -1,0 +1,155 @@
+#include "stride/planner/planner.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+
+#include "stride/core/error.h"
+#include "stride/core/robot.h"
+
+namespace stride::planner {
+namespace {
+
+using terrain::HeightMap;
+
+RobotDescription Robot() { return LoadRobot(STRIDE_SOURCE_DIR "/configs/robots/anymal_c.yaml"); }
+
+PlannerOptions FastOptions() {
+  PlannerOptions o;
+  o.sampling.max_vertices = 2500;
+  o.sampling.max_edges = 40000;
+  o.sampling.seed = 7;
+  return o;
+}
+
+HeightMap FlatMap() {
+  HeightMap m(200, 200, 0.04, {-3.98, -3.98}, 0.0f);
+  m.AddLayer("steppable", 1.0f);
+  return m;
+}
+
+// Every returned pose passes the FCL reference check on the processed map,
+// and every edge is within the configured length and risk.
+void ExpectSound(const HeightMap& map, const PlanResult& r, const PlannerOptions& o, const RobotDescription& robot) {
+  ASSERT_EQ(r.status, PlanStatus::kSuccess);
+  const HeightMap processed = ProcessMap(map, o.map);
+  const FclReachabilityChecker fcl(processed, processed.layer("foothold"), ReachabilityBoxes::FromRobot(robot));
+  for (const Pose3& p : r.path) EXPECT_TRUE(fcl.IsValid(p)) << p.position.transpose();
+  ASSERT_EQ(r.edges.size() + 1, r.path.size());
+  for (const auto& e : r.edges) EXPECT_LE(e.risk, o.cost.risk_threshold);
+}
+
+TEST(Planner, FindsAStraightishPathOnFlatGround) {
+  const RobotDescription robot = Robot();
+  ShortestPathCost cost(robot.max_speed, robot.max_yaw_rate, 10.0);
+  const PlannerOptions o = FastOptions();
+  Planner planner(robot, cost, o);
+  const HeightMap map = FlatMap();
+  const PlanResult r = planner.Plan(map, {-2.5, 0, 0}, {2.5, 0, 0});
+  ExpectSound(map, r, o, robot);
+  double length = 0;
+  for (std::size_t k = 0; k + 1 < r.path.size(); ++k)
+    length += (r.path[k + 1].position.head<2>() - r.path[k].position.head<2>()).norm();
+  EXPECT_LT(length, 5.0 * 1.15);
+  EXPECT_NEAR(r.path.front().position.z(), robot.standing_height, 1e-6);
+  EXPECT_GT(r.stats.vertices, 100);
+  EXPECT_LE(r.cost, r.cost_before_refinement + 1e-9);
+}
+
+TEST(Planner, GoesAroundAWallThroughItsDoor) {
+  const RobotDescription robot = Robot();
+  ShortestPathCost cost(robot.max_speed, robot.max_yaw_rate, 10.0);
+  const PlannerOptions o = FastOptions();
+  Planner planner(robot, cost, o);
+  HeightMap map = FlatMap();
+  auto& s = map.layer("steppable");
+  // A 1 m high wall along x = 0 with a 1.2 m door at y in [1.4, 2.6].
+  for (int i = 97; i < 103; ++i)
+    for (int j = 0; j < 200; ++j) {
+      const double y = map.CellCenter({i, j}).y();
+      if (y > 1.4 && y < 2.6) continue;
+      map.elevation()(i, j) = 1.0f;
+      s(i, j) = 0.0f;
+    }
+  const PlanResult r = planner.Plan(map, {-2.0, -1.0, 0}, {2.0, -1.0, 0});
+  ExpectSound(map, r, o, robot);
+  bool through_door = false;
+  for (const auto& p : r.path) through_door = through_door || (std::abs(p.position.x()) < 0.3 && p.position.y() > 1.3);
+  EXPECT_TRUE(through_door);
+}
+
+TEST(Planner, NoPathAcrossAnUnbridgeableGap) {
+  const RobotDescription robot = Robot();
+  ShortestPathCost cost(robot.max_speed, robot.max_yaw_rate, 10.0);
+  Planner planner(robot, cost, FastOptions());
+  HeightMap map = FlatMap();
+  auto& s = map.layer("steppable");
+  for (int i = 90; i < 110; ++i)  // 0.8 m wide, 1 m deep, across the map
+    for (int j = 0; j < 200; ++j) map.elevation()(i, j) = -1.0f, s(i, j) = 0.0f;
+  const PlanResult r = planner.Plan(map, {-2.0, 0, 0}, {2.0, 0, 0});
+  EXPECT_EQ(r.status, PlanStatus::kNoPath);
+}
+
+TEST(Planner, KeepsTheSafetyMarginFromACliff) {
+  const RobotDescription robot = Robot();
+  ShortestPathCost cost(robot.max_speed, robot.max_yaw_rate, 10.0);
+  const PlannerOptions o = FastOptions();
+  Planner planner(robot, cost, o);
+  HeightMap map = FlatMap();
+  auto& s = map.layer("steppable");
+  // A cliff: y < -1 drops by 1 m. The straight line runs 0.35 m from its edge.
+  for (int i = 0; i < 200; ++i)
+    for (int j = 0; j < 200; ++j)
+      if (map.CellCenter({i, j}).y() < -1.0) map.elevation()(i, j) = -1.0f, s(i, j) = 0.0f;
+  const PlanResult r = planner.Plan(map, {-2.5, -0.35 + 0.0, 0}, {2.5, -0.35, 0});
+  ExpectSound(map, r, o, robot);
+  // No foot box may reach within the margin of the edge: foot centres are
+  // 0.2 m beside the base and the boxes 0.075 m wide.
+  for (const auto& p : r.path) EXPECT_GT(p.position.y() - 0.2 - 0.075, -1.0 + o.map.safety_margin - 0.1);
+}
+
+TEST(Planner, SameSeedSamePath) {
+  const RobotDescription robot = Robot();
+  ShortestPathCost cost(robot.max_speed, robot.max_yaw_rate, 10.0);
+  const PlannerOptions o = FastOptions();
+  Planner a(robot, cost, o), b(robot, cost, o);
+  const HeightMap map = FlatMap();
+  const PlanResult ra = a.Plan(map, {-2.0, 1.0, 0.3}, {2.0, -1.0, -1.0});
+  const PlanResult rb = b.Plan(map, {-2.0, 1.0, 0.3}, {2.0, -1.0, -1.0});
+  ASSERT_EQ(ra.path.size(), rb.path.size());
+  for (std::size_t k = 0; k < ra.path.size(); ++k) EXPECT_EQ(ra.path[k].position, rb.path[k].position);
+}
+
+TEST(Planner, BadQueriesAreInputErrorsOrStatuses) {
+  const RobotDescription robot = Robot();
+  ShortestPathCost cost(robot.max_speed, robot.max_yaw_rate, 10.0);
+  Planner planner(robot, cost, FastOptions());
+  HeightMap map = FlatMap();
+  EXPECT_THROW(planner.Plan(map, {-20, 0, 0}, {0, 0, 0}), InputError);
+  EXPECT_THROW(planner.Plan(map, {0, 0, 0}, {0, 20, 0}), InputError);
+  EXPECT_THROW(planner.Plan(map, {std::nan(""), 0, 0}, {0, 0, 0}), InputError);
+  for (int i = 40; i < 80; ++i)
+    for (int j = 80; j < 120; ++j) map.elevation()(i, j) = 1.5f, map.layer("steppable")(i, j) = 0.0f;
+  // Inside a 1.6 m block of 1.5 m: no valid pose within the snapping radii.
+  EXPECT_EQ(planner.Plan(map, {-1.6, 0, 0}, {2, 0, 0}).status, PlanStatus::kInvalidStart);
+  EXPECT_EQ(planner.Plan(map, {2, 0, 0}, {-1.6, 0, 0}).status, PlanStatus::kInvalidGoal);
+  HeightMap unknown(200, 200, 0.04, {0, 0}, std::numeric_limits<float>::quiet_NaN());
+  EXPECT_THROW(planner.Plan(unknown, {4, 4, 0}, {5, 5, 0}), InputError);
+}
+
+TEST(Planner, ExplorationModeReachesTheFarthestReachablePose) {
+  const RobotDescription robot = Robot();
+  ShortestPathCost cost(robot.max_speed, robot.max_yaw_rate, 10.0);
+  Planner planner(robot, cost, FastOptions());
+  HeightMap map = FlatMap();
+  auto& s = map.layer("steppable");
+  for (int i = 150; i < 170; ++i)  // a gap beyond x = 2
+    for (int j = 0; j < 200; ++j) map.elevation()(i, j) = -1.0f, s(i, j) = 0.0f;
+  int reached = -1;
+  const PlanResult r = planner.PlanToFarthest(map, {-2.5, 0, 0}, {{-1, 0, 0}, {0.5, 0, 0}, {1.8, 0, 0}, {3.0, 0, 0}}, &reached);
+  ASSERT_EQ(r.status, PlanStatus::kSuccess);
+  EXPECT_EQ(reached, 2);
+}
+
+}  // namespace
+}  // namespace stride::planner

@@ -1,0 +1,133 @@
+#include "stride/planner/reachability.h"
+
+#include <gtest/gtest.h>
+
+#include <chrono>
+#include <cmath>
+
+#include "stride/core/error.h"
+#include "stride/core/random.h"
+#include "stride/terrain/terrain_generator.h"
+
+namespace stride::planner {
+namespace {
+
+using terrain::HeightMap;
+
+ReachabilityBoxes TestBoxes() {
+  // ANYmal-like (configs/robots/anymal_c.yaml): base frame at the base centre.
+  ReachabilityBoxes b;
+  b.torso = {{0, 0, 0}, {0.8, 0.45, 0.25}};
+  b.feet = {BoxDescription{{0.28, 0.2, -0.5}, {0.25, 0.15, 0.2}}, BoxDescription{{0.28, -0.2, -0.5}, {0.25, 0.15, 0.2}},
+            BoxDescription{{-0.28, 0.2, -0.5}, {0.25, 0.15, 0.2}}, BoxDescription{{-0.28, -0.2, -0.5}, {0.25, 0.15, 0.2}}};
+  return b;
+}
+
+Pose3 At(double x, double y, double z, double yaw = 0, double roll = 0, double pitch = 0) {
+  Pose3 p;
+  p.position = {x, y, z};
+  p.yaw = yaw;
+  p.roll = roll;
+  p.pitch = pitch;
+  return p;
+}
+
+template <typename Checker>
+void ExpectBasicCases() {
+  HeightMap m(100, 100, 0.04, {-2, -2}, 0.0f);
+  HeightMap::Layer foothold = HeightMap::Layer::Ones(100, 100);
+  // A 0.2 m box at x in [0.8, 1.2], and an unsteppable patch around (-1, -1).
+  for (int i = 70; i < 80; ++i)
+    for (int j = 40; j < 60; ++j) m.elevation()(i, j) = 0.2f;
+  for (int i = 15; i < 35; ++i)
+    for (int j = 15; j < 35; ++j) foothold(i, j) = 0.0f;
+  const Checker c(m, foothold, TestBoxes());
+  EXPECT_TRUE(c.IsValid(At(0, 0, 0.5)));
+  EXPECT_TRUE(c.IsValid(At(0, 0, 0.45, 0.7)));
+  ReachabilityResult r = c.Check(At(0, 0, 0.1));  // torso in the ground
+  EXPECT_FALSE(r.torso_clear);
+  r = c.Check(At(0, 0, 0.75));  // feet in the air
+  EXPECT_TRUE(r.torso_clear);
+  for (bool f : r.foot_contact) EXPECT_FALSE(f);
+  r = c.Check(At(1.0, 0, 0.3));  // torso on the box
+  EXPECT_FALSE(r.torso_clear);
+  r = c.Check(At(-0.72, -0.8, 0.5));  // the left feet over the unsteppable patch
+  EXPECT_TRUE(r.torso_clear);
+  EXPECT_FALSE(r.valid());
+  r = c.Check(At(0, 0, -1.0));  // wholly buried: torso collides, feet touch
+  EXPECT_FALSE(r.torso_clear);
+  for (bool f : r.foot_contact) EXPECT_TRUE(f);
+  EXPECT_FALSE(c.IsValid(At(0, 0, 0.5, 0, 0.0, 1.2)));  // pitched 70 deg: the torso digs in
+}
+
+TEST(FclReachability, BasicCases) { ExpectBasicCases<FclReachabilityChecker>(); }
+TEST(GridReachability, BasicCases) { ExpectBasicCases<GridReachabilityChecker>(); }
+
+TEST(Reachability, RejectsUnknownCellsAndMismatchedLayers) {
+  HeightMap m(10, 10, 0.1);
+  EXPECT_THROW(GridReachabilityChecker(m, HeightMap::Layer::Ones(5, 5), TestBoxes()), InputError);
+  m.elevation()(3, 3) = std::numeric_limits<float>::quiet_NaN();
+  EXPECT_THROW(FclReachabilityChecker(m, HeightMap::Layer::Ones(10, 10), TestBoxes()), InputError);
+}
+
+// Boxes grown (delta > 0) or shrunk by delta in every direction.
+ReachabilityBoxes Grow(ReachabilityBoxes b, double delta) {
+  b.torso.size.array() += 2 * delta;
+  for (auto& f : b.feet) f.size.array() += 2 * delta;
+  return b;
+}
+
+TEST(Reachability, GridCheckerAgreesWithFclOnRandomPoses) {
+  terrain::TerrainOptions o;
+  const HeightMap m = terrain::GenerateTerrain(o, terrain::TerrainType::kMixed, 0.6, 21);
+  const HeightMap::Layer& foothold = m.layer("steppable");
+  const ReachabilityBoxes boxes = TestBoxes();
+  const FclReachabilityChecker fcl(m, foothold, boxes);
+  const GridReachabilityChecker grid(m, foothold, boxes);
+  const double res = m.resolution();
+  const GridReachabilityChecker bigger(m, foothold, Grow(boxes, res)), smaller(m, foothold, Grow(boxes, -res));
+  RandomStream rng(3);
+  const int n = 100000;
+  int agree = 0, valid = 0, near_edge = 0;
+  double fcl_s = 0, grid_s = 0;
+  for (int k = 0; k < n; ++k) {
+    const double x = rng.Uniform(-3.2, 3.2), y = rng.Uniform(-3.2, 3.2);
+    const double ground = m.HeightAt({x, y});
+    // Poses as the planner lifts them: stance height over the ground, roll and
+    // pitch perturbed by ArtPlanner's 3.3 and 10 degrees.
+    const Pose3 p = At(x, y, ground + 0.5 + rng.Normal(0, 0.03), rng.Uniform(-3.14, 3.14), rng.Normal(0, 0.058),
+                       rng.Normal(0, 0.175));
+    const auto t0 = std::chrono::steady_clock::now();
+    const ReachabilityResult a = fcl.Check(p);
+    const auto t1 = std::chrono::steady_clock::now();
+    const ReachabilityResult b = grid.Check(p);
+    const auto t2 = std::chrono::steady_clock::now();
+    fcl_s += std::chrono::duration<double>(t1 - t0).count();
+    grid_s += std::chrono::duration<double>(t2 - t1).count();
+    valid += a.valid();
+    if (a.valid() == b.valid()) {
+      ++agree;
+      continue;
+    }
+    // A disagreement must be a box within one cell of the terrain: the grid
+    // answer flips when the boxes grow or shrink by one cell.
+    const ReachabilityResult hi = bigger.Check(p), lo = smaller.Check(p);
+    bool explained = true;
+    if (a.torso_clear != b.torso_clear) explained = explained && hi.torso_clear != lo.torso_clear;
+    for (int f = 0; f < 4; ++f)
+      if (a.foot_contact[f] != b.foot_contact[f]) explained = explained && hi.foot_contact[f] != lo.foot_contact[f];
+    EXPECT_TRUE(explained) << "pose " << x << ", " << y << ", " << p.position.z();
+    near_edge += explained;
+  }
+  const double agreement = static_cast<double>(agree) / n;
+  RecordProperty("agreement", std::to_string(agreement));
+  std::printf("reachability: %d poses, %.4f%% agree, %d valid, %d disagreements near an edge; "
+              "FCL %.1f us/pose, grid %.1f us/pose\n",
+              n, 100 * agreement, valid, near_edge, 1e6 * fcl_s / n, 1e6 * grid_s / n);
+  EXPECT_GE(agreement, 0.999);
+  EXPECT_GT(valid, n / 20);  // the test is not all-invalid poses
+  EXPECT_LT(valid, n - n / 20);
+}
+
+}  // namespace
+}  // namespace stride::planner
