@@ -15,7 +15,7 @@ function(stride_add_test name)
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300)
 endfunction()
 
-foreach(module ${STRIDE_MODULES} apps)
+foreach(module ${STRIDE_MODULES} apps slurm)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${module}/CMakeLists.txt)
     add_subdirectory(${module})
   endif()
