@@ -228,3 +228,12 @@ def test_dataset_info_reports_and_draws(reference, tmp_path):
     assert info["samples_complete"] == 12 and info["verified"]
     assert set(info["per_type"]) <= {"flat", "rough", "steps"}
     assert png.read_bytes()[:4] == b"\x89PNG"
+
+
+@pytest.mark.parametrize("name", ["datagen.yaml", "datagen_train.yaml"])
+def test_shipped_configs_run(name, tmp_path):
+    r = subprocess.run([STRIDE, "datagen", "--config", os.path.join(ROOT, "configs", name), "--out",
+                        str(tmp_path / "d"), "--samples", "1", "--chunk-size", "1", "--quiet", "--json"],
+                       capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert json.loads(r.stdout)["dataset"]["complete"]
