@@ -3,6 +3,7 @@ configure_file(include/stride/core/version.h.in
   ${CMAKE_CURRENT_BINARY_DIR}/include/stride/core/version.h @ONLY)
 
 add_library(stride_core
+  src/atomic_file.cc
   src/config.cc
   src/error.cc
   src/progress.cc

@@ -6,13 +6,13 @@
 #include <unistd.h>
 
 #include <cstdio>
-#include <filesystem>
 #include <fstream>
 #include <functional>
 #include <map>
 #include <memory>
 #include <sstream>
 
+#include "stride/core/atomic_file.h"
 #include "stride/core/error.h"
 
 namespace stride::datagen {
@@ -101,25 +101,7 @@ nlohmann::json ReadJsonFile(const std::string& path) {
 }
 
 void WriteJsonFileAtomic(const std::string& path, const nlohmann::json& value) {
-  const std::string tmp = path + ".tmp";
-  {
-    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
-    if (!out)
-      STRIDE_THROW_INPUT(
-          path << ": cannot write (check that the directory exists and is writable)");
-    out << value.dump(1) << "\n";
-    out.close();
-    if (!out) {
-      std::remove(tmp.c_str());
-      STRIDE_THROW_INPUT(path << ": write failed (disk full?)");
-    }
-  }
-  std::error_code ec;
-  std::filesystem::rename(tmp, path, ec);
-  if (ec) {
-    std::remove(tmp.c_str());
-    STRIDE_THROW_INPUT(path << ": cannot write: " << ec.message());
-  }
+  WriteFileAtomically(path, value.dump(1) + "\n");
 }
 
 DirectoryLock::DirectoryLock(const std::string& directory) {

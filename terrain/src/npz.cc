@@ -10,6 +10,7 @@
 #include <memory>
 #include <sstream>
 
+#include "stride/core/atomic_file.h"
 #include "stride/core/error.h"
 
 namespace stride::terrain {
@@ -219,26 +220,7 @@ NpyArray DecodeNpy(const std::uint8_t* data, std::size_t size, const std::string
 
 void WriteNpy(const std::string& path, const NpyArray& array) {
   const auto bytes = EncodeNpy(array);
-  const std::string tmp = path + ".tmp";
-  {
-    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
-    if (!out)
-      STRIDE_THROW_INPUT(
-          path << ": cannot write (check that the directory exists and is writable)");
-    out.write(reinterpret_cast<const char*>(bytes.data()),
-              static_cast<std::streamsize>(bytes.size()));
-    out.close();
-    if (!out) {
-      std::remove(tmp.c_str());
-      STRIDE_THROW_INPUT(path << ": write failed (disk full?)");
-    }
-  }
-  std::error_code ec;
-  std::filesystem::rename(tmp, path, ec);
-  if (ec) {
-    std::remove(tmp.c_str());
-    STRIDE_THROW_INPUT(path << ": cannot write: " << ec.message());
-  }
+  WriteFileAtomically(path, bytes.data(), bytes.size());
 }
 
 NpyArray ReadNpy(const std::string& path) {

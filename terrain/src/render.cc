@@ -3,11 +3,11 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
-#include <filesystem>
 #include <opencv2/core.hpp>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "stride/core/atomic_file.h"
 #include "stride/core/error.h"
 
 namespace stride::terrain {
@@ -128,7 +128,8 @@ int RenderScale(const HeightMap& map, const RenderOptions& options) {
   return options.scale > 0 ? options.scale : std::max(1, 400 / std::max(map.rows(), map.cols()));
 }
 
-Eigen::Vector2d MapToPixel(const HeightMap& map, const RenderOptions& options, const Eigen::Vector2d& position) {
+Eigen::Vector2d MapToPixel(const HeightMap& map, const RenderOptions& options,
+                           const Eigen::Vector2d& position) {
   const double scale = RenderScale(map, options);
   const double top = options.title.empty() ? kMargin : kTitleHeight;
   const double u = (position.x() - map.origin().x()) / map.resolution() + 0.5;
@@ -160,18 +161,7 @@ cv::Mat TileImages(const std::vector<cv::Mat>& images, int columns, int gap) {
 void WritePng(const std::string& path, const cv::Mat& image) {
   std::vector<uchar> bytes;
   if (!cv::imencode(".png", image, bytes)) STRIDE_THROW_INPUT(path << ": could not encode PNG");
-  const std::string tmp = path + ".tmp";
-  FILE* f = std::fopen(tmp.c_str(), "wb");
-  if (!f)
-    STRIDE_THROW_INPUT(path << ": cannot write (check that the directory exists and is writable)");
-  const bool ok = std::fwrite(bytes.data(), 1, bytes.size(), f) == bytes.size();
-  const bool closed = std::fclose(f) == 0;
-  std::error_code ec;
-  if (ok && closed) std::filesystem::rename(tmp, path, ec);
-  if (!ok || !closed || ec) {
-    std::remove(tmp.c_str());
-    STRIDE_THROW_INPUT(path << ": write failed");
-  }
+  WriteFileAtomically(path, bytes.data(), bytes.size());
 }
 
 void SaveHeightMapPng(const HeightMap& map, const std::string& path, const RenderOptions& options) {
