@@ -20,7 +20,7 @@ packages=(
   libssl-dev               # sha256 of dataset chunks
   libgtest-dev libgmock-dev
   # Python side: training, export, reference computations, tests
-  python3 python3-numpy python3-torch python3-pytest
+  python3 python3-numpy python3-torch python3-pytest python3-matplotlib
 )
 
 missing=()

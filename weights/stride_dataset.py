@@ -107,10 +107,11 @@ class StrideDataset(_TorchDataset):
     """
 
     def __init__(self, directories, indices: Optional[Iterable[int]] = None,
-                 normalization: Optional[Dict[str, float]] = None, verify: bool = True):
+                 normalization: Optional[Dict[str, float]] = None, verify: bool = True,
+                 require_complete: bool = True):
         if torch is None:
             raise ImportError("StrideDataset needs PyTorch (Debian: python3-torch)")
-        data = load_dataset(directories, verify=verify)
+        data = load_dataset(directories, verify=verify, require_complete=require_complete)
         manifests = load_manifests(directories)
         if normalization is None:
             normalization = {
@@ -128,7 +129,9 @@ class StrideDataset(_TorchDataset):
         labels = np.stack([np.nan_to_num(time), np.nan_to_num(energy), data["risk"][keep]], axis=1)
         self.labels = torch.from_numpy(labels.astype(np.float32))
         self.mask = torch.from_numpy(np.stack([known, known], axis=1).astype(np.float32))
-        self.terrain_id = torch.from_numpy(data["terrain_id"][keep].astype(np.int64))
+        self.terrain_id = data["terrain_id"][keep]
+        self.source = data["source"][keep]
+        self.terrain_type = data["terrain_type"][keep]
 
     def __len__(self) -> int:
         return self.patch.shape[0]
