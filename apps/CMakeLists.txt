@@ -8,6 +8,7 @@ add_executable(stride
   rollout_command.cc
   datagen_command.cc
   infer_command.cc
+  evaluate_command.cc
   plan_command.cc
   ${PROJECT_SOURCE_DIR}/bench/rollout_bench.cc
   ${PROJECT_SOURCE_DIR}/bench/datagen_bench.cc

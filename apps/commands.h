@@ -21,6 +21,9 @@ void RegisterMapCommand(CLI::App& root);
 /// `stride datagen ...`, `stride dataset info ...`, `stride bench datagen`
 void RegisterDatagenCommands(CLI::App& root);
 
+/// `stride evaluate ...`
+void RegisterEvaluateCommand(CLI::App& root);
+
 /// `stride plan ...`, `stride bench plan`
 void RegisterPlanCommand(CLI::App& root);
 

@@ -21,6 +21,7 @@ int main(int argc, char** argv) {
   stride::app::RegisterRolloutCommands(app);
   stride::app::RegisterDatagenCommands(app);
   stride::app::RegisterInferCommands(app);
+  stride::app::RegisterEvaluateCommand(app);
   stride::app::RegisterPlanCommand(app);
 
   try {

@@ -88,3 +88,22 @@ def test_bad_data_is_a_clear_error(dataset, tmp_path):
     os.remove(broken / "chunks" / "chunk-0000001.npz")
     r = train("--data", broken, "--arch", "artplanner_light", "--out", tmp_path / "w.safetensors")
     assert r.returncode == 2 and "missing" in r.stderr
+
+
+def test_evaluate_scores_weights_against_the_baseline(dataset, tmp_path):
+    out = tmp_path / "w.safetensors"
+    assert train("--data", dataset, "--arch", "artplanner_light", "--out", out, "--epochs", 1, "--batch", 16).returncode == 0
+    r = subprocess.run([STRIDE, "evaluate", "--weights", str(out), "--data", str(dataset), "--json"],
+                       capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    result = json.loads(r.stdout)
+    for block in (result, result["baseline"]):
+        assert block["samples"] == 32
+        assert set(block) >= {"risk_auroc", "risk_brier", "time_r2", "energy_r2", "per_type"}
+        assert 0 <= block["risk_brier"] <= 1
+    assert set(result["per_type"]) <= {"flat", "rough", "steps"}
+    other = tmp_path / "small.safetensors"
+    subprocess.run([sys.executable, os.path.join(ROOT, "weights", "export.py"), "--arch", "stride_small", "--random",
+                    "--out", str(other)], check=True, capture_output=True)
+    r = subprocess.run([STRIDE, "evaluate", "--weights", str(other), "--data", str(dataset)], capture_output=True, text=True)
+    assert r.returncode == 2 and "receptive field" in r.stderr

@@ -1,0 +1,245 @@
+// `stride evaluate`: the C++ engine on a dataset's patches, against the labels
+// and against a distance-only baseline (issue: training and shipped weights).
+
+#include <Eigen/Dense>
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <map>
+#include <numbers>
+
+#include "commands.h"
+#include "stride/core/error.h"
+#include "stride/core/progress.h"
+#include "stride/datagen/dataset_files.h"
+#include "stride/inference/cost_model.h"
+#include "stride/terrain/npz.h"
+
+namespace stride::app {
+namespace {
+
+struct EvaluateArgs {
+  std::string weights, data;
+  int threads{2};
+  bool json{false};
+};
+
+struct Sample {
+  double time{0}, energy{0}, risk{0};        // labels (time, energy NaN without success)
+  double p_time{0}, p_energy{0}, p_risk{0};  // network
+  double distance{0}, turn{0};               // for the baseline
+  double b_time{0}, b_energy{0}, b_risk{0};
+  std::string type;
+};
+
+// Area under the ROC curve of `score` for `positive`, ties counted half.
+double Auroc(const std::vector<std::pair<double, bool>>& v) {
+  std::vector<std::pair<double, bool>> s = v;
+  std::sort(s.begin(), s.end());
+  double pos = 0, neg = 0, rank_sum = 0;
+  for (std::size_t k = 0; k < s.size();) {
+    std::size_t e = k;
+    while (e < s.size() && s[e].first == s[k].first) ++e;
+    const double rank = (k + 1 + e) / 2.0;  // average 1-based rank of the tie group
+    for (std::size_t m = k; m < e; ++m)
+      if (s[m].second)
+        rank_sum += rank, ++pos;
+      else
+        ++neg;
+    k = e;
+  }
+  if (pos == 0 || neg == 0) return NAN;
+  return (rank_sum - pos * (pos + 1) / 2) / (pos * neg);
+}
+
+double R2(const std::vector<std::pair<double, double>>& v) {  // (truth, prediction)
+  if (v.size() < 2) return NAN;
+  double mean = 0;
+  for (const auto& [t, p] : v) mean += t;
+  mean /= v.size();
+  double ss_res = 0, ss_tot = 0;
+  for (const auto& [t, p] : v) ss_res += (t - p) * (t - p), ss_tot += (t - mean) * (t - mean);
+  return ss_tot > 0 ? 1 - ss_res / ss_tot : NAN;
+}
+
+nlohmann::json Metrics(const std::vector<const Sample*>& s, bool baseline) {
+  std::vector<std::pair<double, bool>> roc;
+  std::vector<std::pair<double, double>> time, energy;
+  double brier = 0;
+  for (const Sample* x : s) {
+    const double r = baseline ? x->b_risk : x->p_risk;
+    roc.emplace_back(r, x->risk > 0.5);
+    brier += (r - x->risk) * (r - x->risk);
+    if (!std::isnan(x->time)) {
+      time.emplace_back(x->time, baseline ? x->b_time : x->p_time);
+      energy.emplace_back(x->energy, baseline ? x->b_energy : x->p_energy);
+    }
+  }
+  const auto num = [](double v) {
+    return std::isnan(v) ? nlohmann::json(nullptr) : nlohmann::json(v);
+  };
+  return {{"samples", s.size()},
+          {"risk_auroc", num(Auroc(roc))},
+          {"risk_brier", s.empty() ? nlohmann::json(nullptr) : nlohmann::json(brier / s.size())},
+          {"time_r2", num(R2(time))},
+          {"energy_r2", num(R2(energy))}};
+}
+
+// The distance-only baseline: least squares of each label on
+// [1, distance, |turn|, distance^2, distance*|turn|, turn^2]; risk clipped to [0, 1].
+void FitBaseline(std::vector<Sample>& samples) {
+  const auto row = [](const Sample& x) {
+    Eigen::Matrix<double, 6, 1> r;
+    r << 1, x.distance, x.turn, x.distance * x.distance, x.distance * x.turn, x.turn * x.turn;
+    return r;
+  };
+  const auto fit = [&](auto label, bool need_success) {
+    Eigen::Matrix<double, 6, 6> ata = Eigen::Matrix<double, 6, 6>::Identity() * 1e-9;
+    Eigen::Matrix<double, 6, 1> atb = Eigen::Matrix<double, 6, 1>::Zero();
+    for (const auto& x : samples) {
+      if (need_success && std::isnan(x.time)) continue;
+      const auto r = row(x);
+      ata += r * r.transpose();
+      atb += r * label(x);
+    }
+    return Eigen::Matrix<double, 6, 1>(ata.ldlt().solve(atb));
+  };
+  const auto wt = fit([](const Sample& x) { return x.time; }, true);
+  const auto we = fit([](const Sample& x) { return x.energy; }, true);
+  const auto wr = fit([](const Sample& x) { return x.risk; }, false);
+  for (auto& x : samples) {
+    const auto r = row(x);
+    x.b_time = r.dot(wt);
+    x.b_energy = r.dot(we);
+    x.b_risk = std::clamp(r.dot(wr), 0.0, 1.0);
+  }
+}
+
+void Run(const EvaluateArgs& a) {
+  inference::CostModel::Options mo;
+  mo.num_threads = a.threads;
+  const inference::CostModel model = inference::CostModel::Load(a.weights, mo);
+  const auto& info = model.info();
+  const nlohmann::json manifest = datagen::ReadJsonFile(a.data + "/manifest.json");
+  const auto& patch = manifest.at("patch");
+  if (patch.at("size").get<int>() != info.patch_size ||
+      patch.at("feature_stride").get<int>() != info.feature_stride)
+    STRIDE_THROW_INPUT(a.data << ": patches are " << patch.at("size") << " cells at stride "
+                              << patch.at("feature_stride") << "; " << a.weights
+                              << " has a receptive field of " << info.patch_size << " at stride "
+                              << info.feature_stride);
+  if (std::abs(patch.at("resolution").get<double>() - info.resolution) > 1e-9)
+    STRIDE_THROW_INPUT(a.data << ": resolution " << patch.at("resolution") << " m differs from the "
+                              << info.resolution << " m " << a.weights << " was trained for");
+  if (!manifest.value("complete", false))
+    STRIDE_THROW_INPUT(
+        a.data << ": the dataset is incomplete (" << manifest.value("samples_completed", 0)
+               << " of " << manifest.value("samples_planned", 0) << " samples); finish it first");
+  const auto types = manifest.at("terrain_types").get<std::vector<std::string>>();
+  const int P = info.patch_size;
+  std::vector<Sample> samples;
+  ProgressReporter progress("evaluate", "samples",
+                            manifest.at("samples_completed").get<std::int64_t>());
+  progress.set_quiet(a.json);
+  inference::Workspace workspace;
+  for (const auto& c : manifest.at("chunks")) {
+    const std::string file = a.data + "/" + c.at("file").get<std::string>();
+    if (datagen::Sha256OfFile(file) != c.at("sha256").get<std::string>())
+      STRIDE_THROW_INPUT(file << ": sha256 does not match the manifest (corrupt chunk)");
+    const terrain::NpzArrays arr = terrain::ReadNpz(file);
+    const auto need = [&](const char* name) -> const terrain::NpyArray& {
+      const auto it = arr.find(name);
+      if (it == arr.end()) STRIDE_THROW_INPUT(file << ": chunk has no '" << name << "' array");
+      return it->second;
+    };
+    const auto patches = need("patch").ToFloats();
+    const auto start = need("start").ToFloats(), goal = need("goal").ToFloats();
+    const auto time = need("time").ToDoubles(), energy = need("energy").ToDoubles(),
+               risk = need("risk").ToDoubles();
+    const auto type = need("terrain_type").ToDoubles();
+    const std::size_t n = risk.size();
+    if (patches.size() != n * P * P)
+      STRIDE_THROW_INPUT(file << ": patch array does not hold " << n << " x " << P << " x " << P);
+    for (std::size_t k = 0; k < n; ++k) {
+      // The patch as a map of its own: its single feature serves the start.
+      inference::MapView view{&patches[k * P * P], P, P, info.resolution, 0.0, 0.0};
+      const inference::FeatureMap f = model.ComputeFeatures(view, &workspace);
+      const float edge[6] = {0.0f,
+                             0.0f,
+                             start[3 * k + 2],
+                             goal[3 * k] - start[3 * k],
+                             goal[3 * k + 1] - start[3 * k + 1],
+                             goal[3 * k + 2]};
+      float out[3];
+      model.QueryEdges(f, edge, 1, out, false, &workspace);
+      Sample s;
+      s.time = time[k];
+      s.energy = energy[k];
+      s.risk = risk[k];
+      s.p_time = out[0];
+      s.p_energy = out[1];
+      s.p_risk = out[2];
+      s.distance = std::hypot(edge[3], edge[4]);
+      s.turn = std::abs(inference::WrapAngle(goal[3 * k + 2] - start[3 * k + 2]));
+      const auto t = static_cast<std::size_t>(type[k]);
+      s.type = t < types.size() ? types[t] : "unknown";
+      samples.push_back(s);
+      progress.Advance();
+    }
+  }
+  progress.Finish();
+  if (samples.empty()) STRIDE_THROW_INPUT(a.data << ": no samples");
+  FitBaseline(samples);
+  std::vector<const Sample*> all;
+  std::map<std::string, std::vector<const Sample*>> by_type;
+  for (const auto& s : samples) all.push_back(&s), by_type[s.type].push_back(&s);
+  nlohmann::json out = Metrics(all, false);
+  nlohmann::json per_type = nlohmann::json::object(), base_per_type = nlohmann::json::object();
+  for (const auto& [t, v] : by_type)
+    per_type[t] = Metrics(v, false), base_per_type[t] = Metrics(v, true);
+  out["per_type"] = per_type;
+  out["baseline"] = Metrics(all, true);
+  out["baseline"]["per_type"] = base_per_type;
+  if (a.json) {
+    PrintJson(out);
+    return;
+  }
+  const auto f = [](const nlohmann::json& v) {
+    char b[16];
+    if (v.is_null()) return std::string("   -  ");
+    std::snprintf(b, sizeof(b), "%6.3f", v.get<double>());
+    return std::string(b);
+  };
+  std::printf("%s on %s: %zu samples (network | distance-only baseline)\n", a.weights.c_str(),
+              a.data.c_str(), samples.size());
+  std::printf("  %-16s %7s %15s %15s %15s %15s\n", "type", "samples", "risk AUROC", "risk Brier",
+              "time R2", "energy R2");
+  const auto line = [&](const std::string& name, const nlohmann::json& m, const nlohmann::json& b) {
+    std::printf("  %-16s %7lld %s | %s %s | %s %s | %s %s | %s\n", name.c_str(),
+                static_cast<long long>(m["samples"].get<std::int64_t>()),
+                f(m["risk_auroc"]).c_str(), f(b["risk_auroc"]).c_str(), f(m["risk_brier"]).c_str(),
+                f(b["risk_brier"]).c_str(), f(m["time_r2"]).c_str(), f(b["time_r2"]).c_str(),
+                f(m["energy_r2"]).c_str(), f(b["energy_r2"]).c_str());
+  };
+  line("all", out, out["baseline"]);
+  for (const auto& [t, v] : by_type) line(t, per_type[t], base_per_type[t]);
+}
+
+}  // namespace
+
+void RegisterEvaluateCommand(CLI::App& root) {
+  auto a = std::make_shared<EvaluateArgs>();
+  CLI::App* cmd =
+      root.add_subcommand("evaluate",
+                          "Score weights on a dataset: risk AUROC and Brier, time and energy R2, "
+                          "per terrain type, against a distance-only baseline");
+  cmd->add_option("--weights", a->weights, "Cost network weights (.safetensors)")->required();
+  cmd->add_option("--data", a->data,
+                  "Dataset directory (held-out data: a seed and terrains never trained on)")
+      ->required();
+  cmd->add_option("--threads", a->threads, "Engine threads")->capture_default_str();
+  cmd->add_flag("--json", a->json, "Print the result as JSON");
+  cmd->callback([a] { Run(*a); });
+}
+
+}  // namespace stride::app
