@@ -317,7 +317,7 @@ TEST(CostModelTest, RejectsBadMaps) {
 
 TEST(CostModelParityTest, MatchesPyTorchOnOddMapsForEveryArchitectureAndIsa) {
   for (const std::string arch :
-       {"artplanner", "artplanner_light", "stride_small", "stride_small_padded"}) {
+       {"artplanner", "artplanner_light", "stride_small", "stride_small_padded", "stride_net"}) {
     const std::string w = Weights(arch, 1);
     const SafetensorsFile c = Case(w, 61, 77, 300, 5);
     for (const std::string& isa : Isas())

@@ -107,3 +107,17 @@ def test_evaluate_scores_weights_against_the_baseline(dataset, tmp_path):
                     "--out", str(other)], check=True, capture_output=True)
     r = subprocess.run([STRIDE, "evaluate", "--weights", str(other), "--data", str(dataset)], capture_output=True, text=True)
     assert r.returncode == 2 and "receptive field" in r.stderr
+
+
+def test_stride_net_has_artplanners_window_at_a_tenth_of_the_operations():
+    from stride_weights import archs
+    from stride_weights.graph_net import GraphNet, geometry
+    import torch
+    net_arch, ap = archs.get_arch("stride_net"), archs.get_arch("artplanner")
+    assert geometry(net_arch) == geometry(ap) == (50, 2, 0)
+    assert archs.map_pass_flops(net_arch) <= archs.map_pass_flops(ap) / 10
+    # Zero-sum first kernel: a constant added to the map changes nothing.
+    net = GraphNet(net_arch).eval()
+    h = torch.randn(1, 1, 60, 60)
+    with torch.no_grad():
+        assert torch.allclose(net.map_pass(h), net.map_pass(h + 3.25), atol=1e-5)

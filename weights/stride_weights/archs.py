@@ -118,12 +118,67 @@ def stride_small(padded=False):
             "edge_head": {"outputs": outputs, "nodes": head}}
 
 
+def stride_net():
+    """stride's default cost network: ArtPlanner's receptive field (50 cells,
+    2 m at 4 cm) and feature stride (2), at ~1/19 of its map-pass operations.
+    A zero-sum first kernel makes it blind to a constant height offset, so one
+    map pass serves starts at every height while training patches are relative
+    to their start. Dilated 3x3 convolutions (1, 2, 4, 4) after one pooling
+    replace ArtPlanner's 15x15 layer; receptive field 3 +1 (pool) +4 +8 +16 +16
+    +2 (2x2) = 50."""
+    m = [
+        _conv("conv1", "heights", 1, 16, 3, bias=True, zero_sum=True),
+        {"name": "act1", "op": "elu", "input": "conv1", "alpha": 1.0},
+        {"name": "pool1", "op": "maxpool2d", "input": "act1", "kernel": [2, 2], "stride": [2, 2]},
+        _conv("conv2", "pool1", 16, 32, 3), _bn("bn2", "conv2", 32), _lrelu("act2", "bn2", 0.1),
+        _conv("conv3", "act2", 32, 32, 3, dilation=2), _bn("bn3", "conv3", 32), _lrelu("act3", "bn3", 0.1),
+        _conv("conv4", "act3", 32, 32, 3, dilation=4), _bn("bn4", "conv4", 32), _lrelu("act4", "bn4", 0.1),
+        _conv("conv5", "act4", 32, 32, 3, dilation=4), _bn("bn5", "conv5", 32), _lrelu("act5", "bn5", 0.1),
+        _conv("conv6", "act5", 32, 48, 2, bias=True),
+        {"name": "act6", "op": "elu", "input": "conv6", "alpha": 1.0},
+    ]
+    head = [
+        {"name": "motion", "op": "motion_features", "input": "edges"},
+        _linear("motion_fc", "motion", 10, 16, bias=True),
+        {"name": "motion_act", "op": "elu", "input": "motion_fc", "alpha": 1.0},
+        {"name": "joined", "op": "concat", "inputs": ["feature", "motion_act"]},
+        _linear("trunk_fc", "joined", 64, 64, bias=True), _bn("trunk_bn", "trunk_fc", 64),
+        _lrelu("trunk_act", "trunk_bn", 0.1),
+    ]
+    outputs = {}
+    for branch, act in {"time": "softplus", "energy": "softplus", "risk": "sigmoid"}.items():
+        head += [_linear(f"{branch}_fc1", "trunk_act", 64, 32, bias=True),
+                 _lrelu(f"{branch}_act", f"{branch}_fc1", 0.1),
+                 _linear(f"{branch}_fc2", f"{branch}_act", 32, 1, bias=True),
+                 {"name": f"{branch}_out", "op": act, "input": f"{branch}_fc2"}]
+        outputs[branch] = f"{branch}_out"
+    return {"format": ARCH_FORMAT, "name": "stride_net",
+            "map_pass": {"input": "heights", "output": "act6", "nodes": m},
+            "edge_head": {"outputs": outputs, "nodes": head}}
+
+
+def map_pass_flops(arch, rows=200, cols=200):
+    """Multiply-adds x 2 of the map pass's convolutions over a rows x cols map."""
+    h, w, flops = rows, cols, 0
+    for node in arch["map_pass"]["nodes"]:
+        if node["op"] == "conv2d":
+            k, d = node["kernel"][0], node.get("dilation", [1, 1])[0]
+            s, p = node.get("stride", [1, 1])[0], node.get("padding", [0, 0])[0]
+            h = (h + 2 * p - (k - 1) * d - 1) // s + 1
+            w = (w + 2 * p - (k - 1) * d - 1) // s + 1
+            flops += 2 * h * w * k * k * node["in_channels"] * node["out_channels"]
+        elif node["op"] in ("maxpool2d", "avgpool2d"):
+            k, s = node["kernel"][0], node.get("stride", node["kernel"])[0]
+            h, w = (h - k) // s + 1, (w - k) // s + 1
+    return flops
+
+
 ARCHS = {"artplanner": artplanner, "artplanner_light": artplanner_light, "stride_small": stride_small,
-         "stride_small_padded": lambda: stride_small(padded=True)}
+         "stride_small_padded": lambda: stride_small(padded=True), "stride_net": stride_net}
 
 # Map-input convention of each architecture (stride.input "heights").
 HEIGHTS = {"artplanner": "raw", "artplanner_light": "raw", "stride_small": "relative",
-           "stride_small_padded": "relative"}
+           "stride_small_padded": "relative", "stride_net": "relative"}
 
 
 def get_arch(name):
