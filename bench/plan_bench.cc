@@ -2,6 +2,8 @@
 
 #include "plan_bench.h"
 
+#include <unistd.h>
+
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
@@ -42,19 +44,23 @@ void Run(const BenchArgs& a) {
   planner::LearnedMotionCost cost(a.weights, a.threads);
   planner::Planner planner(robot, cost, options);
   const terrain::TerrainOptions terrain_options;
-  const terrain::TerrainType types[] = {terrain::TerrainType::kRough, terrain::TerrainType::kStairs,
-                                        terrain::TerrainType::kObstacles, terrain::TerrainType::kMixed,
-                                        terrain::TerrainType::kSteps, terrain::TerrainType::kWalls};
+  const terrain::TerrainType types[] = {
+      terrain::TerrainType::kRough, terrain::TerrainType::kStairs, terrain::TerrainType::kObstacles,
+      terrain::TerrainType::kMixed, terrain::TerrainType::kSteps,  terrain::TerrainType::kWalls};
   std::map<std::string, std::vector<double>> stages;
   std::vector<double> totals;
   std::map<std::string, int> statuses;
+  const bool tty = !a.json && isatty(fileno(stderr));
   for (int t = 0; t < a.terrains; ++t) {
     const auto type = types[t % 6];
-    const terrain::HeightMap map = terrain::GenerateTerrain(terrain_options, type, 0.5, static_cast<std::uint64_t>(t));
+    const terrain::HeightMap map =
+        terrain::GenerateTerrain(terrain_options, type, 0.5, static_cast<std::uint64_t>(t));
     RandomStream rng(99, {static_cast<std::uint64_t>(t)});
     for (int q = 0; q < a.queries; ++q) {
-      const planner::Pose2D start{rng.Uniform(-3, 3), rng.Uniform(-3, 3), rng.Uniform(-std::numbers::pi, std::numbers::pi)};
-      const planner::Pose2D goal{rng.Uniform(-3, 3), rng.Uniform(-3, 3), rng.Uniform(-std::numbers::pi, std::numbers::pi)};
+      const planner::Pose2D start{rng.Uniform(-3, 3), rng.Uniform(-3, 3),
+                                  rng.Uniform(-std::numbers::pi, std::numbers::pi)};
+      const planner::Pose2D goal{rng.Uniform(-3, 3), rng.Uniform(-3, 3),
+                                 rng.Uniform(-std::numbers::pi, std::numbers::pi)};
       const planner::PlanResult r = planner.Plan(map, start, goal);
       ++statuses[planner::PlanStatusName(r.status)];
       const auto& s = r.stats;
@@ -64,14 +70,16 @@ void Run(const BenchArgs& a) {
       stages["cost_query_s"].push_back(s.cost_query_s);
       stages["search_s"].push_back(s.search_s);
       stages["refine_s"].push_back(s.refine_s);
-      if (!a.json)
+      if (tty)
         std::fprintf(stderr, "\rbench plan: %zu/%d queries", totals.size(), a.terrains * a.queries);
     }
   }
-  if (!a.json) std::fprintf(stderr, "\n");
+  if (tty) std::fprintf(stderr, "\n");
   nlohmann::json st = nlohmann::json::object();
   for (const auto& [name, v] : stages)
-    st[name] = {{"median_s", Percentile(v, 0.5)}, {"p95_s", Percentile(v, 0.95)}, {"max_s", Percentile(v, 1.0)}};
+    st[name] = {{"median_s", Percentile(v, 0.5)},
+                {"p95_s", Percentile(v, 0.95)},
+                {"max_s", Percentile(v, 1.0)}};
   const nlohmann::json out = {{"queries", totals.size()},
                               {"median_s", Percentile(totals, 0.5)},
                               {"p95_s", Percentile(totals, 0.95)},
@@ -83,13 +91,16 @@ void Run(const BenchArgs& a) {
     PrintJson(out);
     return;
   }
-  std::printf("planning time over %zu queries (%d terrains x %d start-goal pairs, 8 m x 8 m at 4 cm, %d threads)\n",
-              totals.size(), a.terrains, a.queries, a.threads);
+  std::printf(
+      "planning time over %zu queries (%d terrains x %d start-goal pairs, 8 m x 8 m at 4 cm, %d "
+      "threads)\n",
+      totals.size(), a.terrains, a.queries, a.threads);
   std::printf("  %-14s %10s %10s %10s\n", "stage", "median s", "p95 s", "max s");
   for (const auto& [name, v] : stages)
-    std::printf("  %-14s %10.3f %10.3f %10.3f\n", name.c_str(), Percentile(v, 0.5), Percentile(v, 0.95), Percentile(v, 1.0));
-  std::printf("  %-14s %10.3f %10.3f %10.3f\n", "total", Percentile(totals, 0.5), Percentile(totals, 0.95),
-              Percentile(totals, 1.0));
+    std::printf("  %-14s %10.3f %10.3f %10.3f\n", name.c_str(), Percentile(v, 0.5),
+                Percentile(v, 0.95), Percentile(v, 1.0));
+  std::printf("  %-14s %10.3f %10.3f %10.3f\n", "total", Percentile(totals, 0.5),
+              Percentile(totals, 0.95), Percentile(totals, 1.0));
   std::printf("  statuses: %s\n", nlohmann::json(statuses).dump().c_str());
 }
 
@@ -97,12 +108,14 @@ void Run(const BenchArgs& a) {
 
 void RegisterPlanBench(CLI::App& root) {
   auto a = std::make_shared<BenchArgs>();
-  CLI::App* cmd = BenchCommand(root).add_subcommand("plan", "Planning-time distribution over generated terrains");
+  CLI::App* cmd = BenchCommand(root).add_subcommand(
+      "plan", "Planning-time distribution over generated terrains");
   cmd->add_option("--weights", a->weights, "Cost network weights (.safetensors)");
   cmd->add_option("--robot", a->robot, "Robot file")->capture_default_str();
   cmd->add_option("--config", a->config, "Planner config (default: built-in)");
   cmd->add_option("--terrains", a->terrains, "Generated terrains")->capture_default_str();
-  cmd->add_option("--queries", a->queries, "Random start-goal pairs per terrain")->capture_default_str();
+  cmd->add_option("--queries", a->queries, "Random start-goal pairs per terrain")
+      ->capture_default_str();
   cmd->add_option("--threads", a->threads, "Threads of the cost query")->capture_default_str();
   cmd->add_flag("--json", a->json, "Print the result as JSON");
   cmd->callback([a] { Run(*a); });
