@@ -13,6 +13,7 @@
 #include "stride/core/config.h"
 #include "stride/core/error.h"
 #include "stride/core/random.h"
+#include "stride/inference/cost_model.h"
 
 namespace stride::planner {
 namespace {
@@ -21,12 +22,6 @@ using Clock = std::chrono::steady_clock;
 using Layer = terrain::HeightMap::Layer;
 
 double Seconds(Clock::time_point a, Clock::time_point b) { return std::chrono::duration<double>(b - a).count(); }
-
-double Wrap(double a) {
-  a = std::fmod(a + std::numbers::pi, 2 * std::numbers::pi);
-  if (a <= 0) a += 2 * std::numbers::pi;
-  return a - std::numbers::pi;
-}
 
 // Everything one query needs about the processed map.
 struct Scene {
@@ -517,7 +512,7 @@ PlanResult Planner::PlanToFarthest(const terrain::HeightMap& map, const Pose2D& 
     std::vector<Pose3> refined = path;
     bool valid = true;
     for (std::size_t k = 1; k + 1 < path.size() && valid; ++k) {
-      const auto p = scene.ValidPose(x[k][0], x[k][1], Wrap(x[k][2]));
+      const auto p = scene.ValidPose(x[k][0], x[k][1], inference::WrapAngle(x[k][2]));
       valid = p.has_value();
       if (valid) refined[k] = *p;
     }
