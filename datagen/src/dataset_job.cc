@@ -5,10 +5,13 @@
 #include <cmath>
 #include <exception>
 #include <filesystem>
+#include <iostream>
 #include <memory>
 #include <mutex>
 #include <numbers>
+#include <string>
 #include <thread>
+#include <vector>
 
 #include "stride/core/config.h"
 #include "stride/core/error.h"
@@ -515,7 +518,10 @@ JobSummary RunDatagen(const DatagenOptions& o, const std::string& dir, const Job
     DirectoryLock lock(dir);
     if (fs::exists(manifest_path)) {
       const nlohmann::json old = ReadJsonFile(manifest_path);
-      const auto diff = DiffJson(old.value("config", nlohmann::json::object()), o.resolved);
+      // The planned size may change: sample i depends on (seed, i) alone, so a
+      // dataset grows (or is cut back) by chunks and the chunks it has stay valid.
+      auto diff = DiffJson(old.value("config", nlohmann::json::object()), o.resolved);
+      std::erase_if(diff, [](const std::string& d) { return d.starts_with("datagen.samples:"); });
       if (!diff.empty()) {
         std::string keys;
         for (std::size_t k = 0; k < diff.size() && k < 20; ++k) keys += "\n  " + diff[k];
@@ -525,6 +531,10 @@ JobSummary RunDatagen(const DatagenOptions& o, const std::string& dir, const Job
                 << "Keys that differ (there -> here):" << keys
                 << "\nUse another --out directory, or the original configuration to resume.");
       }
+      const auto before = old.value("samples_planned", o.samples);
+      if (before != o.samples)
+        std::cerr << "datagen: " << dir << ": planned size changed from " << before << " to "
+                  << o.samples << " samples; the chunks already there are kept\n";
     }
     WriteJsonFileAtomic(manifest_path, BuildManifest(o, dir));
   }

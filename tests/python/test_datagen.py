@@ -171,6 +171,23 @@ def test_restart_reuses_verified_chunks_and_redoes_corrupt_ones(reference, tmp_p
     assert_same_chunks(ref, out)
 
 
+def test_growing_the_planned_size_keeps_the_chunks_and_matches_a_full_run(reference, tmp_path):
+    config, ref = reference
+    out = tmp_path / "grown"
+    # 7 samples: chunks 0 and 1 full, chunk 2 partial (1 of 3).
+    datagen(config, out, "--samples", 7, "--threads", 2)
+    partial = json.loads((out / "manifest.json").read_text())
+    assert partial["complete"] and partial["samples_completed"] == 7
+    r = subprocess.run([STRIDE, "datagen", "--config", str(config), "--out", str(out), "--json"],
+                       capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert "planned size changed from 7 to 12" in r.stderr
+    summary = json.loads(r.stdout)
+    assert summary["chunks_reused"] == 2 and summary["chunks_generated"] == 2
+    assert_same_chunks(ref, out)
+    assert filecmp.cmp(ref / "manifest.json", out / "manifest.json", shallow=False)
+
+
 def test_changed_config_on_resume_is_refused_naming_the_keys(reference, tmp_path):
     config, ref = reference
     out = tmp_path / "changed"
