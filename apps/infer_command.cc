@@ -142,10 +142,11 @@ void RunBench(const BenchArgs& a) {
   const std::string src = SourceDir();
   std::string weights = a.weights;
   if (weights.empty()) {
-    const char* known[] = {"artplanner", "artplanner_light", "stride_small", "stride_small_padded"};
+    const char* known[] = {"artplanner", "artplanner_light", "stride_net", "stride_small",
+                           "stride_small_padded"};
     if (std::find(std::begin(known), std::end(known), a.arch) == std::end(known))
       STRIDE_THROW_INPUT(
-          "bench infer: --arch must be artplanner, artplanner_light, stride_small or "
+          "bench infer: --arch must be artplanner, artplanner_light, stride_net, stride_small or "
           "stride_small_padded, got '"
           << a.arch << "'");
     weights = (dir / "w.safetensors").string();
@@ -276,8 +277,8 @@ void RegisterInferCommands(CLI::App& root) {
   CLI::App* bench = BenchCommand(root).add_subcommand(
       "infer", "Cost network: map pass + edge head, stride vs PyTorch in the same run");
   bench->add_option("--arch", ba->arch,
-                    "architecture when no --weights (artplanner, artplanner_light, stride_small, "
-                    "stride_small_padded)");
+                    "architecture when no --weights (artplanner, artplanner_light, stride_net, "
+                    "stride_small, stride_small_padded)");
   bench->add_option("--weights", ba->weights, "weights file (default: random weights of --arch)");
   bench->add_option("--threads", ba->threads, "threads for both (default 1)");
   bench->add_option("--edges", ba->edges, "edges per query (default 50000)");

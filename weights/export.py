@@ -59,9 +59,9 @@ def randomize(net, arch, seed):
     rf, stride, _ = geometry(arch)
     net.train()
     with torch.no_grad():
-        for _ in range(3):
+        for _ in range(8):  # at random heights, as the maps it will see
             size = rf + 24 * stride
-            h = torch.from_numpy(random_map(rng, size, size))[None, None]
+            h = torch.from_numpy(random_map(rng, size, size) + np.float32(rng.uniform(-0.2, 0.2)))[None, None]
             feats = net.map_pass(h)[0]
             c, fh, fw = feats.shape
             idx = rng.integers(0, fh * fw, 1024)
@@ -73,22 +73,26 @@ def randomize(net, arch, seed):
                 m.bias.normal_(0.0, 0.2)
                 m.momentum = 0.1
     net.eval()
-    # Shift each output layer so its pre-activation has mean +0.7 std: ReLU
-    # outputs are then mostly active and sigmoids spread (a parity test on
-    # outputs that are all zero would test nothing).
+    # Shift each output layer so 90% of its pre-activations are positive over
+    # several random maps at random heights: ReLU outputs are then mostly
+    # active and sigmoids spread on any such map (a parity test on outputs
+    # that are all zero would test nothing). One map is not enough: a random
+    # network's outputs swing with the map.
     finals = [m for m in net.layers.values() if isinstance(m, torch.nn.Linear) and m.out_features == 1]
-    seen = {}
-    hooks = [m.register_forward_hook(lambda mod, inp, out: seen.__setitem__(id(mod), out)) for m in finals]
+    seen = {id(m): [] for m in finals}
+    hooks = [m.register_forward_hook(lambda mod, inp, out: seen[id(mod)].append(out)) for m in finals]
     with torch.no_grad():
         size = rf + 24 * stride
-        feats = net.map_pass(torch.from_numpy(random_map(rng, size, size))[None, None])[0]
-        c, fh, fw = feats.shape
-        idx = rng.integers(0, fh * fw, 2048)
-        feature = feats.reshape(c, -1)[:, torch.from_numpy(idx)].T.contiguous()
-        net.head(feature, torch.from_numpy(random_edges(rng, 2048, size, size, RESOLUTION)))
+        for _ in range(8):
+            heights = random_map(rng, size, size) + np.float32(rng.uniform(-0.2, 0.2))
+            feats = net.map_pass(torch.from_numpy(heights)[None, None])[0]
+            c, fh, fw = feats.shape
+            idx = rng.integers(0, fh * fw, 512)
+            feature = feats.reshape(c, -1)[:, torch.from_numpy(idx)].T.contiguous()
+            net.head(feature, torch.from_numpy(random_edges(rng, 512, size, size, RESOLUTION)))
         for m in finals:
-            out = seen[id(m)]
-            m.bias.add_(-out.mean() + 0.7 * out.std())
+            out = torch.cat(seen[id(m)])
+            m.bias.add_(-torch.quantile(out, 0.1))
     for h in hooks:
         h.remove()
 

@@ -49,8 +49,7 @@ def test_artplanner_has_the_papers_parameter_count():
     def trainable(name):
         return sum(p.numel() for p in GraphNet(archs.get_arch(name)).parameters())
     assert trainable("artplanner") == 1035779
-    # The light variant with 24/48 channels as described; ArtPlanner's code reports 583,767.
-    assert trainable("artplanner_light") < 0.6 * 1035779
+    assert trainable("artplanner_light") == 583767
 
 
 def test_geometry_matches_artplanner():

@@ -30,35 +30,38 @@ def _linear(name, inp, fin, fout, bias=False):
             "bias": bias}
 
 
-def _artplanner_head(features, nodes):
+def _artplanner_head(features, nodes, trunk=64, branches=None):
     """ArtPlanner's edge head: 10 motion features -> 16 (+BN), concat with the
-    map feature, a shared trunk to 64 (+BN, LeakyReLU), three branches
-    64 -> 32 (+BN, LeakyReLU) -> 1 with ReLU (energy), ReLU (time), sigmoid
-    (success probability)."""
+    map feature, a shared trunk (+BN, LeakyReLU), three branches (+BN,
+    LeakyReLU) -> 1 with ReLU (energy), ReLU (time), sigmoid (success
+    probability). Full network: trunk 64, branches 32; light: trunk 48,
+    branches 24, 24 and 36 (success)."""
+    branches = branches or {"energy": 32, "time": 32, "success": 32}
     nodes += [
         {"name": "motion", "op": "motion_features", "input": "edges"},
         _linear("motion_fc", "motion", 10, 16),
         _bn("motion_bn", "motion_fc", 16),
         {"name": "joined", "op": "concat", "inputs": ["feature", "motion_bn"]},
-        _linear("trunk_fc", "joined", features + 16, 64),
-        _bn("trunk_bn", "trunk_fc", 64),
+        _linear("trunk_fc", "joined", features + 16, trunk),
+        _bn("trunk_bn", "trunk_fc", trunk),
         _lrelu("trunk_act", "trunk_bn"),
     ]
     final = {"energy": "relu", "time": "relu", "success": "sigmoid"}
     outputs = {}
     for branch, act in final.items():
+        width = branches[branch]
         nodes += [
-            _linear(f"{branch}_fc1", "trunk_act", 64, 32),
-            _bn(f"{branch}_bn1", f"{branch}_fc1", 32),
+            _linear(f"{branch}_fc1", "trunk_act", trunk, width),
+            _bn(f"{branch}_bn1", f"{branch}_fc1", width),
             _lrelu(f"{branch}_act1", f"{branch}_bn1"),
-            _linear(f"{branch}_fc2", f"{branch}_act1", 32, 1, bias=True),
+            _linear(f"{branch}_fc2", f"{branch}_act1", width, 1, bias=True),
             {"name": f"{branch}_out", "op": act, "input": f"{branch}_fc2"},
         ]
         outputs[branch] = f"{branch}_out"
     return outputs
 
 
-def artplanner(c1=32, c2=64, c6=64, name="artplanner"):
+def artplanner(c1=32, c2=64, c6=64, name="artplanner", trunk=64, branches=None):
     """ArtPlanner's CNN: unpadded bias-free convs, each followed by BatchNorm;
     LeakyReLU(0.3) after the second conv and after each from the third on."""
     m = [
@@ -73,14 +76,15 @@ def artplanner(c1=32, c2=64, c6=64, name="artplanner"):
         {"name": "drop", "op": "dropout", "input": "act6", "p": 0.5},
     ]
     head = []
-    outputs = _artplanner_head(c6, head)
+    outputs = _artplanner_head(c6, head, trunk, branches)
     return {"format": ARCH_FORMAT, "name": name,
             "map_pass": {"input": "heights", "output": "drop", "nodes": m},
             "edge_head": {"outputs": outputs, "nodes": head}}
 
 
 def artplanner_light():
-    return artplanner(24, 48, 48, name="artplanner_light")
+    return artplanner(24, 48, 48, name="artplanner_light", trunk=48,
+                      branches={"energy": 24, "time": 24, "success": 36})
 
 
 def stride_small(padded=False):
