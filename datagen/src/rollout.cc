@@ -52,11 +52,6 @@ const char* OutcomeName(TrialOutcome outcome) {
   return "unknown";
 }
 
-double WrapAngle(double a) {
-  a = std::remainder(a, 2.0 * M_PI);  // [-pi, pi]
-  return a <= -M_PI ? a + 2.0 * M_PI : a;
-}
-
 RolloutOptions RolloutOptions::FromConfig(const Config& config) {
   RolloutOptions o;
   const Config sim = config.ChildOrEmpty("simulation");

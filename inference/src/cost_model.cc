@@ -930,13 +930,6 @@ void RunSection(const Section& s, Workspace::Impl& ws, const kernels::KernelTabl
 
 }  // namespace
 
-double WrapAngle(double angle) noexcept {
-  constexpr double kPi = 3.14159265358979323846;
-  double r = std::remainder(angle, 2.0 * kPi);  // [-pi, pi]
-  if (r <= -kPi) r += 2.0 * kPi;
-  return r;
-}
-
 void MotionFeatures(const float edge[6], double out[10]) noexcept {
   const double dx = static_cast<double>(edge[3]) - edge[0];
   const double dy = static_cast<double>(edge[4]) - edge[1];

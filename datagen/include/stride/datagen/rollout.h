@@ -14,6 +14,7 @@
 #include <string>
 #include <vector>
 
+#include "stride/core/angle.h"
 #include "stride/core/random.h"
 #include "stride/core/robot.h"
 #include "stride/datagen/robot_simulation.h"
@@ -161,7 +162,6 @@ class RolloutRunner {
   TrotController controller_;
 };
 
-/// Wraps an angle to (-pi, pi].
-double WrapAngle(double a);
+using ::stride::WrapAngle;
 
 }  // namespace stride::datagen

@@ -28,6 +28,8 @@
 #include <string>
 #include <vector>
 
+#include "stride/core/angle.h"
+
 #include "stride/inference/safetensors.h"
 
 namespace stride::inference {
@@ -161,7 +163,6 @@ class CostModel {
 /// yaw, its cos and sin. Computed in double.
 void MotionFeatures(const float edge[6], double out[10]) noexcept;
 
-/// An angle wrapped to (-pi, pi].
-double WrapAngle(double angle) noexcept;
+using ::stride::WrapAngle;  // (-pi, pi], as the motion features wrap the yaw change
 
 }  // namespace stride::inference
