@@ -5,6 +5,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
+#include <filesystem>
 #include <map>
 #include <numbers>
 
@@ -19,7 +20,7 @@ namespace stride::app {
 namespace {
 
 struct EvaluateArgs {
-  std::string weights, data;
+  std::string weights, data, predictions;
   int threads{2};
   bool json{false};
 };
@@ -144,6 +145,8 @@ void Run(const EvaluateArgs& a) {
   inference::Workspace workspace;
   for (const auto& c : manifest.at("chunks")) {
     const std::string file = a.data + "/" + c.at("file").get<std::string>();
+    if (!std::filesystem::exists(file))
+      STRIDE_THROW_INPUT(file << ": chunk listed in the manifest is missing");
     if (datagen::Sha256OfFile(file) != c.at("sha256").get<std::string>())
       STRIDE_THROW_INPUT(file << ": sha256 does not match the manifest (corrupt chunk)");
     const terrain::NpzArrays arr = terrain::ReadNpz(file);
@@ -189,6 +192,15 @@ void Run(const EvaluateArgs& a) {
   }
   progress.Finish();
   if (samples.empty()) STRIDE_THROW_INPUT(a.data << ": no samples");
+  if (!a.predictions.empty()) {
+    std::vector<float> p;
+    p.reserve(3 * samples.size());
+    for (const auto& s : samples)
+      p.insert(p.end(), {static_cast<float>(s.p_time), static_cast<float>(s.p_energy),
+                         static_cast<float>(s.p_risk)});
+    terrain::WriteNpy(a.predictions,
+                      terrain::NpyArray::From(terrain::DType::kFloat32, {samples.size(), 3}, p.data()));
+  }
   FitBaseline(samples);
   std::vector<const Sample*> all;
   std::map<std::string, std::vector<const Sample*>> by_type;
@@ -237,6 +249,9 @@ void RegisterEvaluateCommand(CLI::App& root) {
   cmd->add_option("--data", a->data,
                   "Dataset directory (held-out data: a seed and terrains never trained on)")
       ->required();
+  cmd->add_option("--predictions", a->predictions,
+                  "Also write the network's predictions here (.npy float32 [n, 3]: time s, energy "
+                  "J, risk; in the dataset's sample order)");
   cmd->add_option("--threads", a->threads, "Engine threads")->capture_default_str();
   cmd->add_flag("--json", a->json, "Print the result as JSON");
   cmd->callback([a] { Run(*a); });

@@ -13,8 +13,13 @@ STRIDE = os.environ.get("STRIDE_EXE", "stride")
 TRAIN = os.path.join(ROOT, "weights", "train.py")
 
 
-def make_dataset(tmp_path, name, samples=32, patch=50, stride=2):
+def make_dataset(tmp_path, name, samples=32, patch=50, stride=2, resolution=None):
     config = tmp_path / f"{name}.yaml"
+    terrain = os.path.join(ROOT, "configs", "terrain.yaml")
+    if resolution is not None:
+        text = open(terrain).read().replace("resolution: 0.04", f"resolution: {resolution}")
+        terrain = tmp_path / f"{name}_terrain.yaml"
+        terrain.write_text(text)
     config.write_text(f"""datagen:
   seed: 9
   samples: {samples}
@@ -23,7 +28,7 @@ def make_dataset(tmp_path, name, samples=32, patch=50, stride=2):
   robot: {ROOT}/configs/robots/anymal_c.yaml
   rollout: {ROOT}/configs/rollout.yaml
   terrain:
-    config: {ROOT}/configs/terrain.yaml
+    config: {terrain}
     samples_per_terrain: 2
     mix: {{flat: 1, rough: 1, steps: 1}}
   patch:
@@ -109,6 +114,30 @@ def test_evaluate_scores_weights_against_the_baseline(dataset, tmp_path):
     assert r.returncode == 2 and "receptive field" in r.stderr
 
 
+def test_evaluate_refuses_bad_data_naming_the_problem(dataset, tmp_path):
+    weights = tmp_path / "w.safetensors"
+    subprocess.run([sys.executable, os.path.join(ROOT, "weights", "export.py"), "--arch", "stride_net", "--random",
+                    "--out", str(weights)], check=True, capture_output=True)
+
+    def evaluate(data):
+        return subprocess.run([STRIDE, "evaluate", "--weights", str(weights), "--data", str(data)],
+                              capture_output=True, text=True)
+
+    broken = tmp_path / "broken"
+    subprocess.run(["cp", "-r", str(dataset), str(broken)], check=True)
+    os.remove(broken / "chunks" / "chunk-0000002.npz")
+    r = evaluate(broken)
+    assert r.returncode == 2 and "chunk-0000002.npz" in r.stderr and "missing" in r.stderr
+    r = evaluate(tmp_path / "nothing")
+    assert r.returncode == 2 and "manifest.json" in r.stderr
+    # Data at 5 cm: the weights (and the architecture in training) are for 4 cm.
+    coarse = make_dataset(tmp_path, "coarse", samples=4, resolution=0.05)
+    r = evaluate(coarse)
+    assert r.returncode == 2 and "resolution 0.05" in r.stderr and "0.04" in r.stderr
+    r = train("--data", coarse, "--arch", "stride_net", "--out", tmp_path / "c.safetensors")
+    assert r.returncode == 2 and "resolution 0.05" in r.stderr
+
+
 def test_stride_net_has_artplanners_window_at_a_tenth_of_the_operations():
     from stride_weights import archs
     from stride_weights.graph_net import GraphNet, geometry
@@ -121,3 +150,69 @@ def test_stride_net_has_artplanners_window_at_a_tenth_of_the_operations():
     h = torch.randn(1, 1, 60, 60)
     with torch.no_grad():
         assert torch.allclose(net.map_pass(h), net.map_pass(h + 3.25), atol=1e-5)
+
+
+def test_augmentation_turns_and_mirrors_patch_and_edge_together():
+    import torch
+    import train as train_module
+
+    p = 50
+    patch = torch.zeros(64, 1, p, p)
+    patch[:, 0, 40, 30] = 1.0  # a bump at (+15.5, +5.5) cells from the patch centre
+    start = torch.tensor([[1.0, 2.0, 0.3]]).repeat(64, 1)
+    goal = torch.tensor([[1.4, 2.1, -2.0]]).repeat(64, 1)
+    a_patch, a_start, a_goal = train_module.augment(patch, start, goal, np.random.default_rng(3))
+
+    def frame(pt, s, g):
+        i, j = np.unravel_index(int(np.argmax(pt[0].numpy())), (p, p))
+        bump = np.array([i - (p - 1) / 2, j - (p - 1) / 2])
+        d = (g[:2] - s[:2]).numpy()
+        return bump, d, float(s[2]), float(g[2])
+
+    b0, d0, ys0, ye0 = frame(patch[0], start[0], goal[0])
+    seen = set()
+    for k in range(64):
+        b, d, ys, ye = frame(a_patch[k], a_start[k], a_goal[k])
+        assert np.allclose(a_start[k, :2].numpy(), start[0, :2].numpy())
+        assert np.linalg.norm(b) == pytest.approx(np.linalg.norm(b0))
+        assert np.dot(b, d) == pytest.approx(np.dot(b0, d0), abs=1e-5)
+        cross, cross0 = b[0] * d[1] - b[1] * d[0], b0[0] * d0[1] - b0[1] * d0[0]
+        mirror = np.sign(cross) != np.sign(cross0)
+        assert abs(cross) == pytest.approx(abs(cross0), abs=1e-5)
+        # Yaws keep their angle to the bump (negated under the mirror), wrapped to (-pi, pi].
+        sign = -1 if mirror else 1
+        for y, y0 in ((ys, ys0), (ye, ye0)):
+            rel, rel0 = y - np.arctan2(b[1], b[0]), sign * (y0 - np.arctan2(b0[1], b0[0]))
+            assert np.cos(rel - rel0) == pytest.approx(1.0, abs=1e-5)
+            assert -np.pi < y <= np.pi
+        seen.add((tuple(np.round(b, 1)), bool(mirror)))
+    assert len(seen) == 8  # all eight symmetries drawn
+
+
+def test_engine_on_dataset_patches_matches_pytorch(dataset, tmp_path):
+    """`stride evaluate --predictions` (C++) against reference.py --data (PyTorch), the shipped weights."""
+    shipped = os.path.join(ROOT, "weights", "motion_cost.safetensors")
+    cpp, ref = tmp_path / "cpp.npy", tmp_path / "ref.npy"
+    r = subprocess.run([STRIDE, "evaluate", "--weights", shipped, "--data", str(dataset), "--json",
+                        "--predictions", str(cpp)], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    r = subprocess.run([sys.executable, os.path.join(ROOT, "weights", "reference.py"), "--weights", shipped,
+                        "--data", str(dataset), "--out", str(ref), "--normalized"], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    a, b = np.load(cpp), np.load(ref)
+    assert a.shape == b.shape == (32, 3)
+    from stride_weights import safetensors_io
+    norm = json.loads(safetensors_io.read(shipped)[1]["stride.normalization"])
+    a[:, 0] /= norm["time_max"]
+    a[:, 1] /= norm["energy_max"]
+    np.testing.assert_allclose(a, b, atol=1e-4, rtol=0)
+
+
+def test_auroc_against_the_pairwise_definition():
+    from train import auroc
+    rng = np.random.default_rng(0)
+    score = np.round(rng.random(300), 1)  # many ties
+    pos = rng.random(300) < 0.4
+    pairs = [(1.0 if a > b else 0.5 if a == b else 0.0) for a in score[pos] for b in score[~pos]]
+    assert auroc(score, pos) == pytest.approx(np.mean(pairs))
+    assert auroc(score, np.zeros(300, bool)) is None
