@@ -21,7 +21,8 @@ namespace stride::app {
 namespace {
 
 struct BenchArgs {
-  std::string weights;
+  std::string weights{"weights/motion_cost.safetensors"};
+  std::string types{"rough,stairs,obstacles,mixed,steps,walls"};
   std::string robot{"configs/robots/anymal_c.yaml"};
   std::string config;
   int terrains{6};
@@ -36,23 +37,65 @@ double Percentile(std::vector<double> v, double q) {
   return v[static_cast<std::size_t>(std::lround(q * (v.size() - 1)))];
 }
 
+std::vector<terrain::TerrainType> ParseTypes(const std::string& list) {
+  std::vector<terrain::TerrainType> types;
+  std::size_t begin = 0;
+  while (begin <= list.size()) {
+    const std::size_t end = std::min(list.find(',', begin), list.size());
+    const std::string name = list.substr(begin, end - begin);
+    const auto type = terrain::ParseTerrainType(name);
+    if (!type) STRIDE_THROW_INPUT("--types: unknown terrain type '" << name << "'");
+    types.push_back(*type);
+    begin = end + 1;
+  }
+  return types;
+}
+
+// Summed risk of a path's edges under the learned cost (whose map pass is of
+// the map the path was planned on).
+double PathRisk(const planner::LearnedMotionCost& cost, const std::vector<planner::Pose3>& path) {
+  if (path.size() < 2) return 0;
+  std::vector<float> edges, out(3 * (path.size() - 1));
+  for (std::size_t k = 0; k + 1 < path.size(); ++k)
+    for (const auto* p : {&path[k], &path[k + 1]})
+      edges.insert(edges.end(), {static_cast<float>(p->position.x()),
+                                 static_cast<float>(p->position.y()), static_cast<float>(p->yaw)});
+  cost.Query(edges.data(), static_cast<std::int64_t>(path.size() - 1), out.data());
+  double sum = 0;
+  for (std::size_t k = 0; k + 1 < path.size(); ++k) sum += out[3 * k + 2];
+  return sum;
+}
+
 void Run(const BenchArgs& a) {
-  if (a.weights.empty()) STRIDE_THROW_INPUT("--weights is required");
+  if (a.weights.empty()) STRIDE_THROW_INPUT("--weights: expected a weights file");
+  if (a.terrains < 1 || a.queries < 1)
+    STRIDE_THROW_INPUT("--terrains and --queries: expected >= 1");
+  const auto types = ParseTypes(a.types);
   const RobotDescription robot = LoadRobot(a.robot);
   const planner::PlannerOptions options =
       a.config.empty() ? planner::PlannerOptions{} : planner::PlannerOptions::LoadFile(a.config);
   planner::LearnedMotionCost cost(a.weights, a.threads);
   planner::Planner planner(robot, cost, options);
+  // The paper's "No Motion Cost" planner on the same graph (same map, seed and
+  // limits): the shortest valid path of the graph, scored afterwards by the
+  // learned risk. Unrefined: refinement would move it off the graph, towards
+  // the straight line.
+  planner::ShortestPathCost no_cost(robot.max_speed, robot.max_yaw_rate, 10.0);
+  planner::PlannerOptions graph_only = options;
+  graph_only.refinement.enabled = false;
+  planner::Planner shortest(robot, no_cost, graph_only);
   const terrain::TerrainOptions terrain_options;
-  const terrain::TerrainType types[] = {
-      terrain::TerrainType::kRough, terrain::TerrainType::kStairs, terrain::TerrainType::kObstacles,
-      terrain::TerrainType::kMixed, terrain::TerrainType::kSteps,  terrain::TerrainType::kWalls};
   std::map<std::string, std::vector<double>> stages;
   std::vector<double> totals;
   std::map<std::string, int> statuses;
+  struct RiskSums {
+    int pairs{0};
+    double learned{0}, shortest{0};
+  };
+  std::map<std::string, RiskSums> risk;
   const bool tty = !a.json && isatty(fileno(stderr));
   for (int t = 0; t < a.terrains; ++t) {
-    const auto type = types[t % 6];
+    const auto type = types[static_cast<std::size_t>(t) % types.size()];
     const terrain::HeightMap map =
         terrain::GenerateTerrain(terrain_options, type, 0.5, static_cast<std::uint64_t>(t));
     RandomStream rng(99, {static_cast<std::uint64_t>(t)});
@@ -70,6 +113,21 @@ void Run(const BenchArgs& a) {
       stages["cost_query_s"].push_back(s.cost_query_s);
       stages["search_s"].push_back(s.search_s);
       stages["refine_s"].push_back(s.refine_s);
+      if (r.status == planner::PlanStatus::kSuccess) {
+        // Before the next learned plan: `cost` still holds this map's pass.
+        const planner::PlanResult b = shortest.Plan(map, start, goal);
+        if (b.status == planner::PlanStatus::kSuccess) {
+          // Both paths scored the same way, apart from the planner's bookkeeping.
+          const double learned = PathRisk(cost, r.path);
+          const double baseline = PathRisk(cost, b.path);
+          for (const char* key : {"all", terrain::TerrainTypeName(type)}) {
+            auto& sums = risk[key];
+            ++sums.pairs;
+            sums.learned += learned;
+            sums.shortest += baseline;
+          }
+        }
+      }
       if (tty)
         std::fprintf(stderr, "\rbench plan: %zu/%d queries", totals.size(), a.terrains * a.queries);
     }
@@ -80,12 +138,18 @@ void Run(const BenchArgs& a) {
     st[name] = {{"median_s", Percentile(v, 0.5)},
                 {"p95_s", Percentile(v, 0.95)},
                 {"max_s", Percentile(v, 1.0)}};
+  nlohmann::json risk_json = nlohmann::json::object();
+  for (const auto& [key, sums] : risk)
+    risk_json[key] = {{"pairs", sums.pairs},
+                      {"learned_mean", sums.learned / sums.pairs},
+                      {"shortest_mean", sums.shortest / sums.pairs}};
   const nlohmann::json out = {{"queries", totals.size()},
                               {"median_s", Percentile(totals, 0.5)},
                               {"p95_s", Percentile(totals, 0.95)},
                               {"max_s", Percentile(totals, 1.0)},
                               {"stages", st},
                               {"statuses", statuses},
+                              {"path_risk", risk_json},
                               {"threads", a.threads}};
   if (a.json) {
     PrintJson(out);
@@ -102,6 +166,12 @@ void Run(const BenchArgs& a) {
   std::printf("  %-14s %10.3f %10.3f %10.3f\n", "total", Percentile(totals, 0.5),
               Percentile(totals, 0.95), Percentile(totals, 1.0));
   std::printf("  statuses: %s\n", nlohmann::json(statuses).dump().c_str());
+  std::printf(
+      "summed predicted risk along the path, learned cost vs shortest valid path (same graph)\n");
+  std::printf("  %-16s %6s %10s %10s\n", "terrain", "pairs", "learned", "shortest");
+  for (const auto& [key, sums] : risk)
+    std::printf("  %-16s %6d %10.3f %10.3f\n", key.c_str(), sums.pairs, sums.learned / sums.pairs,
+                sums.shortest / sums.pairs);
 }
 
 }  // namespace
@@ -110,7 +180,10 @@ void RegisterPlanBench(CLI::App& root) {
   auto a = std::make_shared<BenchArgs>();
   CLI::App* cmd = BenchCommand(root).add_subcommand(
       "plan", "Planning-time distribution over generated terrains");
-  cmd->add_option("--weights", a->weights, "Cost network weights (.safetensors)");
+  cmd->add_option("--weights", a->weights, "Cost network weights (.safetensors)")
+      ->capture_default_str();
+  cmd->add_option("--types", a->types, "Terrain types, comma-separated, used in turn")
+      ->capture_default_str();
   cmd->add_option("--robot", a->robot, "Robot file")->capture_default_str();
   cmd->add_option("--config", a->config, "Planner config (default: built-in)");
   cmd->add_option("--terrains", a->terrains, "Generated terrains")->capture_default_str();

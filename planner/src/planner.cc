@@ -509,21 +509,31 @@ PlanResult Planner::PlanToFarthest(const terrain::HeightMap& map, const Pose2D& 
     solver.logging_type = ceres::SILENT;
     ceres::Solver::Summary summary;
     ceres::Solve(solver, &problem, &summary);
-    std::vector<Pose3> refined = path;
-    bool valid = true;
-    for (std::size_t k = 1; k + 1 < path.size() && valid; ++k) {
-      const auto p = scene.ValidPose(x[k][0], x[k][1], inference::WrapAngle(x[k][2]));
-      valid = p.has_value();
-      if (valid) refined[k] = *p;
-    }
-    if (valid) {
+    // The optimum may leave the valid set (a pose off its footholds, an edge
+    // over the threshold): then try the way back towards the graph path,
+    // halving the step, and keep the first candidate that is valid, safe and
+    // cheaper.
+    for (const double alpha : {1.0, 0.5, 0.25, 0.125}) {
+      std::vector<Pose3> refined = path;
+      bool valid = true;
+      for (std::size_t k = 1; k + 1 < path.size() && valid; ++k) {
+        const double px = path[k].position.x() + alpha * (x[k][0] - path[k].position.x());
+        const double py = path[k].position.y() + alpha * (x[k][1] - path[k].position.y());
+        const double yaw = path[k].yaw + alpha * inference::WrapAngle(x[k][2] - path[k].yaw);
+        const auto p = scene.ValidPose(px, py, inference::WrapAngle(yaw));
+        valid = p.has_value();
+        if (valid) refined[k] = *p;
+      }
+      if (!valid) continue;
       std::vector<PlannedEdge> edges;
       const double c = evaluate(refined, &edges);
-      const bool safe = std::all_of(edges.begin(), edges.end(), [&](const PlannedEdge& e) { return e.risk <= w.risk_threshold; });
+      const bool safe = std::all_of(edges.begin(), edges.end(),
+                                    [&](const PlannedEdge& e) { return e.risk <= w.risk_threshold; });
       if (safe && c < result.cost) {
         path = refined;
         result.edges = edges;
         result.cost = c;
+        break;
       }
     }
   }

@@ -82,3 +82,22 @@ def test_bad_input_is_exit_two_or_a_status(weights, tmp_path):
     # Across the top of a 0.4 m wide, 1.5 m high wall: the feet hang in the air.
     r = run("plan", "--weights", weights, "--map", walls, "--start", "0,0,1.5708", "--goal", "2,2,0", "--out", out)
     assert r.returncode == 0 and json.loads(out.read_text())["status"] == "invalid_start"
+
+
+def test_shipped_weights_plan_lower_risk_paths_than_the_shortest_path():
+    """The paper's comparison: with the learned cost, the summed predicted risk along planned paths on
+    rough and stepped terrain is lower than along the shortest valid path of the same graph."""
+    shipped = os.path.join(ROOT, "weights", "motion_cost.safetensors")
+    assert os.path.exists(shipped), "the shipped weights are part of the project"
+    r = run("bench", "plan", "--weights", shipped, "--types", "rough,steps", "--terrains", 12, "--queries", 4,
+            "--json")
+    assert r.returncode == 0, r.stderr
+    risk = json.loads(r.stdout)["path_risk"]
+    assert risk["all"]["pairs"] >= 40, risk
+    for key in ("all", "rough", "steps"):
+        assert risk[key]["learned_mean"] < risk[key]["shortest_mean"], (key, risk)
+
+
+def test_bench_plan_refuses_unknown_terrain_types():
+    r = run("bench", "plan", "--types", "rough,lava", "--json")
+    assert r.returncode == 2 and "lava" in r.stderr
