@@ -42,6 +42,7 @@ MODULES.update({"init_flatten": "conv6", "init_flatten_bn": "bn6",
 for _k, _branch in enumerate(("energy", "time", "success"), start=1):
     MODULES.update({f"out1_conv{_k}": f"{_branch}_fc1", f"out1_conv{_k}_bn": f"{_branch}_bn1",
                     f"out2_conv{_k}": f"{_branch}_fc2"})
+THEIRS = {ours: theirs for theirs, ours in MODULES.items()}
 VARIANTS = {32: "artplanner", 24: "artplanner_light"}
 
 
@@ -80,8 +81,7 @@ def convert(state, source="state dict"):
     new, used = {}, set()
     for key in target:
         layer, param = key[len("layers."):].split(".", 1)
-        theirs = next(k for k, v in MODULES.items() if v == layer)
-        src = f"{theirs}.{param}"
+        src = f"{THEIRS[layer]}.{param}"
         if param == "num_batches_tracked":
             new[key] = state.get(src, torch.tensor(0, dtype=torch.long))
             used.add(src)

@@ -48,6 +48,17 @@ def random_edges(rng, count, rows, cols, resolution, origin=(0.0, 0.0)):
     return e.astype(np.float32)
 
 
+def run_random_map(net, rng, size, count):
+    """The network on one random size x size map at a random height (as the
+    maps it will see) and `count` random edges from random feature cells."""
+    heights = random_map(rng, size, size) + np.float32(rng.uniform(-0.2, 0.2))
+    feats = net.map_pass(torch.from_numpy(heights)[None, None])[0]
+    c, fh, fw = feats.shape
+    idx = rng.integers(0, fh * fw, count)
+    feature = feats.reshape(c, -1)[:, torch.from_numpy(idx)].T.contiguous()
+    net.head(feature, torch.from_numpy(random_edges(rng, count, size, size, RESOLUTION)))
+
+
 def randomize(net, arch, seed):
     """Random weights; BatchNorm statistics from random maps, then a random affine."""
     torch.manual_seed(seed)
@@ -58,15 +69,10 @@ def randomize(net, arch, seed):
             m.momentum = None  # cumulative average
     rf, stride, _ = geometry(arch)
     net.train()
+    size = rf + 24 * stride
     with torch.no_grad():
-        for _ in range(8):  # at random heights, as the maps it will see
-            size = rf + 24 * stride
-            h = torch.from_numpy(random_map(rng, size, size) + np.float32(rng.uniform(-0.2, 0.2)))[None, None]
-            feats = net.map_pass(h)[0]
-            c, fh, fw = feats.shape
-            idx = rng.integers(0, fh * fw, 1024)
-            feature = feats.reshape(c, -1)[:, torch.from_numpy(idx)].T.contiguous()
-            net.head(feature, torch.from_numpy(random_edges(rng, 1024, size, size, RESOLUTION)))
+        for _ in range(8):
+            run_random_map(net, rng, size, 1024)
         for m in net.layers.values():
             if isinstance(m, torch.nn.modules.batchnorm._BatchNorm):
                 m.weight.uniform_(0.6, 1.4)
@@ -82,14 +88,8 @@ def randomize(net, arch, seed):
     seen = {id(m): [] for m in finals}
     hooks = [m.register_forward_hook(lambda mod, inp, out: seen[id(mod)].append(out)) for m in finals]
     with torch.no_grad():
-        size = rf + 24 * stride
         for _ in range(8):
-            heights = random_map(rng, size, size) + np.float32(rng.uniform(-0.2, 0.2))
-            feats = net.map_pass(torch.from_numpy(heights)[None, None])[0]
-            c, fh, fw = feats.shape
-            idx = rng.integers(0, fh * fw, 512)
-            feature = feats.reshape(c, -1)[:, torch.from_numpy(idx)].T.contiguous()
-            net.head(feature, torch.from_numpy(random_edges(rng, 512, size, size, RESOLUTION)))
+            run_random_map(net, rng, size, 512)
         for m in finals:
             out = torch.cat(seen[id(m)])
             m.bias.add_(-torch.quantile(out, 0.1))

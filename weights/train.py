@@ -94,6 +94,17 @@ def augment(patch, start, goal, rng):
     return patch, start, goal
 
 
+def training_batch(ds, b, augmented, raw, rng):
+    """Patches and edges of samples `b` as training sees them: a random grid
+    symmetry each (augmented) and, for raw-height networks, a random height."""
+    patch, start, goal = ds.patch[b], ds.start[b], ds.goal[b]
+    if augmented:
+        patch, start, goal = augment(patch, start, goal, rng)
+    if raw:  # raw-height networks see patches at random absolute heights
+        patch = patch + torch.from_numpy(rng.uniform(-1, 1, (len(b), 1, 1, 1)).astype(np.float32))
+    return patch, start, goal
+
+
 def forward(net, patch, start, goal):
     feature = net.map_pass(patch)[:, :, 0, 0]
     return net.head(feature, torch.cat([start, goal], dim=1))
@@ -132,12 +143,7 @@ def recalibrate_batchnorm(net, ds, indices, batch, raw, augmented, rng):
             b = torch.from_numpy(indices[k:k + batch])
             if len(b) < 2:
                 continue
-            patch, start, goal = ds.patch[b], ds.start[b], ds.goal[b]
-            if augmented:
-                patch, start, goal = augment(patch, start, goal, rng)
-            if raw:
-                patch = patch + torch.from_numpy(rng.uniform(-1, 1, (len(b), 1, 1, 1)).astype(np.float32))
-            forward(net, patch, start, goal)
+            forward(net, *training_batch(ds, b, augmented, raw, rng))
     for m, mom in zip(bns, saved):
         m.momentum = mom
     net.eval()
@@ -170,7 +176,7 @@ def validation_metrics(pred, labels, mask):
             "energy_r2": r2(labels[known, 1], pred[known, 1])}
 
 
-def write_report(path_json, history, val_pred, val_labels, val_mask, meta):
+def write_report(path_json, history, val_pred, val_labels, val_mask, metrics, meta):
     bins = np.linspace(0, 1, 11)
     calib = []
     for lo, hi in zip(bins[:-1], bins[1:]):
@@ -178,7 +184,7 @@ def write_report(path_json, history, val_pred, val_labels, val_mask, meta):
         calib.append({"predicted": float(val_pred[sel, 2].mean()) if sel.any() else None,
                       "observed": float(val_labels[sel, 2].mean()) if sel.any() else None, "samples": int(sel.sum())})
     known = val_mask[:, 0] > 0
-    report = dict(meta, validation=validation_metrics(val_pred, val_labels, val_mask), history=history,
+    report = dict(meta, validation=metrics, history=history,
                   risk_calibration=calib,
                   time_pairs=np.stack([val_labels[known, 0], val_pred[known, 0]], 1)[:2000].tolist())
     with open(path_json, "w") as f:
@@ -280,12 +286,7 @@ def main(argv=None):
             b = torch.from_numpy(order[k:k + args.batch])
             if len(b) < 2:
                 continue  # BatchNorm needs two samples
-            patch, start, goal = ds.patch[b], ds.start[b], ds.goal[b]
-            if args.augment:
-                patch, start, goal = augment(patch, start, goal, rng)
-            if raw:  # raw-height networks see patches at random absolute heights
-                patch = patch + torch.from_numpy(rng.uniform(-1, 1, (len(b), 1, 1, 1)).astype(np.float32))
-            pred = forward(net, patch, start, goal)
+            pred = forward(net, *training_batch(ds, b, args.augment, raw, rng))
             lt, le, lr_ = losses(pred, ds.labels[b], ds.mask[b], scale)
             loss = (lt + le + lr_).mean()
             opt.zero_grad()
@@ -328,9 +329,10 @@ def main(argv=None):
         export.main(["--arch", args.arch, "--checkpoint", ckpt, "--out", args.out])
     _, val_pred = evaluate(net, ds, val_idx, args.batch)
     report = args.report or os.path.splitext(args.out)[0] + ".report.json"
-    png = write_report(report, history, val_pred, ds.labels[val_idx].numpy(), ds.mask[val_idx].numpy(),
+    val_labels, val_mask = ds.labels[val_idx].numpy(), ds.mask[val_idx].numpy()
+    metrics = validation_metrics(val_pred, val_labels, val_mask)
+    png = write_report(report, history, val_pred, val_labels, val_mask, metrics,
                        {"arch": args.arch, "normalization": ds.normalization, "provenance": provenance})
-    metrics = validation_metrics(val_pred, ds.labels[val_idx].numpy(), ds.mask[val_idx].numpy())
     print("validation: " + ", ".join(f"{k} {v:.3f}" for k, v in metrics.items() if v is not None), file=sys.stderr)
     print(f"wrote {args.out}; report {report}{' and ' + png if png else ''}", file=sys.stderr)
     return 0
