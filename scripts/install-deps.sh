@@ -15,6 +15,7 @@ packages=(
   libzip-dev zlib1g-dev    # .npz map and dataset files (terrain)
   libopencv-core-dev libopencv-imgproc-dev libopencv-imgcodecs-dev libopencv-photo-dev
   libbullet-dev            # physics rollouts (datagen)
+  liburdfdom-dev           # the robot model from its URDF (datagen)
   libceres-dev             # path refinement (planner)
   libfcl-dev               # reference collision checks (planner)
   libssl-dev               # sha256 of dataset chunks

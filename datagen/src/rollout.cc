@@ -236,6 +236,7 @@ TrialResult RolloutRunner::RunTrial(const Pose2& start, const Pose2& goal, Rando
     const JointVector tau = controller_.Compute(simulation_.state(), {}, dt, false);
     simulation_.Step(tau, Eigen::Vector3d::Zero());
     if (fallen(simulation_.state())) {
+      result.invalid_spawn = true;
       result.outcome = TrialOutcome::kFall;
       result.steps = simulation_.steps() - steps_before;
       return result;
@@ -326,6 +327,10 @@ RolloutResult RolloutRunner::Run(const Pose2& start, const Pose2& goal, int tria
         RunTrial(start, goal, base.Fork(static_cast<std::uint64_t>(k)), record_paths));
     out.steps += out.trials.back().steps;
     if (progress) progress(k + 1);
+    if (out.trials.back().invalid_spawn) {
+      out.invalid_spawn = true;
+      break;
+    }
   }
   out.wall_time = std::chrono::duration<double>(std::chrono::steady_clock::now() - begin).count();
   out.sim_time = static_cast<double>(out.steps) * simulation_.time_step();

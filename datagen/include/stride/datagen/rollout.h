@@ -99,8 +99,20 @@ struct RolloutOptions {
   void Validate() const;
 };
 
+/// The robot's state when a trial ended (what the settled-arrival rule judged).
+struct EndState {
+  double tilt{0.0};      ///< rad, angle of the base's z axis from vertical
+  double speed{0.0};     ///< m/s, horizontal base speed
+  int feet_in_contact{0};
+};
+
 struct TrialResult {
+  /// The robot fell or slid while settling at the start, before the clock
+  /// started: the start pose is unusable, not the motion. Such a trial has no
+  /// outcome; a dataset redraws the sample.
+  bool invalid_spawn{false};
   TrialOutcome outcome{TrialOutcome::kTimeout};
+  EndState end;
   double time{0.0};       ///< s of walking until the trial ended (to the goal for a success)
   double energy{0.0};     ///< J, ∫ Σ_joints |τ·q̇| dt over the walk
   double friction{0.0};   ///< foot friction coefficient drawn for this trial
@@ -120,6 +132,9 @@ struct Labels {
 Labels ComputeLabels(const std::vector<TrialResult>& trials);
 
 struct RolloutResult {
+  /// A trial's spawn was invalid (TrialResult::invalid_spawn): the run stopped
+  /// there, `trials` ends with that trial and `labels` mean nothing.
+  bool invalid_spawn{false};
   std::vector<TrialResult> trials;
   Labels labels;
   std::int64_t steps{0};
