@@ -2,8 +2,10 @@
 # Bullet is private to this module: no public header includes it.
 find_package(Bullet REQUIRED)
 find_package(OpenSSL REQUIRED)  # sha256 of dataset chunks
+find_package(urdfdom REQUIRED)  # the robot's URDF
 
 add_library(stride_datagen
+  src/robot_model.cc
   src/leg_kinematics.cc
   src/robot_simulation.cc
   src/trot_controller.cc
@@ -17,8 +19,9 @@ add_library(stride::datagen ALIAS stride_datagen)
 target_include_directories(stride_datagen PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 # Debian's BulletConfig gives paths relative to BULLET_ROOT_DIR.
 target_include_directories(stride_datagen SYSTEM PRIVATE ${BULLET_ROOT_DIR}/${BULLET_INCLUDE_DIR})
+target_include_directories(stride_datagen SYSTEM PRIVATE ${urdfdom_INCLUDE_DIRS})
 target_compile_definitions(stride_datagen PRIVATE ${BULLET_DEFINITIONS})
 target_link_libraries(stride_datagen
   PUBLIC stride::core stride::terrain Eigen3::Eigen
-  PRIVATE BulletDynamics BulletCollision LinearMath OpenSSL::Crypto)
+  PRIVATE BulletDynamics BulletCollision LinearMath OpenSSL::Crypto ${urdfdom_LIBRARIES})
 

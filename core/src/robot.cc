@@ -1,9 +1,8 @@
 #include "stride/core/robot.h"
 
 #include <cmath>
-#include <limits>
+#include <filesystem>
 #include <set>
-#include <utility>
 
 #include "stride/core/config.h"
 #include "stride/core/error.h"
@@ -11,7 +10,7 @@
 namespace stride {
 namespace {
 
-// Smallest accepted mass / length: "positive" with a margin against 0 typed as 1e-300.
+// Smallest accepted positive value: "positive" with a margin against 0 typed as 1e-300.
 constexpr double kTiny = 1e-6;
 
 void Require(const Config& c, std::string_view key) {
@@ -30,30 +29,6 @@ Eigen::Vector3d ReadVector(const Config& c, std::string_view key, double min, do
   return {a[0], a[1], a[2]};
 }
 
-LinkDescription ReadLink(const Config& links, std::string_view key) {
-  const Config c = links.Child(key);  // a missing link is an error here
-  LinkDescription l;
-  ReadRequired(c, "mass", &l.mass, kTiny, 1000.0);
-  ReadRequired(c, "length", &l.length, kTiny, 10.0);
-  ReadRequired(c, "radius", &l.radius, kTiny, 10.0);
-  c.RejectUnknownKeys();
-  return l;
-}
-
-JointDescription ReadJoint(const Config& joints, std::string_view key) {
-  const Config c = joints.Child(key);
-  JointDescription j;
-  ReadRequired(c, "lower", &j.lower, -2 * M_PI, 2 * M_PI);
-  ReadRequired(c, "upper", &j.upper, -2 * M_PI, 2 * M_PI);
-  ReadRequired(c, "velocity", &j.velocity, kTiny, 1000.0);
-  ReadRequired(c, "torque", &j.torque, kTiny, 10000.0);
-  if (!(j.lower < j.upper))
-    STRIDE_THROW_INPUT(c.Where() << ": joint limits reversed or empty: lower " << j.lower
-                                 << " rad must be < upper " << j.upper << " rad");
-  c.RejectUnknownKeys();
-  return j;
-}
-
 BoxDescription ReadBox(const Config& c) {
   BoxDescription b;
   b.center = ReadVector(c, "center", -10.0, 10.0);
@@ -70,70 +45,61 @@ RobotDescription ParseRobot(const Config& config) {
   Require(config, "name");
   config.Read("name", &r.name);
 
-  const Config base = config.Child("base");
-  ReadRequired(base, "mass", &r.base_mass, kTiny, 1000.0);
-  r.base_size = ReadVector(base, "size", kTiny, 10.0);
-  base.RejectUnknownKeys();
-
-  const Config leg = config.Child("leg");
-  const Config links = leg.Child("links");
-  r.hip = ReadLink(links, "hip");
-  r.thigh = ReadLink(links, "thigh");
-  r.shank = ReadLink(links, "shank");
-  links.RejectUnknownKeys();
-  ReadRequired(leg, "foot_radius", &r.foot_radius, kTiny, 1.0);
-  ReadRequired(leg, "foot_friction", &r.foot_friction, 0.0, 10.0);
-  const Config joints = leg.Child("joints");
-  r.haa = ReadJoint(joints, "haa");
-  r.hfe = ReadJoint(joints, "hfe");
-  r.kfe = ReadJoint(joints, "kfe");
-  joints.RejectUnknownKeys();
-  leg.RejectUnknownKeys();
+  Require(config, "urdf");
+  config.Read("urdf", &r.urdf);
+  std::filesystem::path urdf(r.urdf);
+  if (urdf.is_relative()) urdf = std::filesystem::path(r.source).parent_path() / urdf;
+  r.urdf = urdf.lexically_normal().string();
+  if (!std::filesystem::is_regular_file(urdf))
+    STRIDE_THROW_INPUT(config.Where("urdf") << ": no such file: " << r.urdf);
 
   const std::vector<Config> legs = config.ChildList("legs");
   if (legs.size() != RobotDescription::kLegs)
     STRIDE_THROW_INPUT(config.Where("legs")
                        << ": expected " << RobotDescription::kLegs << " legs, got " << legs.size());
-  std::set<std::pair<bool, bool>> quadrants;
-  std::set<std::string> names;
+  std::set<std::string> names, feet;
   for (std::size_t i = 0; i < legs.size(); ++i) {
-    LegPlacement& p = r.legs[i];
+    LegDescription& l = r.legs[i];
     Require(legs[i], "name");
-    legs[i].Read("name", &p.name);
-    p.hip_position = ReadVector(legs[i], "hip_position", -10.0, 10.0);
+    legs[i].Read("name", &l.name);
+    Require(legs[i], "foot_link");
+    legs[i].Read("foot_link", &l.foot_link);
+    l.stand_joints = ReadVector(legs[i], "stand_joints", -2 * M_PI, 2 * M_PI);
     legs[i].RejectUnknownKeys();
-    if (!names.insert(p.name).second)
-      STRIDE_THROW_INPUT(legs[i].Where("name") << ": duplicate leg name '" << p.name << "'");
-    if (p.hip_position.x() == 0.0 || p.hip_position.y() == 0.0 ||
-        !quadrants.insert({p.front(), p.side() > 0}).second)
-      STRIDE_THROW_INPUT(legs[i].Where("hip_position")
-                         << ": the four hips must lie one in each quadrant of the base "
-                            "(x != 0, y != 0, distinct signs)");
+    if (!names.insert(l.name).second)
+      STRIDE_THROW_INPUT(legs[i].Where("name") << ": duplicate leg name '" << l.name << "'");
+    if (!feet.insert(l.foot_link).second)
+      STRIDE_THROW_INPUT(legs[i].Where("foot_link")
+                         << ": link '" << l.foot_link << "' is the foot of two legs");
   }
+
+  ReadRequired(config, "foot_friction", &r.foot_friction, 0.0, 10.0);
+
+  const Config drive = config.Child("drive");
+  ReadRequired(drive, "no_load_speed", &r.drive.no_load_speed, kTiny, 1000.0);
+  ReadRequired(drive, "rotor_inertia", &r.drive.rotor_inertia, 0.0, 10.0);
+  drive.RejectUnknownKeys();
+
+  const Config gains = config.Child("gains");
+  ReadRequired(gains, "stance_kp", &r.gains.stance_kp, kTiny, 2000.0);
+  ReadRequired(gains, "stance_kd", &r.gains.stance_kd, 0.0, 2000.0);
+  ReadRequired(gains, "swing_kp", &r.gains.swing_kp, kTiny, 2000.0);
+  ReadRequired(gains, "swing_kd", &r.gains.swing_kd, 0.0, 2000.0);
+  gains.RejectUnknownKeys();
 
   const Config limits = config.Child("limits");
   ReadRequired(limits, "standing_height", &r.standing_height, kTiny, 10.0);
   ReadRequired(limits, "max_speed", &r.max_speed, kTiny, 10.0);
   ReadRequired(limits, "max_yaw_rate", &r.max_yaw_rate, kTiny, 20.0);
   limits.RejectUnknownKeys();
-  // The standing foot must be reachable with a bent knee.
-  const double leg_reach = r.thigh.length + r.shank.length;
-  for (const LegPlacement& p : r.legs) {
-    const double needed = r.standing_height + p.hip_position.z() - r.foot_radius;
-    if (!(needed > 0.2 * leg_reach && needed < 0.98 * leg_reach))
-      STRIDE_THROW_INPUT(limits.Where("standing_height")
-                         << ": " << r.standing_height << " m puts the foot of leg " << p.name << " "
-                         << needed << " m below its hip; the leg reaches " << 0.2 * leg_reach
-                         << " to " << 0.98 * leg_reach << " m");
-  }
 
   const Config reach = config.Child("reachability");
   r.torso_box = ReadBox(reach.Child("torso"));
-  const std::vector<Config> feet = reach.ChildList("feet");
-  if (feet.size() != RobotDescription::kLegs)
+  const std::vector<Config> boxes = reach.ChildList("feet");
+  if (boxes.size() != RobotDescription::kLegs)
     STRIDE_THROW_INPUT(reach.Where("feet") << ": expected one box per leg ("
-                                           << RobotDescription::kLegs << "), got " << feet.size());
-  for (std::size_t i = 0; i < feet.size(); ++i) r.foot_boxes[i] = ReadBox(feet[i]);
+                                           << RobotDescription::kLegs << "), got " << boxes.size());
+  for (std::size_t i = 0; i < boxes.size(); ++i) r.foot_boxes[i] = ReadBox(boxes[i]);
   reach.RejectUnknownKeys();
 
   config.RejectUnknownKeys();

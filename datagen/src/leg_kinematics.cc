@@ -1,72 +1,125 @@
 #include "stride/datagen/leg_kinematics.h"
 
+#include <Eigen/LU>
 #include <algorithm>
 #include <cmath>
 
-namespace stride::datagen {
+#include "stride/core/error.h"
 
-LegKinematics::LegKinematics(const RobotDescription& robot, int leg)
-    : hip_(robot.legs[leg].hip_position),
-      offset_(robot.legs[leg].side() * robot.hip.length),
-      thigh_(robot.thigh.length),
-      shank_(robot.shank.length) {}
+namespace stride::datagen {
+namespace {
+
+// The knee keeps at least this angle from straight, where the leg is singular (rad).
+constexpr double kKneeMargin = 0.05;
+// Newton iterations of the inverse; warm-started from the current angles, a
+// controller's target moves little per step and converges in two or three.
+constexpr int kIterations = 30;
+
+}  // namespace
+
+LegKinematics::LegKinematics(const RobotDescription& robot, const RobotModel& model, int leg) {
+  STRIDE_CHECK(leg >= 0 && leg < RobotDescription::kLegs);
+  const ModelLeg& l = model.legs[leg];
+  for (int i = 0; i < 3; ++i) {
+    origin_[i] = l.joints[i].origin;
+    axis_[i] = l.joints[i].axis;
+    lower_[i] = l.joints[i].lower;
+    upper_[i] = l.joints[i].upper;
+  }
+  foot_ = l.foot;
+  hip_ = origin_[0].translation();
+  stand_ = robot.legs[leg].stand_joints;
+  nominal_ = Forward(stand_).head<2>();
+  // Straight knee: the knee angle that puts the foot farthest from the HFE
+  // joint. The knee stays on the standing posture's side of it.
+  std::array<Eigen::Isometry3d, 3> f;
+  Eigen::Vector3d foot;
+  double best = -1.0, straight = 0.0;
+  for (int n = -1800; n < 1800; ++n) {
+    Eigen::Vector3d q = stand_;
+    q[2] = n * M_PI / 1800.0;
+    Frames(q, &f, &foot);
+    const double d = (foot - f[1].translation()).norm();
+    if (d > best) best = d, straight = q[2];
+  }
+  double bend = stand_[2] - straight;
+  bend = std::atan2(std::sin(bend), std::cos(bend));
+  if (std::abs(bend) < kKneeMargin)
+    STRIDE_THROW_INPUT(robot.source << ": legs[" << leg << "].stand_joints: the knee ("
+                                    << stand_[2] << " rad) is straight; bend it");
+  if (bend > 0) {
+    knee_lo_ = straight + kKneeMargin;
+    knee_hi_ = straight + M_PI - kKneeMargin;
+  } else {
+    knee_lo_ = straight - M_PI + kKneeMargin;
+    knee_hi_ = straight - kKneeMargin;
+  }
+  // Unwrap into the side that holds the standing posture.
+  const double shift = 2 * M_PI * std::round((stand_[2] - 0.5 * (knee_lo_ + knee_hi_)) / (2 * M_PI));
+  knee_lo_ += shift;
+  knee_hi_ += shift;
+  knee_lo_ = std::max(knee_lo_, lower_[2]);
+  knee_hi_ = std::min(knee_hi_, upper_[2]);
+}
+
+void LegKinematics::Frames(const Eigen::Vector3d& q, std::array<Eigen::Isometry3d, 3>* frames,
+                           Eigen::Vector3d* foot) const noexcept {
+  Eigen::Isometry3d t = Eigen::Isometry3d::Identity();
+  for (int i = 0; i < 3; ++i) {
+    t = t * origin_[i] * Eigen::AngleAxisd(q[i], axis_[i]);
+    (*frames)[i] = t;
+  }
+  *foot = t * foot_;
+}
 
 Eigen::Vector3d LegKinematics::Forward(const Eigen::Vector3d& q) const noexcept {
-  // In the frame turned by HAA: the leg plane is x-z at y = offset.
-  const double xp = -thigh_ * std::sin(q[1]) - shank_ * std::sin(q[1] + q[2]);
-  const double zp = -thigh_ * std::cos(q[1]) - shank_ * std::cos(q[1] + q[2]);
-  const double c = std::cos(q[0]), s = std::sin(q[0]);
-  return hip_ + Eigen::Vector3d(xp, offset_ * c - zp * s, offset_ * s + zp * c);
+  std::array<Eigen::Isometry3d, 3> f;
+  Eigen::Vector3d foot;
+  Frames(q, &f, &foot);
+  return foot;
 }
 
 Eigen::Matrix3d LegKinematics::Jacobian(const Eigen::Vector3d& q) const noexcept {
-  const double s2 = std::sin(q[1]), c2 = std::cos(q[1]);
-  const double s23 = std::sin(q[1] + q[2]), c23 = std::cos(q[1] + q[2]);
-  const double zp = -thigh_ * c2 - shank_ * c23;
-  // Partial derivatives of (xp, zp) by q1, q2.
-  const double dxp1 = -thigh_ * c2 - shank_ * c23, dxp2 = -shank_ * c23;
-  const double dzp1 = thigh_ * s2 + shank_ * s23, dzp2 = shank_ * s23;
-  const double c = std::cos(q[0]), s = std::sin(q[0]);
+  std::array<Eigen::Isometry3d, 3> f;
+  Eigen::Vector3d foot;
+  Frames(q, &f, &foot);
   Eigen::Matrix3d j;
-  j << 0.0, dxp1, dxp2,                             //
-      -offset_ * s - zp * c, -dzp1 * s, -dzp2 * s,  //
-      offset_ * c - zp * s, dzp1 * c, dzp2 * c;
+  for (int i = 0; i < 3; ++i)
+    j.col(i) = (f[i].linear() * axis_[i]).cross(foot - f[i].translation());
   return j;
 }
 
-bool LegKinematics::Inverse(const Eigen::Vector3d& foot, Eigen::Vector3d* q) const noexcept {
-  const Eigen::Vector3d p = foot - hip_;
-  bool exact = true;
-  // HAA: (y, z) = R(q0) (offset, zp) with zp < 0.
-  double r2 = p.y() * p.y() + p.z() * p.z();
-  const double min_r2 = offset_ * offset_ + 1e-6;
-  if (r2 < min_r2) {
-    r2 = min_r2;
-    exact = false;
+bool LegKinematics::Inverse(const Eigen::Vector3d& target, Eigen::Vector3d* q) const noexcept {
+  Eigen::Vector3d x = *q;
+  if (!x.allFinite()) x = stand_;
+  const auto clamp = [&](Eigen::Vector3d* v) {
+    for (int i = 0; i < 2; ++i) (*v)[i] = std::clamp((*v)[i], lower_[i], upper_[i]);
+    (*v)[2] = std::clamp((*v)[2], knee_lo_, knee_hi_);
+  };
+  clamp(&x);
+  std::array<Eigen::Isometry3d, 3> f;
+  Eigen::Vector3d foot;
+  double error = 0.0;
+  for (int it = 0; it < kIterations; ++it) {
+    Frames(x, &f, &foot);
+    const Eigen::Vector3d e = target - foot;
+    error = e.norm();
+    if (error < 1e-7) break;
+    Eigen::Matrix3d j;
+    for (int i = 0; i < 3; ++i)
+      j.col(i) = (f[i].linear() * axis_[i]).cross(foot - f[i].translation());
+    // Damped least squares: well-behaved at the edge of the workspace.
+    const double lambda2 = 1e-4;
+    const Eigen::Vector3d dx =
+        j.transpose() * (j * j.transpose() + lambda2 * Eigen::Matrix3d::Identity()).lu().solve(e);
+    // Steps of at most 0.3 rad keep the iteration on its branch.
+    const double n = dx.cwiseAbs().maxCoeff();
+    x += n > 0.3 ? dx * (0.3 / n) : dx;
+    clamp(&x);
   }
-  const double zp = -std::sqrt(r2 - offset_ * offset_);
-  const double q0 = std::atan2(p.z(), p.y()) - std::atan2(zp, offset_);
-  // Planar two-link in (xp, zp).
-  const double xp = p.x();
-  double d = std::sqrt(xp * xp + zp * zp);
-  const double d_max = (thigh_ + shank_) * 0.9999;
-  const double d_min = std::abs(thigh_ - shank_) + 1e-4;
-  if (d > d_max || d < d_min) {
-    d = std::clamp(d, d_min, d_max);
-    exact = false;
-  }
-  const double cos_knee =
-      std::clamp((d * d - thigh_ * thigh_ - shank_ * shank_) / (2 * thigh_ * shank_), -1.0, 1.0);
-  const double q2 = -std::acos(cos_knee);  // knee bends backwards
-  // Direction of the foot in the leg plane, measured like the joint angles
-  // (0 straight down, positive towards -x).
-  const double phi = std::atan2(-xp, -zp);
-  const double alpha = std::atan2(shank_ * std::sin(q2), thigh_ + shank_ * std::cos(q2));
-  const double q1 = phi - alpha;
-  // Wrap HAA into (-pi, pi].
-  double a = std::remainder(q0, 2 * M_PI);
-  *q = Eigen::Vector3d(a, q1, q2);
-  return exact;
+  Frames(x, &f, &foot);
+  *q = x;
+  return (target - foot).norm() < 1e-3;
 }
 
 }  // namespace stride::datagen

@@ -9,6 +9,8 @@
 #include <BulletDynamics/Featherstone/btMultiBodyLinkCollider.h>
 #include <btBulletDynamicsCommon.h>
 
+#include <Eigen/Eigenvalues>
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <mutex>
@@ -23,13 +25,13 @@ constexpr int kTerrainGroup = 1;
 constexpr int kRobotGroup = 2;
 constexpr int kLegs = RobotDescription::kLegs;
 constexpr int kJoints = RobotDescription::kJoints;
-// Collider user indices: 0..3 feet, kBaseIndex base, kTerrainIndex terrain.
+// Collider user indices: 0..3 legs, kBaseIndex base, kTerrainIndex terrain.
 constexpr int kBaseIndex = 10;
 constexpr int kTerrainIndex = 11;
+// rad/s beyond a joint's velocity limit at which its drive brakes with full effort.
+constexpr double kOverspeed = 0.5;
 // A manifold point closer than this counts as touching, m.
 constexpr double kContactDistance = 0.003;
-// Gap between the lower end of the shank capsule's axis and the foot centre, m.
-constexpr double kShankGap = 0.06;
 
 // Smooths contact normals at height-field triangle edges so that a foot
 // sliding over a flat field does not bump on internal edges (what pybullet
@@ -56,13 +58,26 @@ btVector3 ToBt(const Eigen::Vector3d& v) {
 }
 Eigen::Vector3d ToEigen(const btVector3& v) { return {v.x(), v.y(), v.z()}; }
 
-btVector3 CylinderInertia(double mass, double length, double radius, int axis) {
-  const double along = 0.5 * mass * radius * radius;
-  const double across = mass * (3 * radius * radius + length * length) / 12.0;
-  const btScalar a = btScalar(across);
-  btVector3 i{a, a, a};
-  i[axis] = btScalar(along);
-  return i;
+btQuaternion ToBt(const Eigen::Quaterniond& q) {
+  return btQuaternion(btScalar(q.x()), btScalar(q.y()), btScalar(q.z()), btScalar(q.w()));
+}
+
+// Bullet's link frame is the body's principal inertia frame at its centre of
+// mass. Returns it (in the body frame) and the principal moments.
+Eigen::Isometry3d PrincipalFrame(const ModelBody& b, Eigen::Vector3d* moments) {
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(0.5 * (b.inertia + b.inertia.transpose()));
+  Eigen::Matrix3d r = eig.eigenvectors();
+  if (r.determinant() < 0) r.col(2) = -r.col(2);
+  *moments = eig.eigenvalues().cwiseMax(1e-9);
+  Eigen::Isometry3d t = Eigen::Isometry3d::Identity();
+  t.linear() = r;
+  t.translation() = b.com;
+  return t;
+}
+
+btTransform ToBt(const Eigen::Isometry3d& t) {
+  const Eigen::Quaterniond q(t.linear());
+  return btTransform(ToBt(q), ToBt(Eigen::Vector3d(t.translation())));
 }
 
 }  // namespace
@@ -90,19 +105,21 @@ struct RobotSimulation::Bullet {
   std::unique_ptr<btTriangleInfoMap> edge_info;
   std::unique_ptr<btCollisionObject> terrain;
 
-  std::unique_ptr<btBoxShape> base_shape;
-  std::unique_ptr<btSphereShape> foot_sphere;
-  std::unique_ptr<btCapsuleShapeZ> shank_capsule;
-  std::array<std::unique_ptr<btCompoundShape>, kLegs> foot_shapes;
+  // Shapes of every body: children of one compound per Bullet link.
+  std::vector<std::unique_ptr<btCollisionShape>> shapes;
+  std::vector<std::unique_ptr<btCompoundShape>> compounds;
   std::unique_ptr<btMultiBody> body;
   std::unique_ptr<btMultiBodyLinkCollider> base_collider;
-  std::array<std::unique_ptr<btMultiBodyLinkCollider>, kLegs> foot_colliders;
-  btVector3 foot_in_shank{0, 0, 0};  // foot centre in the shank link frame
-  double min_h{0}, max_h{0};
-  double foot_radius{0};  // m         // the height field's z range, m
+  std::vector<std::unique_ptr<btMultiBodyLinkCollider>> link_colliders;
+  // Each Bullet link's frame in its body's frame (principal axes at the centre of mass).
+  Eigen::Isometry3d base_frame{Eigen::Isometry3d::Identity()};
+  std::array<Eigen::Isometry3d, kJoints> link_frame{};
+  std::array<Eigen::Vector3d, kLegs> foot_in_link{};  // foot centre in the knee link's Bullet frame
+  std::array<double, kLegs> foot_radius{};
+  double min_h{0}, max_h{0};  // the height field's z range, m
 
   ~Bullet() {
-    for (auto& c : foot_colliders)
+    for (auto& c : link_colliders)
       if (c) world.removeCollisionObject(c.get());
     if (base_collider) world.removeCollisionObject(base_collider.get());
     if (body) world.removeMultiBody(body.get());
@@ -111,7 +128,7 @@ struct RobotSimulation::Bullet {
 };
 
 RobotSimulation::RobotSimulation(const terrain::HeightMap& map, const RobotDescription& robot,
-                                 const Options& options)
+                                 const RobotModel& model, const Options& options)
     : options_(options), bullet_(std::make_unique<Bullet>()) {
   options_.Validate();
   InstallContactCallback();
@@ -156,33 +173,36 @@ RobotSimulation::RobotSimulation(const terrain::HeightMap& map, const RobotDescr
                                btCollisionObject::CF_CUSTOM_MATERIAL_CALLBACK);
   b.world.addCollisionObject(b.terrain.get(), kTerrainGroup, kRobotGroup);
 
-  // --- Robot.
-  const Eigen::Vector3d& s = robot.base_size;
-  const double mb = robot.base_mass;
-  const btVector3 base_inertia(btScalar(mb * (s.y() * s.y() + s.z() * s.z()) / 12),
-                               btScalar(mb * (s.x() * s.x() + s.z() * s.z()) / 12),
-                               btScalar(mb * (s.x() * s.x() + s.y() * s.y()) / 12));
-  b.body = std::make_unique<btMultiBody>(kJoints, btScalar(mb), base_inertia, false, false);
+  // --- Robot: one Bullet link per moving body, frames at the principal axes.
+  Eigen::Vector3d base_moments;
+  b.base_frame = PrincipalFrame(model.base, &base_moments);
+  b.body = std::make_unique<btMultiBody>(kJoints, btScalar(model.base.mass), ToBt(base_moments),
+                                         false, false);
   btMultiBody& body = *b.body;
-  const btQuaternion no_turn = btQuaternion::getIdentity();
+  std::array<Eigen::Vector3d, kJoints> moments;
   for (int leg = 0; leg < kLegs; ++leg) {
-    const double side = robot.legs[leg].side();
-    const int haa = 3 * leg, hfe = haa + 1, kfe = haa + 2;
-    const btVector3 hip_half(0, btScalar(0.5 * side * robot.hip.length), 0);
-    body.setupRevolute(haa, btScalar(robot.hip.mass),
-                       CylinderInertia(robot.hip.mass, robot.hip.length, robot.hip.radius, 1), -1,
-                       no_turn, btVector3(1, 0, 0), ToBt(robot.legs[leg].hip_position), hip_half,
-                       true);
-    const btVector3 thigh_half(0, 0, btScalar(-0.5 * robot.thigh.length));
-    body.setupRevolute(hfe, btScalar(robot.thigh.mass),
-                       CylinderInertia(robot.thigh.mass, robot.thigh.length, robot.thigh.radius, 2),
-                       haa, no_turn, btVector3(0, 1, 0), hip_half, thigh_half, true);
-    const btVector3 shank_half(0, 0, btScalar(-0.5 * robot.shank.length));
-    body.setupRevolute(kfe, btScalar(robot.shank.mass),
-                       CylinderInertia(robot.shank.mass, robot.shank.length, robot.shank.radius, 2),
-                       hfe, no_turn, btVector3(0, 1, 0), thigh_half, shank_half, true);
+    const ModelLeg& l = model.legs[leg];
+    for (int j = 0; j < 3; ++j) {
+      const int i = 3 * leg + j;
+      b.link_frame[i] = PrincipalFrame(l.bodies[j], &moments[i]);
+      const Eigen::Isometry3d& parent = j == 0 ? b.base_frame : b.link_frame[i - 1];
+      const Eigen::Isometry3d& child = b.link_frame[i];
+      const ModelJoint& joint = l.joints[j];
+      // Orientation of the child's frame in the parent's at q = 0; Bullet
+      // wants the rotation taking parent coordinates to child coordinates.
+      const Eigen::Matrix3d z = parent.linear().transpose() * joint.origin.linear() * child.linear();
+      const Eigen::Quaterniond parent_to_child(z.transpose());
+      const Eigen::Vector3d axis = child.linear().transpose() * joint.axis;
+      const Eigen::Vector3d pivot_in_parent =
+          parent.linear().transpose() * (joint.origin.translation() - parent.translation());
+      const Eigen::Vector3d com_from_pivot = child.linear().transpose() * child.translation();
+      body.setupRevolute(i, btScalar(l.bodies[j].mass), ToBt(moments[i]), j == 0 ? -1 : i - 1,
+                         ToBt(parent_to_child), ToBt(axis), ToBt(pivot_in_parent),
+                         ToBt(com_from_pivot), true);
+    }
+    b.foot_in_link[leg] = b.link_frame[3 * leg + 2].inverse() * l.foot;
+    b.foot_radius[leg] = l.foot_radius;
   }
-  b.foot_in_shank = btVector3(0, 0, btScalar(-0.5 * robot.shank.length));
   body.finalizeMultiDof();
   body.setCanSleep(false);
   body.setLinearDamping(0);
@@ -190,55 +210,80 @@ RobotSimulation::RobotSimulation(const terrain::HeightMap& map, const RobotDescr
   body.setHasSelfCollision(false);
   b.world.addMultiBody(&body);
 
-  b.base_shape = std::make_unique<btBoxShape>(ToBt(0.5 * s));
-  b.base_shape->setMargin(btScalar(options_.margin));
-  b.base_collider = std::make_unique<btMultiBodyLinkCollider>(&body, -1);
-  b.base_collider->setCollisionShape(b.base_shape.get());
-  b.base_collider->setUserIndex(kBaseIndex);
-  b.base_collider->setFriction(btScalar(robot.foot_friction));
-  b.world.addCollisionObject(b.base_collider.get(), kRobotGroup, kTerrainGroup);
-  body.setBaseCollider(b.base_collider.get());
-
-  b.foot_sphere = std::make_unique<btSphereShape>(btScalar(robot.foot_radius));
-  b.foot_radius = robot.foot_radius;
-  // The shank capsule runs from the knee to kShankGap above the foot centre,
-  // so that only the foot sphere touches flat ground.
-  const double capsule_length = robot.shank.length - kShankGap;
-  if (options_.shank_colliders && capsule_length > 0.0)
-    b.shank_capsule =
-        std::make_unique<btCapsuleShapeZ>(btScalar(robot.shank.radius), btScalar(capsule_length));
-  for (int leg = 0; leg < kLegs; ++leg) {
-    b.foot_shapes[leg] = std::make_unique<btCompoundShape>(false, 1);
-    btTransform local;
-    local.setIdentity();
-    local.setOrigin(b.foot_in_shank);
-    b.foot_shapes[leg]->addChildShape(local, b.foot_sphere.get());
-    if (b.shank_capsule) {
-      btTransform along;
-      along.setIdentity();
-      along.setOrigin(btVector3(0, 0, btScalar(0.5 * kShankGap)));
-      b.foot_shapes[leg]->addChildShape(along, b.shank_capsule.get());
+  // Colliders: every URDF shape of a body, in its Bullet link frame.
+  const auto make_compound = [&](const ModelBody& mb, const Eigen::Isometry3d& frame) {
+    auto compound = std::make_unique<btCompoundShape>(false, static_cast<int>(mb.shapes.size()));
+    for (const CollisionShape& cs : mb.shapes) {
+      std::unique_ptr<btCollisionShape> shape;
+      switch (cs.type) {
+        case CollisionShape::Type::kBox:
+          shape = std::make_unique<btBoxShape>(ToBt(Eigen::Vector3d(0.5 * cs.box_size)));
+          break;
+        case CollisionShape::Type::kCylinder:
+          shape = std::make_unique<btCylinderShapeZ>(
+              btVector3(btScalar(cs.radius), btScalar(cs.radius), btScalar(0.5 * cs.length)));
+          break;
+        case CollisionShape::Type::kSphere:
+          shape = std::make_unique<btSphereShape>(btScalar(cs.radius));
+          break;
+      }
+      // A sphere is a point with its radius as margin; other shapes get a thin one.
+      if (cs.type != CollisionShape::Type::kSphere) shape->setMargin(btScalar(options_.margin));
+      compound->addChildShape(ToBt(frame.inverse() * cs.pose), shape.get());
+      b.shapes.push_back(std::move(shape));
     }
-    auto& c = b.foot_colliders[leg];
-    c = std::make_unique<btMultiBodyLinkCollider>(&body, 3 * leg + 2);
-    c->setCollisionShape(b.foot_shapes[leg].get());
-    c->setUserIndex(leg);
+    btCompoundShape* raw = compound.get();
+    b.compounds.push_back(std::move(compound));
+    return raw;
+  };
+  const auto add_collider = [&](btCompoundShape* shape, int link, int user_index) {
+    auto c = std::make_unique<btMultiBodyLinkCollider>(&body, link);
+    c->setCollisionShape(shape);
+    c->setUserIndex(user_index);
     c->setFriction(btScalar(robot.foot_friction));
     c->setRestitution(0);
     b.world.addCollisionObject(c.get(), kRobotGroup, kTerrainGroup);
-    body.getLink(3 * leg + 2).m_collider = c.get();
+    return c;
+  };
+  if (!model.base.shapes.empty()) {
+    b.base_collider = add_collider(make_compound(model.base, b.base_frame), -1, kBaseIndex);
+    body.setBaseCollider(b.base_collider.get());
   }
+  for (int leg = 0; leg < kLegs; ++leg)
+    for (int j = 0; j < 3; ++j) {
+      const int i = 3 * leg + j;
+      const ModelBody& mb = model.legs[leg].bodies[j];
+      if (mb.shapes.empty()) continue;
+      b.link_colliders.push_back(add_collider(make_compound(mb, b.link_frame[i]), i, leg));
+      body.getLink(i).m_collider = b.link_colliders.back().get();
+    }
+  for (int leg = 0; leg < kLegs; ++leg)
+    for (int j = 0; j < 3; ++j) {
+      const ModelJoint& joint = model.legs[leg].joints[j];
+      effort_[3 * leg + j] = joint.effort;
+      velocity_limit_[3 * leg + j] = joint.velocity;
+    }
+  no_load_speed_ = robot.drive.no_load_speed;
   Reset(Eigen::Vector3d(map.origin().x(), map.origin().y(), hi + 1.0), 0.0, JointVector::Zero());
 }
 
 RobotSimulation::~RobotSimulation() = default;
 
 void RobotSimulation::Reset(const Eigen::Vector3d& position, double yaw, const JointVector& q) {
+  Reset(position, Eigen::Quaterniond(Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ())), q);
+}
+
+void RobotSimulation::Reset(const Eigen::Vector3d& position, const Eigen::Quaterniond& orientation,
+                            const JointVector& q) {
   Bullet& b = *bullet_;
   btMultiBody& body = *b.body;
-  body.setBasePos(ToBt(position));
+  Eigen::Isometry3d base = Eigen::Isometry3d::Identity();
+  base.linear() = orientation.normalized().toRotationMatrix();
+  base.translation() = position;
+  const Eigen::Isometry3d link = base * b.base_frame;
+  body.setBasePos(ToBt(Eigen::Vector3d(link.translation())));
   // Bullet stores the world-to-base rotation.
-  body.setWorldToBaseRot(btQuaternion(btVector3(0, 0, 1), btScalar(yaw)).inverse());
+  body.setWorldToBaseRot(ToBt(Eigen::Quaterniond(link.linear())).inverse());
   body.setBaseVel(btVector3(0, 0, 0));
   body.setBaseOmega(btVector3(0, 0, 0));
   for (int i = 0; i < kJoints; ++i) {
@@ -258,20 +303,37 @@ void RobotSimulation::Reset(const Eigen::Vector3d& position, double yaw, const J
                                                                   &b.dispatcher);
     b.world.updateSingleAabb(c);
   };
-  clean(b.base_collider.get());
-  for (auto& c : b.foot_colliders) clean(c.get());
+  if (b.base_collider) clean(b.base_collider.get());
+  for (auto& c : b.link_colliders) clean(c.get());
+  state_.torque.setZero();
   ReadState();
 }
 
 void RobotSimulation::SetFootFriction(double friction) {
   if (!(friction >= 0.0 && friction <= 10.0))
     STRIDE_THROW_INPUT("foot friction: expected a number in [0, 10], got " << friction);
-  for (auto& c : bullet_->foot_colliders) c->setFriction(btScalar(friction));
+  for (auto& c : bullet_->link_colliders) c->setFriction(btScalar(friction));
 }
 
 void RobotSimulation::Step(const JointVector& torque, const Eigen::Vector3d& base_force) noexcept {
   btMultiBody& body = *bullet_->body;
-  for (int i = 0; i < kJoints; ++i) body.addJointTorque(i, btScalar(torque[i]));
+  for (int i = 0; i < kJoints; ++i) {
+    // The drive: full effort to brake; in the direction of motion the
+    // torque-speed envelope. Past the velocity limit its speed loop brakes,
+    // with full effort at kOverspeed rad/s over the limit.
+    const double qd = state_.qd[i];
+    double t = std::isfinite(torque[i]) ? torque[i] : 0.0;
+    const double over = std::abs(qd) - velocity_limit_[i];
+    if (over > 0.0) {
+      const double brake = -std::copysign(effort_[i] * std::min(1.0, over / kOverspeed), qd);
+      t = t * qd < 0.0 ? std::clamp(t + brake, -effort_[i], effort_[i]) : brake;
+    } else {
+      const double ahead = effort_[i] * std::max(0.0, 1.0 - std::abs(qd) / no_load_speed_);
+      t = t * qd > 0.0 ? std::clamp(t, -ahead, ahead) : std::clamp(t, -effort_[i], effort_[i]);
+    }
+    state_.torque[i] = t;
+    body.addJointTorque(i, btScalar(t));
+  }
   body.addBaseForce(ToBt(base_force));
   const btScalar dt = btScalar(options_.time_step);
   bullet_->world.stepSimulation(dt, 1, dt);
@@ -280,20 +342,28 @@ void RobotSimulation::Step(const JointVector& torque, const Eigen::Vector3d& bas
 }
 
 void RobotSimulation::ReadState() noexcept {
-  const btMultiBody& body = *bullet_->body;
-  state_.position = ToEigen(body.getBasePos());
+  Bullet& b = *bullet_;
+  const btMultiBody& body = *b.body;
   const btQuaternion r = body.getWorldToBaseRot().inverse();
-  state_.orientation = Eigen::Quaterniond(r.w(), r.x(), r.y(), r.z());
-  state_.linear_velocity = ToEigen(body.getBaseVel());
+  Eigen::Isometry3d link = Eigen::Isometry3d::Identity();
+  link.linear() = Eigen::Quaterniond(r.w(), r.x(), r.y(), r.z()).toRotationMatrix();
+  link.translation() = ToEigen(body.getBasePos());
+  const Eigen::Isometry3d base = link * b.base_frame.inverse();
+  state_.position = base.translation();
+  state_.orientation = Eigen::Quaterniond(base.linear());
   state_.angular_velocity = ToEigen(body.getBaseOmega());
+  // Bullet's base velocity is the centre of mass's; the base frame's origin
+  // moves with the rotation about it too.
+  state_.linear_velocity = ToEigen(body.getBaseVel()) +
+                           state_.angular_velocity.cross(base.translation() - link.translation());
   for (int i = 0; i < kJoints; ++i) {
     state_.q[i] = body.getJointPos(i);
     state_.qd[i] = body.getJointVel(i);
   }
   state_.foot_contact.fill(false);
-  state_.shank_contact.fill(false);
+  state_.leg_contact.fill(false);
   state_.base_contact = false;
-  btDispatcher& d = bullet_->dispatcher;
+  btDispatcher& d = b.dispatcher;
   for (int m = 0; m < d.getNumManifolds(); ++m) {
     const btPersistentManifold* pm = d.getManifoldByIndexInternal(m);
     for (int side = 0; side < 2; ++side) {
@@ -304,13 +374,14 @@ void RobotSimulation::ReadState() noexcept {
         if (cp.getDistance() >= btScalar(kContactDistance)) continue;
         if (index == kBaseIndex) state_.base_contact = true;
         if (index < 0 || index >= kLegs) continue;
-        // Foot or shank: by the distance of the point from the foot centre.
+        // Foot or another part of the leg: by the distance from the foot centre.
         const btVector3 at = side == 0 ? cp.getPositionWorldOnA() : cp.getPositionWorldOnB();
-        const btVector3 centre = o->getWorldTransform() * bullet_->foot_in_shank;
-        if ((at - centre).length() <= btScalar(bullet_->foot_radius + 0.005)) {
+        const btVector3 centre = body.getLink(3 * index + 2).m_collider->getWorldTransform() *
+                                 ToBt(b.foot_in_link[index]);
+        if ((at - centre).length() <= btScalar(b.foot_radius[index] + 0.005)) {
           state_.foot_contact[index] = true;
         } else {
-          state_.shank_contact[index] = true;
+          state_.leg_contact[index] = true;
         }
       }
     }
@@ -319,10 +390,14 @@ void RobotSimulation::ReadState() noexcept {
 
 std::array<Eigen::Vector3d, RobotDescription::kLegs> RobotSimulation::FootColliderPositions()
     const {
+  const Bullet& b = *bullet_;
   std::array<Eigen::Vector3d, kLegs> out;
   for (int leg = 0; leg < kLegs; ++leg) {
-    const btTransform& t = bullet_->foot_colliders[leg]->getWorldTransform();
-    out[leg] = ToEigen(t * bullet_->foot_in_shank);
+    // The knee link's Bullet frame in the world, from the multibody itself
+    // (a link without shapes has no collider to ask).
+    const int i = 3 * leg + 2;
+    const btVector3 p = b.body->localPosToWorld(i, ToBt(b.foot_in_link[leg]));
+    out[leg] = ToEigen(p);
   }
   return out;
 }

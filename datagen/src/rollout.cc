@@ -3,6 +3,9 @@
 #include <Eigen/Geometry>
 #include <algorithm>
 #include <chrono>
+#include <cstdio>
+#include <cstdlib>
+#include <Eigen/Cholesky>
 #include <cmath>
 #include <limits>
 
@@ -30,10 +33,44 @@ void ReadInterval(const Config& c, std::string_view key, std::array<double, 2>* 
     STRIDE_THROW_INPUT(c.Where(key) << ": range reversed, [" << (*v)[0] << ", " << (*v)[1] << "]");
 }
 
-// Exponential waiting time with the given rate (1/s); infinite for rate 0.
-double NextArrival(RandomStream& rng, double rate) {
-  if (rate <= 0.0) return std::numeric_limits<double>::infinity();
-  return -std::log(1.0 - rng.Uniform()) / rate;
+// At most this many pushes per trial.
+constexpr int kMaxPushes = 5;
+// The robot stops stepping once inside this fraction of both goal
+// tolerances, and walks again once outside them.
+constexpr double kStandFraction = 0.6;
+// Seconds between samples of the progress measure kept for the stuck rule.
+constexpr double kProgressSample = 0.05;
+
+// A Poisson draw with mean `mean`, capped at kMaxPushes (Knuth's method: the
+// mean is small).
+int PoissonCount(RandomStream& rng, double mean) {
+  const double limit = std::exp(-mean);
+  int k = 0;
+  for (double p = rng.Uniform(); p > limit && k < kMaxPushes; p *= rng.Uniform()) ++k;
+  return k;
+}
+
+// Axis-aligned bounds (base frame) of a body's collision shapes.
+void ShapeBounds(const ModelBody& body, Eigen::Vector3d* lo, Eigen::Vector3d* hi) {
+  *lo = Eigen::Vector3d::Constant(std::numeric_limits<double>::infinity());
+  *hi = -*lo;
+  for (const CollisionShape& s : body.shapes) {
+    Eigen::Vector3d half = Eigen::Vector3d::Zero();
+    switch (s.type) {
+      case CollisionShape::Type::kBox:
+        half = 0.5 * s.box_size;
+        break;
+      case CollisionShape::Type::kCylinder:
+        half = Eigen::Vector3d(s.radius, s.radius, 0.5 * s.length);
+        break;
+      case CollisionShape::Type::kSphere:
+        half = Eigen::Vector3d::Constant(s.radius);
+        break;
+    }
+    const Eigen::Vector3d extent = s.pose.linear().cwiseAbs() * half;
+    *lo = lo->cwiseMin(s.pose.translation() - extent);
+    *hi = hi->cwiseMax(s.pose.translation() + extent);
+  }
 }
 
 }  // namespace
@@ -58,7 +95,6 @@ RolloutOptions RolloutOptions::FromConfig(const Config& config) {
   sim.Read("time_step", &o.simulation.time_step, 1e-5, 0.02);
   sim.Read("solver_iterations", &o.simulation.solver_iterations, 1, 100);
   sim.Read("margin", &o.simulation.margin, 1e-5, 0.05);
-  sim.Read("shank_colliders", &o.simulation.shank_colliders);
   sim.RejectUnknownKeys();
   o.controller.Read(config.ChildOrEmpty("controller"));
   const Config cmd = config.ChildOrEmpty("command");
@@ -70,19 +106,26 @@ RolloutOptions RolloutOptions::FromConfig(const Config& config) {
   t.Read("yaw_tolerance", &o.trial.yaw_tolerance, 1e-3, M_PI);
   t.Read("time_limit_base", &o.trial.time_limit_base, 0.0, 600.0);
   t.Read("time_limit_speed_fraction", &o.trial.time_limit_speed_fraction, 1e-3, 1.0);
+  t.Read("push_allowance", &o.trial.push_allowance, 0.0, 60.0);
   t.Read("stuck_time", &o.trial.stuck_time, 1e-3, 600.0);
   t.Read("stuck_progress", &o.trial.stuck_progress, 1e-4, 1.0);
   t.Read("turn_radius", &o.trial.turn_radius, 0.0, 5.0);
   t.Read("fall_angle", &o.trial.fall_angle, 1e-3, M_PI / 2);
+  t.Read("arrival_tilt", &o.trial.arrival_tilt, 1e-3, M_PI / 2);
+  t.Read("arrival_speed", &o.trial.arrival_speed, 1e-3, 10.0);
+  t.Read("arrival_feet", &o.trial.arrival_feet, 1, 4);
+  t.Read("arrival_hold", &o.trial.arrival_hold, 0.0, 10.0);
   t.Read("settle_time", &o.trial.settle_time, 0.0, 10.0);
-  t.Read("drop_clearance", &o.trial.drop_clearance, 0.0, 1.0);
+  t.Read("spawn_clearance", &o.trial.spawn_clearance, 0.0, 0.1);
+  t.Read("spawn_slide", &o.trial.spawn_slide, 1e-3, 1.0);
   ReadInterval(t, "friction_scale", &o.trial.friction_scale, 0.0, 10.0);
   t.RejectUnknownKeys();
   const Config p = config.ChildOrEmpty("pushes");
   p.Read("enabled", &o.pushes.enabled);
-  ReadInterval(p, "rate", &o.pushes.rate, 0.0, 100.0);
-  ReadInterval(p, "force", &o.pushes.force, 0.0, 10000.0);
-  ReadInterval(p, "duration", &o.pushes.duration, 0.0, 10.0);
+  p.Read("mean_count", &o.pushes.mean_count, 0.0, 5.0);
+  p.Read("expected_speed_fraction", &o.pushes.expected_speed_fraction, 1e-3, 1.0);
+  ReadInterval(p, "delta_v", &o.pushes.delta_v, 0.0, 1.0);
+  ReadInterval(p, "duration", &o.pushes.duration, 0.01, 1.0);
   p.RejectUnknownKeys();
   config.RejectUnknownKeys();
   o.Validate();
@@ -102,16 +145,23 @@ void RolloutOptions::Validate() const {
   CheckRange("trial.yaw_tolerance", trial.yaw_tolerance, 1e-3, M_PI);
   CheckRange("trial.time_limit_base", trial.time_limit_base, 0.0, 600.0);
   CheckRange("trial.time_limit_speed_fraction", trial.time_limit_speed_fraction, 1e-3, 1.0);
+  CheckRange("trial.push_allowance", trial.push_allowance, 0.0, 60.0);
   CheckRange("trial.stuck_time", trial.stuck_time, 1e-3, 600.0);
   CheckRange("trial.stuck_progress", trial.stuck_progress, 1e-4, 1.0);
   CheckRange("trial.turn_radius", trial.turn_radius, 0.0, 5.0);
   CheckRange("trial.fall_angle", trial.fall_angle, 1e-3, M_PI / 2);
+  CheckRange("trial.arrival_tilt", trial.arrival_tilt, 1e-3, M_PI / 2);
+  CheckRange("trial.arrival_speed", trial.arrival_speed, 1e-3, 10.0);
+  CheckRange("trial.arrival_feet", trial.arrival_feet, 1, 4);
+  CheckRange("trial.arrival_hold", trial.arrival_hold, 0.0, 10.0);
   CheckRange("trial.settle_time", trial.settle_time, 0.0, 10.0);
-  CheckRange("trial.drop_clearance", trial.drop_clearance, 0.0, 1.0);
+  CheckRange("trial.spawn_clearance", trial.spawn_clearance, 0.0, 0.1);
+  CheckRange("trial.spawn_slide", trial.spawn_slide, 1e-3, 1.0);
   CheckInterval("trial.friction_scale", trial.friction_scale, 0.0, 10.0);
-  CheckInterval("pushes.rate", pushes.rate, 0.0, 100.0);
-  CheckInterval("pushes.force", pushes.force, 0.0, 10000.0);
-  CheckInterval("pushes.duration", pushes.duration, 0.0, 10.0);
+  CheckRange("pushes.mean_count", pushes.mean_count, 0.0, 5.0);
+  CheckRange("pushes.expected_speed_fraction", pushes.expected_speed_fraction, 1e-3, 1.0);
+  CheckInterval("pushes.delta_v", pushes.delta_v, 0.0, 1.0);
+  CheckInterval("pushes.duration", pushes.duration, 0.01, 1.0);
 }
 
 Labels ComputeLabels(const std::vector<TrialResult>& trials) {
@@ -136,8 +186,11 @@ RolloutRunner::RolloutRunner(const terrain::HeightMap& map, const RobotDescripti
     : map_(map),
       robot_(robot),
       options_((options.Validate(), options)),
-      simulation_(map, robot, options.simulation),
-      controller_(robot, options.controller) {}
+      model_(LoadRobotModel(robot)),
+      legs_{LegKinematics(robot, model_, 0), LegKinematics(robot, model_, 1),
+            LegKinematics(robot, model_, 2), LegKinematics(robot, model_, 3)},
+      simulation_(map, robot, model_, options.simulation),
+      controller_(robot, model_, options.controller) {}
 
 void RolloutRunner::CheckPoses(const Pose2& start, const Pose2& goal) const {
   const auto check_on_map = [&](const Pose2& p, const char* what) {
@@ -154,16 +207,18 @@ void RolloutRunner::CheckPoses(const Pose2& start, const Pose2& goal) const {
   };
   check_on_map(start, "start");
   check_on_map(goal, "goal");
-  // The whole standing footprint of the robot must be on known map cells, and
-  // no cell under the base may reach into the standing base.
+  // The whole standing footprint of the base must be on known map cells, and
+  // no cell under it may reach into the standing base.
   const Eigen::Rotation2Dd turn(start.yaw);
   const Eigen::Vector2d centre(start.x, start.y);
   const double ground = map_.HeightAt(centre);
-  const double base_bottom = ground + robot_.standing_height - 0.5 * robot_.base_size.z();
-  const double hx = 0.5 * robot_.base_size.x(), hy = 0.5 * robot_.base_size.y();
+  Eigen::Vector3d lo, hi;
+  ShapeBounds(model_.base, &lo, &hi);
+  if (model_.base.shapes.empty()) lo = hi = Eigen::Vector3d::Zero();
+  const double base_bottom = ground + robot_.standing_height + lo.z();
   const double step = 0.5 * map_.resolution();
-  for (double u = -hx; u <= hx + 1e-9; u += step)
-    for (double v = -hy; v <= hy + 1e-9; v += step) {
+  for (double u = lo.x(); u <= hi.x() + 1e-9; u += step)
+    for (double v = lo.y(); v <= hi.y() + 1e-9; v += step) {
       const Eigen::Vector2d p = centre + turn * Eigen::Vector2d(u, v);
       const double h = map_.HeightAt(p);
       if (std::isnan(h))
@@ -176,22 +231,78 @@ void RolloutRunner::CheckPoses(const Pose2& start, const Pose2& goal) const {
                                      << p.y() << ") is " << h - ground
                                      << " m above the start, into the standing base");
     }
-  for (const LegPlacement& leg : robot_.legs) {
-    const Eigen::Vector2d nominal(leg.hip_position.x(),
-                                  leg.hip_position.y() + leg.side() * robot_.hip.length);
-    if (std::isnan(map_.HeightAt(centre + turn * nominal)))
+  for (int leg = 0; leg < RobotDescription::kLegs; ++leg)
+    if (std::isnan(map_.HeightAt(centre + turn * legs_[leg].nominal_foot())))
       STRIDE_THROW_INPUT("start (" << start.x << ", " << start.y << ", " << start.yaw
-                                   << "): foot of leg " << leg.name
+                                   << "): foot of leg " << robot_.legs[leg].name
                                    << " is off the map or on unknown cells");
-  }
 }
 
-double RolloutRunner::TimeLimit(const Pose2& start, const Pose2& goal) const {
+double RolloutRunner::TimeLimit(const Pose2& start, const Pose2& goal, int pushes) const {
   const double distance = std::hypot(goal.x - start.x, goal.y - start.y);
   const double turn = std::abs(WrapAngle(goal.yaw - start.yaw));
   const double f = options_.trial.time_limit_speed_fraction;
   return options_.trial.time_limit_base + distance / (f * robot_.max_speed) +
-         turn / (f * robot_.max_yaw_rate);
+         turn / (f * robot_.max_yaw_rate) + pushes * options_.trial.push_allowance +
+         options_.trial.arrival_hold;
+}
+
+double RolloutRunner::ExpectedDuration(const Pose2& start, const Pose2& goal) const {
+  const double distance = std::hypot(goal.x - start.x, goal.y - start.y);
+  const double turn = std::abs(WrapAngle(goal.yaw - start.yaw));
+  const double f = options_.pushes.expected_speed_fraction;
+  return std::max(0.5, distance / (f * robot_.max_speed) + turn / (f * robot_.max_yaw_rate));
+}
+
+void RolloutRunner::SpawnPose(const Pose2& start, Eigen::Vector3d* position,
+                              Eigen::Quaterniond* orientation, JointVector* q) const {
+  // Plane z = a + b x + c y fitted (least squares) to the ground under the
+  // four nominal feet and the base centre, around the start.
+  const Eigen::Rotation2Dd turn(start.yaw);
+  const Eigen::Vector2d centre(start.x, start.y);
+  Eigen::Matrix3d ata = Eigen::Matrix3d::Zero();
+  Eigen::Vector3d atb = Eigen::Vector3d::Zero();
+  const auto add = [&](const Eigen::Vector2d& xy) {
+    const double h = map_.HeightAt(xy);
+    if (std::isnan(h)) return;
+    const Eigen::Vector3d row(1.0, xy.x() - centre.x(), xy.y() - centre.y());
+    ata += row * row.transpose();
+    atb += row * h;
+  };
+  add(centre);
+  for (const LegKinematics& k : legs_) add(centre + turn * k.nominal_foot());
+  Eigen::Vector3d plane(map_.HeightAt(centre), 0.0, 0.0);
+  if (std::abs(ata.determinant()) > 1e-12) plane = ata.ldlt().solve(atb);
+  // Tilt the base to the plane (at most to 35 deg), keeping the heading.
+  Eigen::Vector3d normal(-plane[1], -plane[2], 1.0);
+  normal.normalize();
+  const double max_tilt = 35.0 * M_PI / 180.0;
+  const double tilt = std::acos(std::clamp(normal.z(), -1.0, 1.0));
+  if (tilt > max_tilt) {
+    const Eigen::Vector3d axis = Eigen::Vector3d::UnitZ().cross(normal).normalized();
+    normal = Eigen::AngleAxisd(max_tilt, axis) * Eigen::Vector3d::UnitZ();
+  }
+  const Eigen::Vector3d heading(std::cos(start.yaw), std::sin(start.yaw), 0.0);
+  const Eigen::Vector3d y_axis = normal.cross(heading).normalized();
+  const Eigen::Vector3d x_axis = y_axis.cross(normal);
+  Eigen::Matrix3d r;
+  r << x_axis, y_axis, normal;
+  *orientation = Eigen::Quaterniond(r);
+  *position = Eigen::Vector3d(centre.x(), centre.y(), plane[0]) + robot_.standing_height * normal;
+  // Feet straight below their nominal spots, on the surface.
+  for (int leg = 0; leg < RobotDescription::kLegs; ++leg) {
+    const LegKinematics& k = legs_[leg];
+    const Eigen::Vector3d nominal_world =
+        *position + r * Eigen::Vector3d(k.nominal_foot().x(), k.nominal_foot().y(),
+                                        -robot_.standing_height);
+    double h = map_.HeightAt(nominal_world.head<2>());
+    if (std::isnan(h)) h = nominal_world.z();
+    const Eigen::Vector3d foot(nominal_world.x(), nominal_world.y(),
+                               h + model_.legs[leg].foot_radius + options_.trial.spawn_clearance);
+    Eigen::Vector3d ql = k.stand_joints();
+    k.Inverse(r.transpose() * (foot - *position), &ql);
+    q->segment<3>(3 * leg) = ql;
+  }
 }
 
 TrialResult RolloutRunner::RunTrial(const Pose2& start, const Pose2& goal, RandomStream rng,
@@ -203,54 +314,84 @@ TrialResult RolloutRunner::RunTrial(const Pose2& start, const Pose2& goal, Rando
   // pushes off leaves friction the same.
   result.friction = std::min(
       10.0, robot_.foot_friction * rng.Uniform(to.friction_scale[0], to.friction_scale[1]));
-  const double push_rate = rng.Uniform(po.rate[0], po.rate[1]);
   RandomStream push_rng = rng.Fork(1);
-
-  // Spawn: feet at drop clearance above the highest ground under them.
-  const JointVector q0 = controller_.StandingPose();
-  const Eigen::Rotation2Dd turn(start.yaw);
-  double ground = map_.HeightAt({start.x, start.y});
-  for (const LegPlacement& leg : robot_.legs) {
-    const Eigen::Vector2d nominal(leg.hip_position.x(),
-                                  leg.hip_position.y() + leg.side() * robot_.hip.length);
-    const double h = map_.HeightAt(Eigen::Vector2d(start.x, start.y) + turn * nominal);
-    if (std::isfinite(h)) ground = std::max(ground, h);
+  struct Push {
+    double time, duration;
+    Eigen::Vector3d force;
+  };
+  std::vector<Push> pushes;
+  {
+    const int count = PoissonCount(push_rng, po.mean_count);
+    const double window = ExpectedDuration(start, goal);
+    const double mass = model_.TotalMass();
+    for (int i = 0; i < count; ++i) {
+      Push p;
+      p.time = push_rng.Uniform(0.0, window);
+      p.duration = push_rng.Uniform(po.duration[0], po.duration[1]);
+      const double dv = push_rng.Uniform(po.delta_v[0], po.delta_v[1]);
+      const double direction = push_rng.Uniform(-M_PI, M_PI);
+      const double magnitude = mass * dv / p.duration;
+      p.force = {magnitude * std::cos(direction), magnitude * std::sin(direction), 0.0};
+      if (po.enabled) pushes.push_back(p);
+    }
+    std::sort(pushes.begin(), pushes.end(),
+              [](const Push& a, const Push& b) { return a.time < b.time; });
   }
+
+  // Spawn standing on the terrain.
+  Eigen::Vector3d spawn_position;
+  Eigen::Quaterniond spawn_orientation;
+  JointVector q0;
+  SpawnPose(start, &spawn_position, &spawn_orientation, &q0);
   simulation_.SetFootFriction(result.friction);
-  simulation_.Reset({start.x, start.y, ground + robot_.standing_height + to.drop_clearance},
-                    start.yaw, q0);
+  simulation_.Reset(spawn_position, spawn_orientation, q0);
   controller_.Reset(simulation_.state());
 
   const double dt = simulation_.time_step();
   const std::int64_t steps_before = simulation_.steps();
-  const double time_limit = TimeLimit(start, goal);
+  const double time_limit = TimeLimit(start, goal, static_cast<int>(pushes.size()));
   const double cos_fall = std::cos(to.fall_angle);
-  const auto fallen = [&](const RobotState& s) {
-    const double up = (s.orientation * Eigen::Vector3d::UnitZ()).z();
-    return s.base_contact || up < cos_fall;
+  const auto up_z = [](const RobotState& s) {
+    return (s.orientation * Eigen::Vector3d::UnitZ()).z();
+  };
+  const auto fallen = [&](const RobotState& s) { return s.base_contact || up_z(s) < cos_fall; };
+  const auto end_state = [&](const RobotState& s) {
+    EndState e;
+    e.tilt = std::acos(std::clamp(up_z(s), -1.0, 1.0));
+    e.speed = s.linear_velocity.head<2>().norm();
+    for (bool c : s.foot_contact) e.feet_in_contact += c ? 1 : 0;
+    return e;
   };
 
-  // Settle: stand, the clock has not started.
+  // Settle: stand, the clock has not started. A fall or a slide here is an
+  // invalid spawn: the start pose is unusable, which says nothing about the motion.
   const int settle_steps = static_cast<int>(std::lround(to.settle_time / dt));
   for (int i = 0; i < settle_steps; ++i) {
     const JointVector tau = controller_.Compute(simulation_.state(), {}, dt, false);
     simulation_.Step(tau, Eigen::Vector3d::Zero());
-    if (fallen(simulation_.state())) {
+    const RobotState& s = simulation_.state();
+    result.settle_slide = (s.position.head<2>() - spawn_position.head<2>()).norm();
+    if (fallen(s) || result.settle_slide > to.spawn_slide) {
       result.invalid_spawn = true;
       result.outcome = TrialOutcome::kFall;
+      result.end = end_state(s);
       result.steps = simulation_.steps() - steps_before;
       return result;
     }
   }
   controller_.Reset(simulation_.state());
 
-  double next_push =
-      po.enabled ? NextArrival(push_rng, push_rate) : std::numeric_limits<double>::infinity();
+  // The stuck rule's trailing window of the progress measure.
+  const int window = std::max(1, static_cast<int>(std::lround(to.stuck_time / kProgressSample)));
+  const int sample_every = std::max(1, static_cast<int>(std::lround(kProgressSample / dt)));
+  std::vector<double> progress_window;
+  progress_window.reserve(window + 1);
+  const int path_every = std::max(1, static_cast<int>(std::lround(0.05 / dt)));
+  std::size_t next_push = 0;
   double push_end = -1.0;
   Eigen::Vector3d push_force = Eigen::Vector3d::Zero();
-  double best_progress = std::numeric_limits<double>::infinity();
-  double last_progress_time = 0.0;
-  const int path_every = std::max(1, static_cast<int>(std::lround(0.05 / dt)));
+  double arrival_time = -1.0, arrival_energy = 0.0;
+  bool standing = false;
   double t = 0.0;
   for (std::int64_t i = 0;; ++i) {
     t = static_cast<double>(i) * dt;  // no drift from summing dt
@@ -262,53 +403,99 @@ TrialResult RolloutRunner::RunTrial(const Pose2& start, const Pose2& goal, Rando
     // Goal error and outcome checks.
     const Eigen::Vector2d error(goal.x - s.position.x(), goal.y - s.position.y());
     const double yaw_error = WrapAngle(goal.yaw - yaw);
-    if (error.norm() <= to.position_tolerance && std::abs(yaw_error) <= to.yaw_tolerance) {
-      result.outcome = TrialOutcome::kSuccess;
-      break;
+    const bool at_goal =
+        error.norm() <= to.position_tolerance && std::abs(yaw_error) <= to.yaw_tolerance;
+    const EndState now = end_state(s);
+    if (std::getenv("STRIDE_DEBUG_TRIAL") && i % 20 == 0)
+      std::fprintf(stderr, "t %.2f pos %.3f %.3f %.3f yaw %.2f err %.3f yerr %.2f tilt %.3f speed %.2f feet %d at_goal %d stance %d%d%d%d maxqd %.1f\n", t, s.position.x(), s.position.y(), s.position.z(), yaw, error.norm(), yaw_error, now.tilt, now.speed, now.feet_in_contact, int(at_goal), int(controller_.stance()[0]), int(controller_.stance()[1]), int(controller_.stance()[2]), int(controller_.stance()[3]), result.max_joint_speed);
+    if (std::getenv("STRIDE_DEBUG_TRIAL") && i % 20 == 0) {
+      const auto f = simulation_.FootColliderPositions();
+      std::fprintf(stderr, "   feet z %.3f %.3f %.3f %.3f contact %d%d%d%d leg %d%d%d%d base %d\n", f[0].z()-0.03, f[1].z()-0.03, f[2].z()-0.03, f[3].z()-0.03, s.foot_contact[0], s.foot_contact[1], s.foot_contact[2], s.foot_contact[3], s.leg_contact[0], s.leg_contact[1], s.leg_contact[2], s.leg_contact[3], s.base_contact);
+    }
+    const bool settled = at_goal && now.tilt < to.arrival_tilt && now.speed < to.arrival_speed &&
+                         now.feet_in_contact >= to.arrival_feet;
+    if (settled) {
+      if (arrival_time < 0.0) {
+        arrival_time = t;
+        arrival_energy = result.energy;
+      }
+      if (t - arrival_time >= to.arrival_hold - 1e-9) {
+        result.outcome = TrialOutcome::kSuccess;
+        result.end = now;
+        break;
+      }
+    } else {
+      arrival_time = -1.0;
     }
     if (fallen(s)) {
       result.outcome = TrialOutcome::kFall;
+      result.end = now;
       break;
     }
     if (t >= time_limit) {
       result.outcome = TrialOutcome::kTimeout;
+      result.end = now;
       break;
     }
-    const double progress = error.norm() + to.turn_radius * std::abs(yaw_error);
-    if (progress < best_progress - to.stuck_progress) {
-      best_progress = progress;
-      last_progress_time = t;
-    } else if (t - last_progress_time > to.stuck_time) {
-      result.outcome = TrialOutcome::kStuck;
-      break;
+    if (i % sample_every == 0) {
+      progress_window.push_back(error.norm() + to.turn_radius * std::abs(yaw_error));
+      if (static_cast<int>(progress_window.size()) > window + 1)
+        progress_window.erase(progress_window.begin());
+      // Stuck: over the whole window, no later sample is below an earlier
+      // one by the progress margin. Never while at the goal (then it is
+      // settling or will time out).
+      if (!at_goal && static_cast<int>(progress_window.size()) == window + 1) {
+        double best_drop = 0.0, highest = progress_window.front();
+        for (double p : progress_window) {
+          highest = std::max(highest, p);
+          best_drop = std::max(best_drop, highest - p);
+        }
+        if (best_drop < to.stuck_progress) {
+          result.outcome = TrialOutcome::kStuck;
+          result.end = now;
+          break;
+        }
+      }
     }
 
     // Naive command (paper): velocity towards the goal in the heading frame,
     // yaw rate towards the goal yaw, both saturated at the robot's limits.
+    // At the goal the robot stands (a trot keeps only two feet down).
     const double c = std::cos(yaw), sn = std::sin(yaw);
     Eigen::Vector2d v(c * error.x() + sn * error.y(), -sn * error.x() + c * error.y());
     v *= options_.command.position_gain;
     if (v.norm() > robot_.max_speed) v *= robot_.max_speed / v.norm();
     const double w = std::clamp(options_.command.yaw_gain * yaw_error, -robot_.max_yaw_rate,
                                 robot_.max_yaw_rate);
-    const JointVector tau = controller_.Compute(s, {v.x(), v.y(), w}, dt, true);
+    // Stand once well inside the tolerances, walk again once outside them.
+    const bool inside = error.norm() <= kStandFraction * to.position_tolerance &&
+                        std::abs(yaw_error) <= kStandFraction * to.yaw_tolerance;
+    if (inside) standing = true;
+    if (!at_goal) standing = false;
+    const BodyCommand command =
+        standing ? BodyCommand{} : BodyCommand{v.x(), v.y(), w};
+    const JointVector tau = controller_.Compute(s, command, dt, !standing);
 
-    // Pushes: Poisson arrivals, one at a time.
-    if (t >= next_push) {
-      const double magnitude = push_rng.Uniform(po.force[0], po.force[1]);
-      const double duration = push_rng.Uniform(po.duration[0], po.duration[1]);
-      const double direction = push_rng.Uniform(-M_PI, M_PI);
-      push_force = {magnitude * std::cos(direction), magnitude * std::sin(direction), 0.0};
-      push_end = t + duration;
-      next_push = push_end + NextArrival(push_rng, push_rate);
+    // Pushes at their drawn times, one at a time.
+    if (next_push < pushes.size() && t >= pushes[next_push].time && t >= push_end) {
+      push_force = pushes[next_push].force;
+      push_end = t + pushes[next_push].duration;
+      ++next_push;
       ++result.pushes;
     }
     const Eigen::Vector3d force = t < push_end ? push_force : Eigen::Vector3d::Zero();
 
     simulation_.Step(tau, force);
-    // Mechanical power of the drives: the torque held over the step times
-    // the joint speed at its end.
-    result.energy += (tau.cwiseProduct(simulation_.state().qd)).cwiseAbs().sum() * dt;
+    const RobotState& after = simulation_.state();
+    // Mechanical power of the drives: the torque they applied over the step
+    // times the joint speed at its end.
+    result.energy += (after.torque.cwiseProduct(after.qd)).cwiseAbs().sum() * dt;
+    result.max_joint_speed = std::max(result.max_joint_speed, after.qd.cwiseAbs().maxCoeff());
+  }
+  if (result.outcome == TrialOutcome::kSuccess) {
+    // Time and energy to the arrival, not to the end of the hold.
+    t = arrival_time;
+    result.energy = arrival_energy;
   }
   result.time = t;
   result.steps = simulation_.steps() - steps_before;

@@ -39,10 +39,6 @@ void TrotController::Options::Read(const Config& c) {
   c.Read("swing_height", &swing_height, 0.01, 0.3);
   c.Read("touchdown_depth", &touchdown_depth, 0.0, 0.1);
   c.Read("raibert_gain", &raibert_gain, 0.0, 0.5);
-  c.Read("stance_kp", &stance_kp, 1e-3, 2000.0);
-  c.Read("stance_kd", &stance_kd, 0.0, 2000.0);
-  c.Read("swing_kp", &swing_kp, 1e-3, 2000.0);
-  c.Read("swing_kd", &swing_kd, 0.0, 2000.0);
   c.Read("height_gain", &height_gain, 0.0, 50.0);
   c.Read("attitude_gain", &attitude_gain, 0.0, 50.0);
   c.RejectUnknownKeys();
@@ -54,33 +50,31 @@ void TrotController::Options::Validate() const {
   CheckRange("swing_height", swing_height, 0.01, 0.3);
   CheckRange("touchdown_depth", touchdown_depth, 0.0, 0.1);
   CheckRange("raibert_gain", raibert_gain, 0.0, 0.5);
-  CheckRange("stance_kp", stance_kp, 1e-3, 2000.0);
-  CheckRange("stance_kd", stance_kd, 0.0, 2000.0);
-  CheckRange("swing_kp", swing_kp, 1e-3, 2000.0);
-  CheckRange("swing_kd", swing_kd, 0.0, 2000.0);
   CheckRange("height_gain", height_gain, 0.0, 50.0);
   CheckRange("attitude_gain", attitude_gain, 0.0, 50.0);
 }
 
-TrotController::TrotController(const RobotDescription& robot, const Options& options)
+TrotController::TrotController(const RobotDescription& robot, const RobotModel& model,
+                               const Options& options)
     : robot_(robot),
       options_(options),
-      legs_{LegKinematics(robot, 0), LegKinematics(robot, 1), LegKinematics(robot, 2),
-            LegKinematics(robot, 3)} {
+      legs_{LegKinematics(robot, model, 0), LegKinematics(robot, model, 1),
+            LegKinematics(robot, model, 2), LegKinematics(robot, model, 3)} {
   options_.Validate();
   for (int leg = 0; leg < kLegs; ++leg) {
     // Diagonal pairs: front-left with hind-right, front-right with hind-left.
-    const LegPlacement& p = robot.legs[leg];
-    phase_offset_[leg] = (p.front() == (p.side() > 0)) ? 0.0 : 0.5;
+    const Eigen::Vector3d& hip = legs_[leg].hip_position();
+    phase_offset_[leg] = ((hip.x() > 0) == (hip.y() > 0)) ? 0.0 : 0.5;
+    foot_radius_[leg] = model.legs[leg].foot_radius;
     for (int j = 0; j < 3; ++j) {
-      const JointDescription& d = robot.joint(j);
-      torque_limit_[3 * leg + j] = d.torque;
+      const ModelJoint& d = model.legs[leg].joints[j];
+      torque_limit_[3 * leg + j] = d.effort;
       velocity_limit_[3 * leg + j] = d.velocity;
-      lower_[3 * leg + j] = d.lower + kLimitMargin;
-      upper_[3 * leg + j] = d.upper - kLimitMargin;
+      lower_[3 * leg + j] = j == 2 ? legs_[leg].knee_min() : d.lower + kLimitMargin;
+      upper_[3 * leg + j] = j == 2 ? legs_[leg].knee_max() : d.upper - kLimitMargin;
     }
   }
-  weight_ = robot.TotalMass() * 9.81;
+  weight_ = model.TotalMass() * 9.81;
   stance_.fill(true);
 }
 
@@ -88,9 +82,9 @@ JointVector TrotController::StandingPose() const noexcept {
   JointVector q;
   for (int leg = 0; leg < kLegs; ++leg) {
     const LegKinematics& k = legs_[leg];
-    const Eigen::Vector3d foot(k.hip_position().x(), k.hip_position().y() + k.hip_offset(),
-                               robot_.foot_radius - robot_.standing_height);
-    Eigen::Vector3d ql;
+    const Eigen::Vector3d foot(k.nominal_foot().x(), k.nominal_foot().y(),
+                               foot_radius_[leg] - robot_.standing_height);
+    Eigen::Vector3d ql = k.stand_joints();
     k.Inverse(foot, &ql);
     q.segment<3>(3 * leg) = ql;
   }
@@ -127,16 +121,21 @@ JointVector TrotController::Compute(const RobotState& state, const BodyCommand& 
   const double period = options_.gait_period, duty = options_.duty_factor;
   const double stance_time = duty * period;
   std::array<double, kLegs> swing_phase{};
+  // Asked to stand mid-stride, the legs in the air finish their swing first
+  // (the clock runs on, nothing lifts off); then the clock stops.
+  bool airborne = false;
+  for (bool st : stance_) airborne |= !st;
+  const bool clock_runs = walk || airborne;
   for (int leg = 0; leg < kLegs; ++leg) {
     bool scheduled_stance = true;
-    if (walk) {
+    if (clock_runs) {
       const double phi = std::fmod(clock_ / period + phase_offset_[leg], 1.0);
       scheduled_stance = phi < duty;
       swing_phase[leg] = scheduled_stance ? 0.0 : (phi - duty) / (1.0 - duty);
     }
     if (scheduled_stance) {
       stance_[leg] = true;
-    } else if (stance_[leg] && swing_phase[leg] < 0.5) {
+    } else if (walk && stance_[leg] && swing_phase[leg] < 0.5) {
       // Lift-off (a leg still in stance past mid-swing touched down early).
       stance_[leg] = false;
       liftoff_[leg] = foot[leg];
@@ -145,15 +144,16 @@ JointVector TrotController::Compute(const RobotState& state, const BodyCommand& 
     }
     if (stance_[leg]) touchdown_[leg] = foot[leg];
   }
-  if (walk) clock_ += dt;
+  if (clock_runs) clock_ += dt;
 
   int stance_count = 0;
   double ground_feet = 0.0;  // mean foot-centre height of the last footholds
   for (int leg = 0; leg < kLegs; ++leg) {
     stance_count += stance_[leg] ? 1 : 0;
-    ground_feet += touchdown_[leg].z() / kLegs;
+    ground_feet += (touchdown_[leg].z() - foot_radius_[leg]) / kLegs;
   }
-  const double base_z_des = ground_feet - robot_.foot_radius + robot_.standing_height;
+  // ground_feet: mean ground height under the last footholds.
+  const double base_z_des = ground_feet + robot_.standing_height;
 
   // Desired base motion in the world frame.
   const Eigen::Vector3d v_cmd_world =
@@ -188,6 +188,7 @@ JointVector TrotController::Compute(const RobotState& state, const BodyCommand& 
       const Eigen::Vector3d d = foot[leg] - base_des;
       Eigen::Vector3d target = heading.transpose() * d;
       target.z() = d.z();
+      q_des = q;
       k.Inverse(target, &q_des);
       const Eigen::Vector3d rel = foot[leg] - state.position;
       const Eigen::Vector3d v_foot_world = -(v_des + w_des.cross(rel));
@@ -196,12 +197,12 @@ JointVector TrotController::Compute(const RobotState& state, const BodyCommand& 
       if (lu.isInvertible()) qd_des = lu.solve(v_foot);
       const Eigen::Vector3d f_ground(0.0, 0.0, weight_ / std::max(stance_count, 1));
       tau_ff = -jac.transpose() * (r.transpose() * f_ground);
-      kp = options_.stance_kp;
-      kd = options_.stance_kd;
+      kp = robot_.gains.stance_kp;
+      kd = robot_.gains.stance_kd;
     } else {
       const double s = swing_phase[leg];
       // Raibert target relative to the base, in the heading frame.
-      const Eigen::Vector2d nominal(k.hip_position().x(), k.hip_position().y() + k.hip_offset());
+      const Eigen::Vector2d& nominal = k.nominal_foot();
       const double turn = 0.5 * command.yaw_rate * stance_time;
       const Eigen::Vector2d turned = Eigen::Rotation2Dd(turn) * nominal;
       const Eigen::Vector2d v_cmd(command.forward, command.lateral);
@@ -216,15 +217,16 @@ JointVector TrotController::Compute(const RobotState& state, const BodyCommand& 
       const double s_h = SmoothStep((s - 0.15) / 0.6);
       // Aim a little below the mean foothold: a step up is found early
       // (contact), a small step down is still reached.
-      const double z_end = ground_feet - options_.touchdown_depth;
+      const double z_end = ground_feet + foot_radius_[leg] - options_.touchdown_depth;
       const double z_apex = std::max(liftoff_[leg].z(), z_end) + options_.swing_height;
       Eigen::Vector3d p;
       p.head<2>() = (1.0 - s_h) * liftoff_[leg].head<2>() + s_h * target_xy;
       p.z() = s < 0.5 ? liftoff_[leg].z() + (z_apex - liftoff_[leg].z()) * SmoothStep(s / 0.3)
                       : z_end + (z_apex - z_end) * SmoothStep((1.0 - s) / 0.3);
+      q_des = q;
       k.Inverse(r.transpose() * (p - state.position), &q_des);
-      kp = options_.swing_kp;
-      kd = options_.swing_kd;
+      kp = robot_.gains.swing_kp;
+      kd = robot_.gains.swing_kd;
     }
     for (int j = 0; j < 3; ++j) {
       const int i = 3 * leg + j;

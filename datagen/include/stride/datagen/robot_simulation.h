@@ -1,15 +1,15 @@
 #pragma once
 
 // A Bullet world holding one terrain (a HeightMap as a height field) and one
-// quadruped (a btMultiBody built from a RobotDescription). Bullet stays
-// behind this interface: nothing here includes a Bullet header.
+// quadruped (a btMultiBody built from its URDF, datagen/robot_model.h). Bullet
+// stays behind this interface: nothing here includes a Bullet header.
 //
-// Colliders, chosen for speed (see notes on Bullet costs): the base box, a
-// sphere at each foot and (optionally) a capsule along each shank; hips and
-// thighs pass through terrain. Only the robot collides with the terrain (no
-// self-collision). Joints are driven by torques
-// the caller gives each step; joint position limits are the controller's job
-// (the simulated joints have none).
+// Every URDF collision shape of every body collides with the terrain; the
+// robot does not collide with itself. Joints are driven by the torques the
+// caller commands each step, through the drive model: hard effort and
+// velocity limits from the URDF and a linear torque-speed envelope (see
+// DriveModel in core/robot.h). Joint position limits are the controller's
+// job (the simulated joints have none).
 //
 // One world per thread; a world is not thread-safe. Identical calls give
 // bit-identical results (Reset clears every cached contact).
@@ -22,6 +22,7 @@
 #include <optional>
 
 #include "stride/core/robot.h"
+#include "stride/datagen/robot_model.h"
 #include "stride/terrain/height_map.h"
 
 namespace stride::datagen {
@@ -36,9 +37,12 @@ struct RobotState {
   Eigen::Vector3d angular_velocity{Eigen::Vector3d::Zero()};       ///< rad/s
   JointVector q{JointVector::Zero()};   ///< rad, leg-major: LF HAA, LF HFE, LF KFE, RF HAA, ...
   JointVector qd{JointVector::Zero()};  ///< rad/s
-  std::array<bool, RobotDescription::kLegs> foot_contact{};   ///< foot sphere touches terrain
-  std::array<bool, RobotDescription::kLegs> shank_contact{};  ///< shank capsule touches terrain
-  bool base_contact{false};                                   ///< base box touches terrain
+  /// N·m, the torque the drives applied over the last step (after the drive model).
+  JointVector torque{JointVector::Zero()};
+  std::array<bool, RobotDescription::kLegs> foot_contact{};  ///< foot sphere touches terrain
+  /// Some other part of the leg (hip, thigh, shank, foot adapter) touches terrain.
+  std::array<bool, RobotDescription::kLegs> leg_contact{};
+  bool base_contact{false};  ///< a collision shape of the base touches terrain
 };
 
 class RobotSimulation {
@@ -50,12 +54,8 @@ class RobotSimulation {
     /// Constraint solver iterations; contacts of four feet converge in a few,
     /// each costs time. Range [1, 100].
     int solver_iterations{10};
-    /// m, collision margin of the base box; small so the box is the box. (0, 0.05].
+    /// m, collision margin of the robot's shapes; small so a box is the box. (0, 0.05].
     double margin{0.002};
-    /// A capsule on each shank (knee to just above the foot), so legs cannot
-    /// pass through steps and edges; costs a few percent of speed on rough
-    /// ground. Off: only the feet and the base collide.
-    bool shank_colliders{true};
     /// @throws InputError naming the field and its bound.
     void Validate() const;
   };
@@ -64,28 +64,32 @@ class RobotSimulation {
   /// unknown (NaN) cells become the lowest known height.
   /// @throws InputError if options are invalid or the map has no known cell.
   RobotSimulation(const terrain::HeightMap& map, const RobotDescription& robot,
-                  const Options& options);
-  RobotSimulation(const terrain::HeightMap& map, const RobotDescription& robot)
-      : RobotSimulation(map, robot, Options{}) {}
+                  const RobotModel& model, const Options& options);
+  RobotSimulation(const terrain::HeightMap& map, const RobotDescription& robot,
+                  const RobotModel& model)
+      : RobotSimulation(map, robot, model, Options{}) {}
   ~RobotSimulation();
   RobotSimulation(const RobotSimulation&) = delete;
   RobotSimulation& operator=(const RobotSimulation&) = delete;
 
-  /// Places the base at `position` with yaw `yaw` (roll = pitch = 0), joints
-  /// at `q`, all velocities zero, no contacts remembered.
+  /// Places the base frame at `position` with `orientation`, joints at `q`,
+  /// all velocities zero, no contacts remembered.
+  void Reset(const Eigen::Vector3d& position, const Eigen::Quaterniond& orientation,
+             const JointVector& q);
+  /// Same with yaw only (roll = pitch = 0).
   void Reset(const Eigen::Vector3d& position, double yaw, const JointVector& q);
   /// Coulomb friction coefficient of the feet (the terrain's is 1; Bullet
   /// multiplies the two). Range [0, 10].
   void SetFootFriction(double friction);
-  /// Applies joint torques (N·m) and a force on the base centre (N, world)
-  /// for one time step, then steps.
+  /// Applies joint torques (N·m, commanded: the drive model limits them) and
+  /// a force on the base's centre of mass (N, world) for one time step, then steps.
   void Step(const JointVector& torque, const Eigen::Vector3d& base_force) noexcept;
 
   const RobotState& state() const { return state_; }
   double time_step() const { return options_.time_step; }
   /// Steps taken since construction.
   std::int64_t steps() const { return steps_; }
-  /// Foot centres in the world frame, as Bullet places the foot colliders.
+  /// Foot sphere centres in the world frame, as Bullet places the colliders.
   std::array<Eigen::Vector3d, RobotDescription::kLegs> FootColliderPositions() const;
   /// Height of the terrain surface hit by a vertical ray at (x, y), or
   /// nullopt when the ray misses it.
@@ -96,6 +100,8 @@ class RobotSimulation {
   void ReadState() noexcept;
 
   Options options_;
+  JointVector effort_, velocity_limit_;  // N·m, rad/s
+  double no_load_speed_{0.0};
   std::unique_ptr<Bullet> bullet_;
   RobotState state_;
   std::int64_t steps_{0};

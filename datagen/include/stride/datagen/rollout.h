@@ -1,22 +1,28 @@
 #pragma once
 
-// Trials and labels (DESIGN.md, "Labels"; paper, "Learned Motion Cost"): the
-// robot is dropped at the start pose, settles, then is commanded naively
-// towards the goal (velocity towards the goal in the base frame, yaw rate
-// towards the goal yaw, saturated at the robot's limits) while random pushes
-// hit its base. K trials with independent random streams give the labels:
-// time and energy averaged over successes, risk = failures / K.
+// Trials and labels (DESIGN.md, "Robot and labels"; paper, "Learned Motion
+// Cost"): the robot is placed standing on the terrain at the start pose
+// (base on the plane under its footprint, feet on the surface), settles (a
+// fall or slide then is an invalid spawn, not a label), then is commanded
+// naively towards the goal (velocity towards the goal in the base frame, yaw
+// rate towards the goal yaw, saturated at the robot's limits) while about one
+// push per trial hits its base. Success is a settled arrival; stuck is no
+// progress over a trailing window. K trials with independent random streams
+// give the labels: time and energy averaged over successes, risk = failures / K.
 
 #include <Eigen/Core>
 #include <array>
 #include <cstdint>
 #include <functional>
+#include <numbers>
 #include <string>
 #include <vector>
 
 #include "stride/core/angle.h"
 #include "stride/core/random.h"
 #include "stride/core/robot.h"
+#include "stride/datagen/leg_kinematics.h"
+#include "stride/datagen/robot_model.h"
 #include "stride/datagen/robot_simulation.h"
 #include "stride/datagen/trot_controller.h"
 #include "stride/terrain/height_map.h"
@@ -56,39 +62,54 @@ struct RolloutOptions {
     double position_tolerance{0.1};
     /// rad, success yaw band. (0, pi]
     double yaw_tolerance{0.2};
-    /// Time limit = base + distance / (f * max_speed) + |turn| / (f * max_yaw_rate),
-    /// with base in s, [0, 600], and f in (0, 1] the fraction of top speed it allows.
+    /// Time limit = base + distance / (f * max_speed) + |turn| / (f * max_yaw_rate)
+    /// + push_allowance per push, with base in s, [0, 600], f in (0, 1] the
+    /// fraction of top speed it allows, push_allowance in s, [0, 60].
     double time_limit_base{3.0};
     double time_limit_speed_fraction{0.4};
-    /// s without progress that ends a trial as stuck. (0, 600]
+    double push_allowance{2.0};
+    /// Stuck: over the trailing `stuck_time` s (0, 600], the progress measure
+    /// (distance + turn_radius * |yaw error|) never fell by `stuck_progress`
+    /// m, (0, 1]. Walking back after a push is progress.
     double stuck_time{3.0};
-    /// m (yaw counted as turn_radius * rad): what counts as progress. (0, 1]
-    double stuck_progress{0.03};
+    double stuck_progress{0.05};
     /// m, weighs yaw error against distance in the progress measure. [0, 5]
     double turn_radius{0.3};
     /// rad, base tilt beyond which the robot has fallen. (0, pi/2]
     double fall_angle{0.8};
-    /// s standing after the drop, before the clock starts. [0, 10]
+    /// A settled arrival (success): within the tolerances, tilt below
+    /// `arrival_tilt` rad (0, pi/2], horizontal base speed below
+    /// `arrival_speed` m/s (0, 10], at least `arrival_feet` feet in contact
+    /// [1, 4], all held for `arrival_hold` s [0, 10].
+    double arrival_tilt{std::numbers::pi / 9.0};  // 20 deg
+    double arrival_speed{0.3};
+    int arrival_feet{3};
+    double arrival_hold{0.5};
+    /// s standing at the start before the clock starts. [0, 10]
     double settle_time{0.5};
-    /// m, feet above the highest ground under them at spawn. [0, 1]
-    double drop_clearance{0.03};
+    /// m, feet above the ground under them at spawn. [0, 0.1]
+    double spawn_clearance{0.005};
+    /// m, a base that moves more than this horizontally while settling (or
+    /// falls) makes the spawn invalid, not the trial a failure. (0, 1]
+    double spawn_slide{0.05};
     /// Per-trial foot friction = robot foot_friction x a factor drawn from
     /// this range, [0, 10]; 0.6-1.25 of 0.8 spans wet rock to dry concrete.
     std::array<double, 2> friction_scale{0.6, 1.25};
   } trial;
 
-  /// Random horizontal pushes on the base centre, in a random direction. The
-  /// defaults give impulses of 10-105 N·s (0.2-2.1 m/s on 49 kg), about one
-  /// per second: on flat ground 85-88 % of 0.5 m trials succeed, so pushes
-  /// matter without dominating the labels.
+  /// Pushes: disturbances, not dice. A trial gets a Poisson number of pushes
+  /// with mean `mean_count` [0, 5] (at most 5), whatever its length, each at
+  /// a time uniform in the expected trial duration (distance / (f max_speed)
+  /// + |turn| / (f max_yaw_rate) with f = `expected_speed_fraction` (0, 1],
+  /// at least 0.5 s), in a uniform horizontal direction, changing the base
+  /// velocity by `delta_v` m/s (impulse / robot mass, range within [0, 1])
+  /// over `duration` s (range within [0.01, 1]).
   struct Pushes {
     bool enabled{true};
-    /// 1/s, Poisson arrival rate range, drawn per trial. [0, 100]
-    std::array<double, 2> rate{0.5, 1.0};
-    /// N, horizontal magnitude range, drawn per push. [0, 10000]
-    std::array<double, 2> force{100.0, 350.0};
-    /// s, duration range, drawn per push. [0, 10]
-    std::array<double, 2> duration{0.1, 0.3};
+    double mean_count{1.0};
+    double expected_speed_fraction{0.5};
+    std::array<double, 2> delta_v{0.2, 1.0};
+    std::array<double, 2> duration{0.1, 0.2};
   } pushes;
 
   /// Reads configs/rollout.yaml-style keys over the defaults; unknown keys are errors.
@@ -117,6 +138,8 @@ struct TrialResult {
   double energy{0.0};     ///< J, ∫ Σ_joints |τ·q̇| dt over the walk
   double friction{0.0};   ///< foot friction coefficient drawn for this trial
   int pushes{0};          ///< pushes that started
+  double max_joint_speed{0.0};  ///< rad/s, the fastest any joint turned
+  double settle_slide{0.0};     ///< m, horizontal base motion while settling
   std::int64_t steps{0};  ///< physics steps, settling included
   /// Base x, y, yaw every 0.05 s (only when recording paths).
   std::vector<std::array<float, 3>> path;
@@ -164,15 +187,24 @@ class RolloutRunner {
   RolloutResult Run(const Pose2& start, const Pose2& goal, int trials, const RandomStream& base,
                     bool record_paths = false, const std::function<void(int)>& progress = {});
 
-  /// The time limit for a motion from start to goal, s.
-  double TimeLimit(const Pose2& start, const Pose2& goal) const;
+  /// The time limit for a motion from start to goal with `pushes` pushes, s.
+  double TimeLimit(const Pose2& start, const Pose2& goal, int pushes = 0) const;
+  /// The duration pushes are spread over, s.
+  double ExpectedDuration(const Pose2& start, const Pose2& goal) const;
+  /// The standing pose at `start`: base frame on the plane fitted under the
+  /// footprint, at standing height along its normal, feet on the surface.
+  void SpawnPose(const Pose2& start, Eigen::Vector3d* position, Eigen::Quaterniond* orientation,
+                 JointVector* q) const;
 
   const RobotSimulation& simulation() const { return simulation_; }
+  const RobotModel& model() const { return model_; }
 
  private:
   const terrain::HeightMap& map_;
   RobotDescription robot_;
   RolloutOptions options_;
+  RobotModel model_;
+  std::array<LegKinematics, RobotDescription::kLegs> legs_;
   RobotSimulation simulation_;
   TrotController controller_;
 };

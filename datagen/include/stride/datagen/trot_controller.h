@@ -57,13 +57,6 @@ class TrotController {
     double touchdown_depth{0.02};
     /// s, Raibert velocity-error gain of the foot target. Range [0, 0.5].
     double raibert_gain{0.1};
-    /// N·m/rad and N·m·s/rad, stance joint PD. Stiff enough to carry 50 kg
-    /// on two legs with the feedforward; more rings at 400 Hz. Range (0, 2000].
-    double stance_kp{200.0};
-    double stance_kd{5.0};
-    /// Swing joint PD: softer, the leg is light. Range (0, 2000].
-    double swing_kp{80.0};
-    double swing_kd{2.0};
     /// 1/s, how fast a base height error is corrected by the stance legs'
     /// velocity targets (on top of their position targets). Range [0, 50].
     double height_gain{5.0};
@@ -76,7 +69,8 @@ class TrotController {
     void Validate() const;
   };
 
-  TrotController(const RobotDescription& robot, const Options& options);
+  /// Joint PD gains come from the robot file (robot.gains).
+  TrotController(const RobotDescription& robot, const RobotModel& model, const Options& options);
 
   /// Starts a new gait at phase 0 from the current state (all feet stance).
   void Reset(const RobotState& state) noexcept;
@@ -97,6 +91,7 @@ class TrotController {
 
   RobotDescription robot_;
   Options options_;
+  std::array<double, kLegs> foot_radius_{};  // m
   std::array<LegKinematics, kLegs> legs_;
   std::array<double, kLegs> phase_offset_{};
   JointVector torque_limit_, velocity_limit_, lower_, upper_;
