@@ -27,10 +27,10 @@ drive:                    # ANYdrive-class series-elastic drives; effort (80 N m
                           # order of magnitude for a ~50:1 drive; it also keeps the light shank's explicit PD stable at 400 Hz.
 
 gains:                    # joint PD of the locomotion controller (the gait itself is in configs/rollout.yaml)
-  stance_kp: 200.0        # N m/rad, (0, 2000]; stance joint stiffness, with a gravity feed-forward on top
-  stance_kd: 5.0          # N m s/rad, [0, 2000]
-  swing_kp: 80.0          # N m/rad, (0, 2000]; the swing leg is light
-  swing_kd: 2.0           # N m s/rad, [0, 2000]
+  stance_kp: 600.0        # N m/rad, (0, 2000]; stance joint stiffness, with a gravity feed-forward on top
+  stance_kd: 20.0         # N m s/rad, [0, 2000]
+  swing_kp: 300.0         # N m/rad, (0, 2000]; the swing foot follows its path, with a velocity feed-forward
+  swing_kd: 8.0           # N m s/rad, [0, 2000]
 
 limits:
   standing_height: 0.52   # m, (0, 10]; base frame origin above flat ground when standing (0.55 at stand_joints)

@@ -3,8 +3,6 @@
 #include <Eigen/Geometry>
 #include <algorithm>
 #include <chrono>
-#include <cstdio>
-#include <cstdlib>
 #include <Eigen/Cholesky>
 #include <cmath>
 #include <limits>
@@ -406,12 +404,6 @@ TrialResult RolloutRunner::RunTrial(const Pose2& start, const Pose2& goal, Rando
     const bool at_goal =
         error.norm() <= to.position_tolerance && std::abs(yaw_error) <= to.yaw_tolerance;
     const EndState now = end_state(s);
-    if (std::getenv("STRIDE_DEBUG_TRIAL") && i % 20 == 0)
-      std::fprintf(stderr, "t %.2f pos %.3f %.3f %.3f yaw %.2f err %.3f yerr %.2f tilt %.3f speed %.2f feet %d at_goal %d stance %d%d%d%d maxqd %.1f\n", t, s.position.x(), s.position.y(), s.position.z(), yaw, error.norm(), yaw_error, now.tilt, now.speed, now.feet_in_contact, int(at_goal), int(controller_.stance()[0]), int(controller_.stance()[1]), int(controller_.stance()[2]), int(controller_.stance()[3]), result.max_joint_speed);
-    if (std::getenv("STRIDE_DEBUG_TRIAL") && i % 20 == 0) {
-      const auto f = simulation_.FootColliderPositions();
-      std::fprintf(stderr, "   feet z %.3f %.3f %.3f %.3f contact %d%d%d%d leg %d%d%d%d base %d\n", f[0].z()-0.03, f[1].z()-0.03, f[2].z()-0.03, f[3].z()-0.03, s.foot_contact[0], s.foot_contact[1], s.foot_contact[2], s.foot_contact[3], s.leg_contact[0], s.leg_contact[1], s.leg_contact[2], s.leg_contact[3], s.base_contact);
-    }
     const bool settled = at_goal && now.tilt < to.arrival_tilt && now.speed < to.arrival_speed &&
                          now.feet_in_contact >= to.arrival_feet;
     if (settled) {

@@ -17,6 +17,10 @@ constexpr double kLimitMargin = 0.02;
 // Largest horizontal distance of a Raibert foot target from its nominal spot,
 // m: keeps a swing target inside the leg's workspace after a hard push.
 constexpr double kMaxStepOffset = 0.22;
+// s a swing foot that has not touched down by its scheduled end keeps
+// reaching down, at kReachSpeed m/s.
+constexpr double kLateReach = 0.1;
+constexpr double kReachSpeed = 0.5;
 // Largest distance of the stance reference position from the base, m.
 constexpr double kMaxReferenceLag = 0.05;
 
@@ -94,6 +98,7 @@ JointVector TrotController::StandingPose() const noexcept {
 void TrotController::Reset(const RobotState& state) noexcept {
   clock_ = 0.0;
   stance_.fill(true);
+  late_.fill(0.0);
   reference_ = state.position.head<2>();
   const Eigen::Matrix3d r = state.orientation.toRotationMatrix();
   for (int leg = 0; leg < kLegs; ++leg) {
@@ -120,6 +125,7 @@ JointVector TrotController::Compute(const RobotState& state, const BodyCommand& 
   // --- Gait schedule.
   const double period = options_.gait_period, duty = options_.duty_factor;
   const double stance_time = duty * period;
+  const double swing_time = period - stance_time;
   std::array<double, kLegs> swing_phase{};
   // Asked to stand mid-stride, the legs in the air finish their swing first
   // (the clock runs on, nothing lifts off); then the clock stops.
@@ -133,11 +139,23 @@ JointVector TrotController::Compute(const RobotState& state, const BodyCommand& 
       scheduled_stance = phi < duty;
       swing_phase[leg] = scheduled_stance ? 0.0 : (phi - duty) / (1.0 - duty);
     }
+    // The other pair must be down before this one lifts off.
+    bool others_down = true;
+    for (int o = 0; o < kLegs; ++o)
+      if (phase_offset_[o] != phase_offset_[leg]) others_down &= stance_[o];
     if (scheduled_stance) {
-      stance_[leg] = true;
-    } else if (walk && stance_[leg] && swing_phase[leg] < 0.5) {
+      // Late touchdown: a swing foot that has not found the ground keeps
+      // reaching down for a while before it counts as standing.
+      if (!stance_[leg] && !state.foot_contact[leg] && late_[leg] < kLateReach) {
+        late_[leg] += dt;
+        swing_phase[leg] = 1.0;
+      } else {
+        stance_[leg] = true;
+      }
+    } else if (walk && stance_[leg] && swing_phase[leg] < 0.5 && others_down) {
       // Lift-off (a leg still in stance past mid-swing touched down early).
       stance_[leg] = false;
+      late_[leg] = 0.0;
       liftoff_[leg] = foot[leg];
     } else if (!stance_[leg] && swing_phase[leg] >= 0.5 && state.foot_contact[leg]) {
       stance_[leg] = true;  // early touchdown
@@ -214,17 +232,33 @@ JointVector TrotController::Compute(const RobotState& state, const BodyCommand& 
       // Lift first, move across high, set down last: a foot crossing an edge
       // does so near the apex. Vertically: rise to liftoff + swing height in
       // the first 30 %, hold, descend to touchdown in the last 30 %.
-      const double s_h = SmoothStep((s - 0.15) / 0.6);
       // Aim a little below the mean foothold: a step up is found early
       // (contact), a small step down is still reached.
       const double z_end = ground_feet + foot_radius_[leg] - options_.touchdown_depth;
       const double z_apex = std::max(liftoff_[leg].z(), z_end) + options_.swing_height;
-      Eigen::Vector3d p;
-      p.head<2>() = (1.0 - s_h) * liftoff_[leg].head<2>() + s_h * target_xy;
-      p.z() = s < 0.5 ? liftoff_[leg].z() + (z_apex - liftoff_[leg].z()) * SmoothStep(s / 0.3)
-                      : z_end + (z_apex - z_end) * SmoothStep((1.0 - s) / 0.3);
+      const auto path = [&](double u) {
+        const double s_h = SmoothStep((u - 0.15) / 0.6);
+        Eigen::Vector3d p;
+        p.head<2>() = (1.0 - s_h) * liftoff_[leg].head<2>() + s_h * target_xy;
+        p.z() = u < 0.5 ? liftoff_[leg].z() + (z_apex - liftoff_[leg].z()) * SmoothStep(u / 0.3)
+                        : z_end + (z_apex - z_end) * SmoothStep((1.0 - u) / 0.3);
+        return p;
+      };
+      Eigen::Vector3d p = path(s);
+      // Along the path at the swing's pace; a late foot keeps reaching down.
+      constexpr double kDu = 1e-3;
+      Eigen::Vector3d p_dot =
+          s < 1.0 ? Eigen::Vector3d((path(std::min(1.0, s + kDu)) - p) / (kDu * swing_time))
+                  : Eigen::Vector3d(0.0, 0.0, -kReachSpeed);
+      if (s >= 1.0) p.z() -= kReachSpeed * late_[leg];
       q_des = q;
       k.Inverse(r.transpose() * (p - state.position), &q_des);
+      // Joint speeds that carry the foot along the path, the base's motion removed.
+      const Eigen::Vector3d rel = p - state.position;
+      const Eigen::Vector3d v_rel =
+          r.transpose() * (p_dot - state.linear_velocity - state.angular_velocity.cross(rel));
+      const Eigen::FullPivLU<Eigen::Matrix3d> lu(jac);
+      if (lu.isInvertible()) qd_des = lu.solve(v_rel);
       kp = robot_.gains.swing_kp;
       kd = robot_.gains.swing_kd;
     }

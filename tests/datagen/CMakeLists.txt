@@ -1,3 +1,3 @@
 stride_add_test(datagen_test
-  SOURCES leg_kinematics_test.cc robot_simulation_test.cc trot_controller_test.cc rollout_test.cc
+  SOURCES robot_model_test.cc leg_kinematics_test.cc robot_simulation_test.cc trot_controller_test.cc rollout_test.cc
   LIBS stride::datagen)

@@ -12,6 +12,7 @@
 namespace stride::datagen {
 namespace {
 
+using testing::DefaultModel;
 using testing::DefaultRobot;
 
 // A map with smooth, non-planar relief and an odd size and origin, so a
@@ -29,7 +30,7 @@ terrain::HeightMap BumpyMap() {
 
 TEST(RobotSimulation, RaysHitTheMapHeightAtCellCentres) {
   const terrain::HeightMap map = BumpyMap();
-  const RobotSimulation sim(map, DefaultRobot());
+  const RobotSimulation sim(map, DefaultRobot(), DefaultModel());
   double worst = 0.0;
   // Every cell but the outermost ring, whose vertices lie on the shape's edge.
   for (int i = 1; i + 1 < map.rows(); ++i)
@@ -49,7 +50,7 @@ TEST(RobotSimulation, RaysOnAPlanarSlopeMatchEverywhere) {
       const Eigen::Vector2d p = map.CellCenter({i, j});
       map.elevation()(i, j) = float(0.4 * p.x() - 0.2 * p.y() + 1.0);
     }
-  const RobotSimulation sim(map, DefaultRobot());
+  const RobotSimulation sim(map, DefaultRobot(), DefaultModel());
   RandomStream rng(3);
   for (int n = 0; n < 100; ++n) {
     // Anywhere between the outer cell centres, not only on vertices.
@@ -61,21 +62,28 @@ TEST(RobotSimulation, RaysOnAPlanarSlopeMatchEverywhere) {
   EXPECT_FALSE(sim.CastRayDown({-5.0, 0.0}).has_value());
 }
 
+JointVector StandJoints() {
+  JointVector q;
+  for (int leg = 0; leg < RobotDescription::kLegs; ++leg)
+    q.segment<3>(3 * leg) = DefaultRobot().legs[leg].stand_joints;
+  return q;
+}
+
 TEST(RobotSimulation, FootCollidersSitWhereKinematicsPutsThem) {
   const terrain::HeightMap map(50, 50, 0.04, {-1.0, -1.0});
-  RobotSimulation sim(map, DefaultRobot());
+  RobotSimulation sim(map, DefaultRobot(), DefaultModel());
   RandomStream rng(11);
-  JointVector q;
-  for (int i = 0; i < RobotDescription::kJoints; ++i)
-    q[i] = i % 3 == 0 ? rng.Uniform(-0.4, 0.4)
-                      : (i % 3 == 1 ? rng.Uniform(-1, 1) : rng.Uniform(-2, -0.3));
+  JointVector q = StandJoints();
+  for (int i = 0; i < RobotDescription::kJoints; ++i) q[i] += rng.Uniform(-0.4, 0.4);
   const double yaw = 0.7;
   sim.Reset({0.1, -0.2, 2.0}, yaw, q);
   const auto colliders = sim.FootColliderPositions();
   const Eigen::Matrix3d r = sim.state().orientation.toRotationMatrix();
   EXPECT_NEAR(std::atan2(r(1, 0), r(0, 0)), yaw, 1e-6);
+  EXPECT_LT((sim.state().position - Eigen::Vector3d(0.1, -0.2, 2.0)).norm(), 1e-6);
+  EXPECT_LT((sim.state().q - q).norm(), 1e-6);
   for (int leg = 0; leg < RobotDescription::kLegs; ++leg) {
-    const LegKinematics k(DefaultRobot(), leg);
+    const LegKinematics k(DefaultRobot(), DefaultModel(), leg);
     const Eigen::Vector3d fk = sim.state().position + r * k.Forward(q.segment<3>(3 * leg));
     EXPECT_LT((fk - colliders[leg]).norm(), 1e-5) << "leg " << leg;
   }
@@ -83,54 +91,81 @@ TEST(RobotSimulation, FootCollidersSitWhereKinematicsPutsThem) {
 
 TEST(RobotSimulation, DroppedRobotLandsOnFeetAndResetIsExact) {
   const terrain::HeightMap map(50, 50, 0.04, {-1.0, -1.0});
-  RobotSimulation sim(map, DefaultRobot());
-  JointVector q;
-  for (int leg = 0; leg < RobotDescription::kLegs; ++leg) q.segment<3>(3 * leg) << 0.0, 0.6, -1.2;
+  RobotSimulation sim(map, DefaultRobot(), DefaultModel());
+  const JointVector q = StandJoints();
   const auto run = [&] {
-    sim.Reset({0.0, 0.0, 0.7}, 0.0, q);
-    // Stiff joint PD around the bent-knee pose.
+    sim.Reset({0.0, 0.0, 0.6}, 0.0, q);
+    // Stiff joint PD around the standing posture.
     for (int i = 0; i < 400; ++i)
-      sim.Step(300.0 * (q - sim.state().q) - 10.0 * sim.state().qd, Eigen::Vector3d::Zero());
+      sim.Step(600.0 * (q - sim.state().q) - 20.0 * sim.state().qd, Eigen::Vector3d::Zero());
     return sim.state();
   };
   const RobotState a = run();
-  // The robot stands on its four feet, base clear of the ground.
+  // The robot stands on its four feet, base and legs clear of the ground.
   EXPECT_FALSE(a.base_contact);
-  EXPECT_GT(a.position.z(), 0.3);
-  for (int leg = 0; leg < RobotDescription::kLegs; ++leg) EXPECT_TRUE(a.foot_contact[leg]) << leg;
+  EXPECT_GT(a.position.z(), 0.45);
+  for (int leg = 0; leg < RobotDescription::kLegs; ++leg) {
+    EXPECT_TRUE(a.foot_contact[leg]) << leg;
+    EXPECT_FALSE(a.leg_contact[leg]) << leg;
+  }
   const RobotState b = run();
   EXPECT_EQ(a.position, b.position);
   EXPECT_EQ(a.q, b.q);
 }
 
-TEST(RobotSimulation, ShankCapsulesTouchTheGroundOnlyWhenEnabled) {
+TEST(RobotSimulation, EveryLegColliderTouchesTerrainNotOnlyTheFeet) {
   const terrain::HeightMap map(50, 50, 0.04, {-1.0, -1.0});
-  // Thighs straight down, shanks pointing forward, knees 2 cm above the
-  // ground: the shank lies on the ground, the foot touches it too.
-  JointVector q;
+  RobotSimulation sim(map, DefaultRobot(), DefaultModel());
+  // Base 0.3 m up with stretched legs: shanks and foot adapters are in the ground.
+  sim.Reset({0.0, 0.0, 0.3}, 0.0, JointVector::Zero());
+  sim.Step(JointVector::Zero(), Eigen::Vector3d::Zero());
   for (int leg = 0; leg < RobotDescription::kLegs; ++leg)
-    q.segment<3>(3 * leg) << 0.0, 0.0, -M_PI / 2;
-  const double base_z = DefaultRobot().thigh.length + 0.02;
-  for (const bool shanks : {true, false}) {
-    RobotSimulation::Options o;
-    o.shank_colliders = shanks;
-    RobotSimulation sim(map, DefaultRobot(), o);
-    sim.Reset({0.0, 0.0, base_z}, 0.0, q);
-    sim.Step(JointVector::Zero(), Eigen::Vector3d::Zero());
-    for (int leg = 0; leg < RobotDescription::kLegs; ++leg) {
-      EXPECT_EQ(sim.state().shank_contact[leg], shanks) << "leg " << leg;
-      EXPECT_TRUE(sim.state().foot_contact[leg]) << "leg " << leg;
+    EXPECT_TRUE(sim.state().leg_contact[leg]) << "leg " << leg;
+  // Lying on the ground, the base's shapes touch it.
+  sim.Reset({0.0, 0.0, 0.05}, Eigen::Quaterniond(Eigen::AngleAxisd(M_PI, Eigen::Vector3d::UnitX())),
+            StandJoints());
+  sim.Step(JointVector::Zero(), Eigen::Vector3d::Zero());
+  EXPECT_TRUE(sim.state().base_contact);
+}
+
+TEST(RobotSimulation, DrivesKeepToEffortVelocityAndTheTorqueSpeedEnvelope) {
+  const terrain::HeightMap map(50, 50, 0.04, {-1.0, -1.0});
+  RobotSimulation sim(map, DefaultRobot(), DefaultModel());
+  sim.Reset({0.0, 0.0, 3.0}, 0.0, StandJoints());
+  const RobotModel& m = DefaultModel();
+  const double effort = m.legs[0].joints[2].effort, limit = m.legs[0].joints[2].velocity;
+  EXPECT_EQ(effort, 80.0);  // the URDF's
+  EXPECT_EQ(limit, 7.5);
+  double fastest = 0.0;
+  for (int i = 0; i < 200; ++i) {
+    JointVector tau = JointVector::Zero();
+    tau[2] = 1000.0;  // far beyond the effort limit, one way
+    const double qd = sim.state().qd[2];
+    sim.Step(tau, Eigen::Vector3d::Zero());
+    const double applied = sim.state().torque[2];
+    EXPECT_LE(std::abs(applied), effort + 1e-9);
+    if (std::abs(qd) > limit) {
+      EXPECT_LE(applied * qd, 0.0);  // past the limit it only brakes
     }
+    if (qd > 0.0 && qd < limit) {  // the envelope: less torque the faster it turns
+      EXPECT_NEAR(applied, effort * (1.0 - qd / DefaultRobot().drive.no_load_speed), 1e-6);
+    }
+    fastest = std::max(fastest, std::abs(sim.state().qd[2]));
   }
+  EXPECT_GT(fastest, 0.9 * limit);
+  // A free shank accelerates by several rad/s in one 2.5 ms step, so the
+  // speed overshoots the limit by up to about one step's worth before the brake holds it.
+  EXPECT_LT(fastest, limit + 3.0);
+  EXPECT_LT(std::abs(sim.state().qd[2]), limit + 0.5);
 }
 
 TEST(RobotSimulation, InvalidOptionsAreInputErrors) {
   const terrain::HeightMap map(10, 10, 0.04);
   RobotSimulation::Options o;
   o.time_step = 0.0;
-  EXPECT_THROW((RobotSimulation{map, DefaultRobot(), o}), InputError);
+  EXPECT_THROW((RobotSimulation{map, DefaultRobot(), DefaultModel(), o}), InputError);
   terrain::HeightMap unknown(5, 5, 0.04, {0, 0}, std::nanf(""));
-  EXPECT_THROW((RobotSimulation{unknown, DefaultRobot()}), InputError);
+  EXPECT_THROW((RobotSimulation{unknown, DefaultRobot(), DefaultModel()}), InputError);
 }
 
 }  // namespace

@@ -5,6 +5,7 @@
 #include <string>
 
 #include "stride/core/robot.h"
+#include "stride/datagen/robot_model.h"
 
 namespace stride::datagen::testing {
 
@@ -15,6 +16,11 @@ inline std::string DefaultRobotPath() {
 inline const RobotDescription& DefaultRobot() {
   static const RobotDescription robot = LoadRobot(DefaultRobotPath());
   return robot;
+}
+
+inline const RobotModel& DefaultModel() {
+  static const RobotModel model = LoadRobotModel(DefaultRobot());
+  return model;
 }
 
 }  // namespace stride::datagen::testing

@@ -48,10 +48,10 @@ struct DriveModel {
 
 /// Joint PD gains of the locomotion controller.
 struct JointGains {
-  double stance_kp{200.0};  ///< N·m/rad
-  double stance_kd{5.0};    ///< N·m·s/rad
-  double swing_kp{80.0};    ///< N·m/rad
-  double swing_kd{2.0};     ///< N·m·s/rad
+  double stance_kp{600.0};  ///< N·m/rad
+  double stance_kd{20.0};   ///< N·m·s/rad
+  double swing_kp{300.0};   ///< N·m/rad
+  double swing_kd{8.0};     ///< N·m·s/rad
 };
 
 struct RobotDescription {

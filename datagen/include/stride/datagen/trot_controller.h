@@ -45,7 +45,7 @@ class TrotController {
   struct Options {
     /// s, one full gait cycle. Shorter steps react faster to pushes but cost
     /// more energy; ANYmal trots at 0.6-0.8 s cycles. Range [0.2, 2].
-    double gait_period{0.5};
+    double gait_period{0.7};
     /// Fraction of a cycle each foot is on the ground. 0.5 is a pure trot;
     /// a little more gives a moment of four-foot support. Range [0.5, 0.8].
     double duty_factor{0.55};
@@ -102,6 +102,7 @@ class TrotController {
   std::array<bool, kLegs> stance_{};
   std::array<Eigen::Vector3d, kLegs> liftoff_{};    // world foot centre at lift-off
   std::array<Eigen::Vector3d, kLegs> touchdown_{};  // world foot centre at last touchdown
+  std::array<double, kLegs> late_{};                // s a swing foot has reached past its end
 };
 
 }  // namespace stride::datagen
