@@ -1,6 +1,6 @@
 // `stride bench rollout`: how fast the physics trials run, one world per
-// thread, and (with --acceptance) the success rates and label checks of the
-// acceptance cases of issue 3.
+// thread, and (with --acceptance) the success rates and label checks of
+// issue 12's acceptance table.
 
 #include "rollout_bench.h"
 
@@ -9,6 +9,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <cstring>
 #include <iostream>
 #include <string>
 #include <thread>
@@ -28,7 +29,8 @@ struct BenchArgs {
   std::string config;
   double sim_seconds{60.0};
   bool acceptance{false};
-  int trials{40};
+  int trials{100};
+  int threads{1};
   std::int64_t seed{0};
   bool json{false};
 };
@@ -136,55 +138,90 @@ void RunAcceptanceTable(const BenchArgs& a, const RobotDescription& robot,
             stderr,
             terminal ? "\r[%zu/%zu] %-16s eta %4.0f s   " : "[%zu/%zu] %s done, eta %.0f s\n", done,
             cases, r.name.c_str(), eta);
-      });
+      },
+      a.threads);
   if (terminal) std::fprintf(stderr, "\n");
-  const auto checks = datagen::CheckAcceptance(rows);
+  const auto checks = datagen::CheckAcceptance(rows, options);
+  bool all = true;
+  for (const auto& c : checks) all = all && c.passed;
   if (a.json) {
     nlohmann::json jr = nlohmann::json::array(), jc = nlohmann::json::array();
     const auto num = [](double v) {
       return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr);
     };
-    for (const auto& r : rows)
+    for (const auto& r : rows) {
+      const bool valid = r.trials > r.invalid_spawns;
       jr.push_back({{"case", r.name},
                     {"trials", r.trials},
-                    {"success_rate", r.success_rate},
+                    {"invalid_spawns", r.invalid_spawns},
+                    {"success_rate", valid ? nlohmann::json(r.success_rate) : nullptr},
+                    {"risk", valid ? nlohmann::json(r.labels.risk) : nullptr},
                     {"time", num(r.labels.time)},
-                    {"energy", num(r.labels.energy)},
-                    {"risk", r.labels.risk}});
+                    {"median_time", num(datagen::Median(r.success_times))},
+                    {"energy", num(r.labels.energy)}});
+    }
     for (const auto& c : checks)
       jc.push_back(
           {{"requirement", c.requirement}, {"measured", c.measured}, {"passed", c.passed}});
-    PrintJson(
-        {{"benchmark", "rollout_acceptance"}, {"seed", a.seed}, {"cases", jr}, {"checks", jc}});
+    PrintJson({{"benchmark", "rollout_acceptance"},
+               {"seed", a.seed},
+               {"cases", jr},
+               {"checks", jc},
+               {"passed", all}});
     return;
   }
-  std::printf("%-16s %6s %8s %8s %10s %6s\n", "case", "K", "success", "time s", "energy J", "risk");
-  for (const auto& r : rows)
-    std::printf("%-16s %6d %7.1f%% %8.2f %10.1f %6.3f\n", r.name.c_str(), r.trials,
-                100 * r.success_rate, r.labels.time, r.labels.energy, r.labels.risk);
-  std::printf("\n");
+  std::printf("%-16s %5s %8s %8s %6s %8s %8s %9s\n", "case", "K", "invalid", "success", "risk",
+              "time s", "median s", "energy J");
+  // "-" where there is nothing to average (no valid trial, no success).
+  const auto cell = [](double v, int width, int digits, const char* unit = "") {
+    char text[64];
+    if (std::isfinite(v))
+      std::snprintf(text, sizeof text, "%*.*f%s", width - int(std::strlen(unit)), digits, v, unit);
+    else
+      std::snprintf(text, sizeof text, "%*s", width, "-");
+    return std::string(text);
+  };
+  for (const auto& r : rows) {
+    const bool valid = r.trials > r.invalid_spawns;
+    const double nan = std::nan("");
+    std::printf("%-16s %5d %8d %s %s %s %s %s\n", r.name.c_str(), r.trials, r.invalid_spawns,
+                cell(valid ? 100 * r.success_rate : nan, 8, 1, "%").c_str(),
+                cell(valid ? r.labels.risk : nan, 6, 3).c_str(), cell(r.labels.time, 8, 2).c_str(),
+                cell(datagen::Median(r.success_times), 8, 2).c_str(),
+                cell(r.labels.energy, 9, 1).c_str());
+  }
+  std::printf(
+      "(invalid: spawns that failed, neither success nor failure; success and risk are "
+      "over the valid trials; time and energy are means over successes)\n\n");
   for (const auto& c : checks)
     std::printf("[%s] %s: %s\n", c.passed ? "pass" : "FAIL", c.requirement.c_str(),
                 c.measured.c_str());
+  std::printf("\n%s\n", all ? "all checks pass" : "some checks FAIL");
 }
 
 }  // namespace
 
 void RegisterRolloutBench(CLI::App& root) {
   auto args = std::make_shared<BenchArgs>();
-  CLI::App* cmd =
-      BenchCommand(root).add_subcommand("rollout",
-                                        "Physics trial speed (steps/s, real-time factor, 1 and 2 "
-                                        "threads); --acceptance: issue 3's table");
+  CLI::App* cmd = BenchCommand(root).add_subcommand(
+      "rollout",
+      "Physics trial speed (steps/s, real-time factor, 1 and 2 threads); --acceptance: issue 12's "
+      "table");
   cmd->add_option("--robot", args->robot, "Robot description")->capture_default_str();
   cmd->add_option("--config", args->config,
                   "Trial settings (configs/rollout.yaml); built-in defaults if absent");
   cmd->add_option("--sim-seconds", args->sim_seconds, "Simulated seconds per thread and case")
-      ->check(CLI::Range(0.1, 1e5));
+      ->check(CLI::Range(0.1, 1e5))
+      ->capture_default_str();
   cmd->add_flag("--acceptance", args->acceptance,
                 "Run the acceptance cases instead of the speed table");
-  cmd->add_option("--trials", args->trials, "Trials per acceptance case")
-      ->check(CLI::Range(1, 100000));
+  cmd->add_option("--trials", args->trials, "Trials K per acceptance case")
+      ->check(CLI::Range(1, 100000))
+      ->capture_default_str();
+  cmd->add_option("--threads", args->threads,
+                  "Acceptance cases run on this many threads (the table does not depend on it)")
+      ->check(CLI::Range(1, 256))
+      ->capture_default_str();
   cmd->add_option("--seed", args->seed, "Seed of the acceptance trials")
       ->check(CLI::NonNegativeNumber);
   cmd->add_flag("--json", args->json, "Print one line of JSON");

@@ -1,8 +1,13 @@
 #include "stride/datagen/acceptance.h"
 
+#include <algorithm>
+#include <atomic>
 #include <cmath>
+#include <exception>
 #include <map>
+#include <mutex>
 #include <sstream>
+#include <thread>
 
 #include "stride/core/error.h"
 #include "stride/core/random.h"
@@ -15,7 +20,9 @@ constexpr int kRows = 100;  // 4 m along x
 constexpr int kCols = 75;   // 3 m along y
 const Eigen::Vector2d kOrigin(-1.5, -1.5);
 
+// "n/a" for NaN (a mean or median without successes).
 std::string Fixed(double v, int digits = 2) {
+  if (std::isnan(v)) return "n/a";
   std::ostringstream s;
   s.setf(std::ios::fixed);
   s.precision(digits);
@@ -60,49 +67,116 @@ terrain::HeightMap RoughTestMap() {
 std::vector<AcceptanceCase> AcceptanceCases() {
   std::vector<AcceptanceCase> cases;
   const Pose2 origin{0.0, 0.0, 0.0};
-  cases.push_back({"flat_0.5", FlatTestMap(), origin, {0.5, 0.0, 0.0}, false});
-  cases.push_back({"flat_0.5_pushes", FlatTestMap(), origin, {0.5, 0.0, 0.0}, true});
-  cases.push_back({"turn_180", FlatTestMap(), origin, {0.0, 0.0, M_PI}, false});
-  cases.push_back({"slope_10_up", SlopeTestMap(10.0), origin, {0.5, 0.0, 0.0}, false});
-  cases.push_back({"slope_40_up", SlopeTestMap(40.0), origin, {0.5, 0.0, 0.0}, false});
-  // Step cases: the edge is 0.17 m ahead of the front feet; the goal puts all
-  // four feet on the step.
-  for (const double h : {0.0, 0.05, 0.1, 0.2, 0.3, 0.35}) {
-    std::ostringstream name;
-    name << "step_" << Fixed(h);
-    cases.push_back({name.str(), StepTestMap(h), origin, {1.0, 0.0, 0.0}, false});
-  }
-  for (const double d : {0.2, 0.4, 0.6})
-    cases.push_back({"flat_" + Fixed(d, 1), FlatTestMap(), origin, {d, 0.0, 0.0}, false});
+  const auto add = [&](std::string name, terrain::HeightMap map, Pose2 goal, double random_edge,
+                       bool pushes) {
+    cases.push_back({std::move(name), std::move(map), origin, goal, random_edge, pushes});
+  };
+  add("edge_0.6_pushes", FlatTestMap(), origin, 0.6, true);
+  add("turn_180_pushes", FlatTestMap(), {0.0, 0.0, M_PI}, 0.0, true);
+  add("edge_0.6", FlatTestMap(), origin, 0.6, false);
+  add("turn_180", FlatTestMap(), {0.0, 0.0, M_PI}, 0.0, false);
+  add("flat_0.25_pushes", FlatTestMap(), {0.25, 0.0, 0.0}, 0.0, true);
+  add("flat_0.5_pushes", FlatTestMap(), {0.5, 0.0, 0.0}, 0.0, true);
+  add("flat_0.5", FlatTestMap(), {0.5, 0.0, 0.0}, 0.0, false);
+  add("slope_10_up", SlopeTestMap(10.0), {0.5, 0.0, 0.0}, 0.0, false);
+  // The issue names no pushes for this row; without them it compares with
+  // flat_0.5 like the 10 deg row, and the time measures the slope alone.
+  add("slope_37_down", SlopeTestMap(-37.0), {0.5, 0.0, 0.0}, 0.0, false);
   return cases;
 }
 
-std::vector<AcceptanceRow> RunAcceptance(
-    const RobotDescription& robot, const RolloutOptions& options, int trials, std::uint64_t seed,
-    const std::function<void(const AcceptanceRow&)>& progress) {
-  std::vector<AcceptanceRow> rows;
-  const std::vector<AcceptanceCase> cases = AcceptanceCases();
-  for (std::size_t c = 0; c < cases.size(); ++c) {
-    RolloutOptions o = options;
-    o.pushes.enabled = cases[c].pushes;
-    RolloutRunner runner(cases[c].map, robot, o);
-    // Every case draws from its own stream: adding a case changes no other.
-    const RolloutResult r =
-        runner.Run(cases[c].start, cases[c].goal, trials, RandomStream(seed, {c}));
-    AcceptanceRow row;
-    row.name = cases[c].name;
-    row.trials = trials;
-    row.labels = r.labels;
-    row.success_rate = static_cast<double>(r.labels.n_success) / trials;
-    row.sim_time = r.sim_time;
-    row.wall_time = r.wall_time;
-    rows.push_back(row);
-    if (progress) progress(row);
+Pose2 AcceptanceGoal(const AcceptanceCase& c, RandomStream rng) {
+  if (c.random_edge <= 0.0) return c.goal;
+  const double direction = rng.Uniform(-M_PI, M_PI);
+  const double turn = M_PI - rng.Uniform(0.0, 2.0 * M_PI);  // (-pi, pi]
+  return {c.start.x + c.random_edge * std::cos(direction),
+          c.start.y + c.random_edge * std::sin(direction), WrapAngle(c.start.yaw + turn)};
+}
+
+namespace {
+
+AcceptanceRow RunCase(const AcceptanceCase& c, std::size_t index, const RobotDescription& robot,
+                      RolloutOptions options, int trials, std::uint64_t seed) {
+  options.pushes.enabled = c.pushes;
+  RolloutRunner runner(c.map, robot, options);
+  AcceptanceRow row;
+  row.name = c.name;
+  row.trials = trials;
+  std::vector<TrialResult> valid;
+  for (int k = 0; k < trials; ++k) {
+    // Trial k's goal and its trial stream both come from (seed, {case, k}).
+    const RandomStream stream(seed, {index, static_cast<std::uint64_t>(k)});
+    const Pose2 goal = AcceptanceGoal(c, stream.Fork(1));
+    RolloutResult r = runner.Run(c.start, goal, 1, stream);
+    row.sim_time += r.sim_time;
+    row.wall_time += r.wall_time;
+    if (r.invalid_spawn) {
+      ++row.invalid_spawns;
+      continue;
+    }
+    TrialResult& t = r.trials.front();
+    if (t.outcome == TrialOutcome::kSuccess) {
+      row.success_times.push_back(t.time);
+      row.success_ends.push_back(t.end);
+    }
+    t.path.clear();
+    valid.push_back(std::move(t));
   }
+  if (!valid.empty()) {
+    row.labels = ComputeLabels(valid);
+    row.success_rate = static_cast<double>(row.labels.n_success) / valid.size();
+  }
+  return row;
+}
+
+}  // namespace
+
+std::vector<AcceptanceRow> RunAcceptance(const RobotDescription& robot,
+                                         const RolloutOptions& options, int trials,
+                                         std::uint64_t seed,
+                                         const std::function<void(const AcceptanceRow&)>& progress,
+                                         int threads) {
+  if (trials < 1) STRIDE_THROW_INPUT("trials: expected at least 1, got " << trials);
+  if (threads < 1) STRIDE_THROW_INPUT("threads: expected at least 1, got " << threads);
+  const std::vector<AcceptanceCase> cases = AcceptanceCases();
+  std::vector<AcceptanceRow> rows(cases.size());
+  std::atomic<std::size_t> next{0};
+  std::mutex mutex;  // guards progress and error
+  std::exception_ptr error;
+  const auto work = [&] {
+    for (std::size_t c; (c = next++) < cases.size();) {
+      try {
+        rows[c] = RunCase(cases[c], c, robot, options, trials, seed);
+      } catch (...) {
+        const std::lock_guard<std::mutex> lock(mutex);
+        if (!error) error = std::current_exception();
+        next = cases.size();
+        return;
+      }
+      const std::lock_guard<std::mutex> lock(mutex);
+      if (progress && !error) progress(rows[c]);
+    }
+  };
+  std::vector<std::thread> pool;
+  const int extra = std::min<int>(threads, static_cast<int>(cases.size())) - 1;
+  for (int t = 0; t < extra; ++t) pool.emplace_back(work);
+  work();
+  for (std::thread& th : pool) th.join();
+  if (error) std::rethrow_exception(error);
   return rows;
 }
 
-std::vector<AcceptanceCheck> CheckAcceptance(const std::vector<AcceptanceRow>& rows) {
+double Median(std::vector<double> values) {
+  if (values.empty()) return std::numeric_limits<double>::quiet_NaN();
+  const std::size_t mid = values.size() / 2;
+  std::nth_element(values.begin(), values.begin() + mid, values.end());
+  const double upper = values[mid];
+  if (values.size() % 2 == 1) return upper;
+  return 0.5 * (*std::max_element(values.begin(), values.begin() + mid) + upper);
+}
+
+std::vector<AcceptanceCheck> CheckAcceptance(const std::vector<AcceptanceRow>& rows,
+                                             const RolloutOptions& options) {
   std::map<std::string, const AcceptanceRow*> by_name;
   for (const AcceptanceRow& r : rows) by_name[r.name] = &r;
   const auto row = [&](const std::string& name) -> const AcceptanceRow& {
@@ -110,55 +184,78 @@ std::vector<AcceptanceCheck> CheckAcceptance(const std::vector<AcceptanceRow>& r
     STRIDE_CHECK_MSG(it != by_name.end(), "acceptance row '" << name << "' missing");
     return *it->second;
   };
-  const auto rate = [&](const std::string& name) { return row(name).success_rate; };
   std::vector<AcceptanceCheck> checks;
   const auto add = [&](std::string requirement, std::string measured, bool passed) {
     checks.push_back({std::move(requirement), std::move(measured), passed});
   };
-  add("flat, no pushes, goal 0.5 m ahead: success >= 98%", Fixed(100 * rate("flat_0.5"), 1) + "%",
-      rate("flat_0.5") >= 0.98);
-  add("flat, default pushes, goal 0.5 m: success in [60%, 98%]",
-      Fixed(100 * rate("flat_0.5_pushes"), 1) + "%",
-      rate("flat_0.5_pushes") >= 0.6 && rate("flat_0.5_pushes") <= 0.98);
-  add("flat, no pushes, turn in place 180 deg: success >= 90%",
-      Fixed(100 * rate("turn_180"), 1) + "%", rate("turn_180") >= 0.9);
-  const Labels& flat = row("flat_0.5").labels;
-  const Labels& up = row("slope_10_up").labels;
-  add("10 deg slope uphill 0.5 m: success >= 85%, time and energy above flat's",
-      Fixed(100 * rate("slope_10_up"), 1) + "%, time " + Fixed(up.time) + " vs " +
-          Fixed(flat.time) + " s, energy " + Fixed(up.energy, 1) + " vs " + Fixed(flat.energy, 1) +
-          " J",
-      rate("slope_10_up") >= 0.85 && up.time > flat.time && up.energy > flat.energy);
-  add("40 deg slope uphill: success <= 20%", Fixed(100 * rate("slope_40_up"), 1) + "%",
-      rate("slope_40_up") <= 0.2);
-  add("step up 0.05 m: success >= 85%", Fixed(100 * rate("step_0.05"), 1) + "%",
-      rate("step_0.05") >= 0.85);
-  add("step up 0.35 m: success <= 10%", Fixed(100 * rate("step_0.35"), 1) + "%",
-      rate("step_0.35") <= 0.1);
+  const auto success = [&](const std::string& requirement, const std::string& name,
+                           double required) {
+    const AcceptanceRow& r = row(name);
+    std::ostringstream measured;
+    measured << Fixed(100 * r.success_rate, 1) << "% (" << r.labels.n_success << " of "
+             << r.trials - r.invalid_spawns << " valid; " << r.invalid_spawns << " invalid spawns)";
+    add(requirement, measured.str(),
+        r.trials > r.invalid_spawns && r.success_rate >= required - 1e-12);
+  };
+  success(
+      "flat, default pushes, 0.6 m edge in a random direction with a random yaw change: "
+      "success >= 95%",
+      "edge_0.6_pushes", 0.95);
+  success("flat, default pushes, turn in place by 180 deg: success >= 95%", "turn_180_pushes",
+          0.95);
+  success(
+      "flat, no pushes, 0.6 m edge in a random direction with a random yaw change: "
+      "success >= 99%",
+      "edge_0.6", 0.99);
+  success("flat, no pushes, turn in place by 180 deg: success >= 99%", "turn_180", 0.99);
   {
-    std::string measured;
-    bool ok = true;
-    double previous = -1.0;
-    for (const char* name : {"step_0.00", "step_0.10", "step_0.20", "step_0.30"}) {
-      const AcceptanceRow& r = row(name);
-      const double risk = r.labels.risk;
-      // Beyond noise: two binomial standard errors at the larger risk.
-      const double p = std::max(risk, previous);
-      const double noise = 2.0 * std::sqrt(std::max(p * (1 - p), 0.25 / r.trials) / r.trials);
-      if (previous >= 0.0 && risk < previous - noise) ok = false;
-      measured += (measured.empty() ? "risk " : " / ") + Fixed(risk);
-      previous = std::max(previous, risk);
-    }
-    add("step up 0 / 0.1 / 0.2 / 0.3 m: risk does not decrease with height", measured, ok);
+    const AcceptanceRow& a = row("flat_0.25_pushes");
+    const AcceptanceRow& b = row("flat_0.5_pushes");
+    const bool valid = a.trials > a.invalid_spawns && b.trials > b.invalid_spawns;
+    add("flat, default pushes, straight 0.25 m and 0.5 m edges: risks within 0.03 of each other",
+        "risk " + Fixed(a.labels.risk, 3) + " vs " + Fixed(b.labels.risk, 3),
+        valid && std::abs(a.labels.risk - b.labels.risk) <= 0.03 + 1e-12);
+  }
+  const AcceptanceRow& flat = row("flat_0.5");
+  {
+    const Labels& f = flat.labels;
+    const Labels& up = row("slope_10_up").labels;
+    add("10 deg slope, uphill 0.5 m, no pushes: energy and time above flat's",
+        "time " + Fixed(up.time) + " vs " + Fixed(f.time) + " s, energy " + Fixed(up.energy, 1) +
+            " vs " + Fixed(f.energy, 1) + " J",
+        up.time > f.time && up.energy > f.energy);  // false for NaN (no success)
   }
   {
-    const Labels& a = row("flat_0.2").labels;
-    const Labels& b = row("flat_0.4").labels;
-    const Labels& c = row("flat_0.6").labels;
-    add("flat, goal 0.2 / 0.4 / 0.6 m: time and energy grow with distance",
-        "time " + Fixed(a.time) + " / " + Fixed(b.time) + " / " + Fixed(c.time) + " s, energy " +
-            Fixed(a.energy, 1) + " / " + Fixed(b.energy, 1) + " / " + Fixed(c.energy, 1) + " J",
-        a.time < b.time && b.time < c.time && a.energy < b.energy && b.energy < c.energy);
+    const AcceptanceRow& down = row("slope_37_down");
+    const double median = Median(down.success_times);
+    const double flat_median = Median(flat.success_times);
+    add("37 deg slope, downhill 0.5 m: median time of its successes >= 0.9 x flat ground's (no "
+        "tumbling arrivals)",
+        "median " + Fixed(median) + " s of " + std::to_string(down.success_times.size()) +
+            " successes vs 0.9 x " + Fixed(flat_median) + " s",
+        median >= 0.9 * flat_median);
+  }
+  {
+    const RolloutOptions::Trial& rule = options.trial;
+    int total = 0, unsettled = 0;
+    std::string first;
+    for (const AcceptanceRow& r : rows)
+      for (std::size_t k = 0; k < r.success_ends.size(); ++k) {
+        const EndState& e = r.success_ends[k];
+        ++total;
+        if (e.tilt < rule.arrival_tilt && e.speed < rule.arrival_speed &&
+            e.feet_in_contact >= rule.arrival_feet)
+          continue;
+        if (++unsettled == 1)
+          first = "; first: " + r.name + " success " + std::to_string(k) + ", tilt " +
+                  Fixed(e.tilt, 3) + " rad, speed " + Fixed(e.speed, 3) + " m/s, " +
+                  std::to_string(e.feet_in_contact) + " feet";
+      }
+    add("every successful trial: its end state satisfies the settled-arrival rule (tilt < " +
+            Fixed(rule.arrival_tilt, 3) + " rad, speed < " + Fixed(rule.arrival_speed) +
+            " m/s, >= " + std::to_string(rule.arrival_feet) + " feet in contact)",
+        std::to_string(total - unsettled) + " of " + std::to_string(total) + " settled" + first,
+        unsettled == 0);
   }
   return checks;
 }
