@@ -1,15 +1,19 @@
 // `stride bench rollout`: how fast the physics trials run, one world per
-// thread, and (with --acceptance) the success rates and label checks of
-// issue 12's acceptance table.
+// thread, against issue 12's targets (25x real time per core with every URDF
+// collider on, two threads at least 1.8x one thread: the one-thread run is the
+// peer of the two-thread run), and (with --acceptance) the success rates and
+// label checks of issue 12's acceptance table.
 
 #include "rollout_bench.h"
 
+#include <time.h>
 #include <unistd.h>
 
 #include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
+#include <fstream>
 #include <iostream>
 #include <string>
 #include <thread>
@@ -23,6 +27,10 @@
 
 namespace stride::app {
 namespace {
+
+// Issue 12's speed targets, on flat ground with every collider on.
+constexpr double kTargetRealTimePerCore = 25.0;
+constexpr double kTargetTwoThreadSpeedup = 1.8;
 
 struct BenchArgs {
   std::string robot{"configs/robots/anymal_c.yaml"};
@@ -39,12 +47,42 @@ struct SpeedResult {
   std::int64_t steps{0};
   double sim_time{0.0};
   double wall_time{0.0};  // of the slowest thread
+  double cpu_time{0.0};   // summed over the threads
   int successes{0};
   int trials{0};
 };
 
-// Each thread walks its own robot to goals 1.5 m ahead (no pushes) until it
-// has simulated `sim_seconds`.
+// The CPU (first "model name" of /proc/cpuinfo), "unknown" elsewhere.
+std::string CpuModel() {
+  std::ifstream in("/proc/cpuinfo");
+  for (std::string line; std::getline(in, line);) {
+    if (line.rfind("model name", 0) != 0) continue;
+    const std::size_t colon = line.find(':');
+    if (colon == std::string::npos) break;
+    const std::size_t begin = line.find_first_not_of(" \t", colon + 1);
+    return begin == std::string::npos ? "unknown" : line.substr(begin);
+  }
+  return "unknown";
+}
+
+// CPU seconds this thread has used: on a shared machine it tells scaling
+// losses from time the thread spent waiting for a core.
+double ThreadCpuSeconds() {
+  timespec t{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &t);
+  return static_cast<double>(t.tv_sec) + 1e-9 * static_cast<double>(t.tv_nsec);
+}
+
+int CountColliders(const datagen::RobotModel& model) {
+  int n = static_cast<int>(model.base.shapes.size());
+  for (const datagen::ModelLeg& leg : model.legs)
+    for (const datagen::ModelBody& body : leg.bodies) n += static_cast<int>(body.shapes.size());
+  return n;
+}
+
+// Each thread (its own RolloutRunner, its own world) walks its robot to goals
+// 1.5 m ahead (no pushes) until it has simulated `sim_seconds`. The worlds are
+// built before the clock starts.
 SpeedResult MeasureSpeed(const terrain::HeightMap& map, const RobotDescription& robot,
                          datagen::RolloutOptions options, double sim_seconds, int threads) {
   options.pushes.enabled = false;
@@ -55,6 +93,7 @@ SpeedResult MeasureSpeed(const terrain::HeightMap& map, const RobotDescription& 
       datagen::RolloutRunner runner(map, robot, options);
       const datagen::Pose2 start{0.0, 0.0, 0.0}, goal{1.5, 0.0, 0.0};
       runner.CheckPoses(start, goal);
+      const double cpu_begin = ThreadCpuSeconds();
       const auto begin = std::chrono::steady_clock::now();
       for (int k = 0; per[t].sim_time < sim_seconds; ++k) {
         const datagen::TrialResult r =
@@ -66,6 +105,7 @@ SpeedResult MeasureSpeed(const terrain::HeightMap& map, const RobotDescription& 
       }
       per[t].wall_time =
           std::chrono::duration<double>(std::chrono::steady_clock::now() - begin).count();
+      per[t].cpu_time = ThreadCpuSeconds() - cpu_begin;
     });
   for (std::thread& th : pool) th.join();
   SpeedResult sum;
@@ -73,6 +113,7 @@ SpeedResult MeasureSpeed(const terrain::HeightMap& map, const RobotDescription& 
     sum.steps += p.steps;
     sum.sim_time += p.sim_time;
     sum.wall_time = std::max(sum.wall_time, p.wall_time);
+    sum.cpu_time += p.cpu_time;
     sum.successes += p.successes;
     sum.trials += p.trials;
   }
@@ -85,40 +126,75 @@ void RunSpeed(const BenchArgs& a, const RobotDescription& robot,
     const char* name;
     terrain::HeightMap map;
   };
+  // Flat ground is what the targets are on; rough ground (more contacts) is
+  // for information.
   const std::vector<Ground> grounds = {{"flat", datagen::FlatTestMap()},
                                        {"rough", datagen::RoughTestMap()}};
+  const std::string cpu = CpuModel();
+  const int colliders = CountColliders(datagen::LoadRobotModel(robot));
+  if (!a.json) {
+    std::printf("cpu: %s (%u hardware threads here); time step %.4f s; all %d URDF colliders on\n",
+                cpu.c_str(), std::thread::hardware_concurrency(), options.simulation.time_step,
+                colliders);
+    std::printf("%-6s %7s %10s %12s %9s %9s %9s %9s\n", "ground", "threads", "steps/s",
+                "steps/s/core", "RTF/core", "RTF/cpu-s", "vs 1 thr", "success");
+  }
   nlohmann::json rows = nlohmann::json::array();
-  if (!a.json)
-    std::printf("%-6s %7s %12s %14s %12s %9s %9s\n", "ground", "threads", "steps/s", "steps/s/core",
-                "RTF/core", "speedup", "success");
+  double flat_rtf_per_core = 0.0, flat_speedup = 0.0;
   for (const Ground& g : grounds) {
     double single = 0.0;
     for (const int threads : {1, 2}) {
       const SpeedResult r = MeasureSpeed(g.map, robot, options, a.sim_seconds, threads);
       const double steps_per_s = r.steps / r.wall_time;
       const double rtf_per_core = r.sim_time / r.wall_time / threads;
+      const double rtf_per_cpu_s = r.cpu_time > 0 ? r.sim_time / r.cpu_time : 0.0;
       if (threads == 1) single = steps_per_s;
-      const double speedup = steps_per_s / single;
+      const double speedup = steps_per_s / single;  // throughput against the 1-thread peer
+      if (g.name == std::string("flat")) {
+        if (threads == 1) flat_rtf_per_core = rtf_per_core;
+        if (threads == 2) flat_speedup = speedup;
+      }
       if (a.json) {
         rows.push_back({{"ground", g.name},
                         {"threads", threads},
                         {"steps_per_s", steps_per_s},
                         {"real_time_factor_per_core", rtf_per_core},
+                        {"real_time_factor_per_cpu_s", rtf_per_cpu_s},
                         {"speedup", speedup},
                         {"success", r.successes},
                         {"trials", r.trials}});
       } else {
-        std::printf("%-6s %7d %12.0f %14.0f %11.1fx %8.2fx %4d/%-4d\n", g.name, threads,
-                    steps_per_s, steps_per_s / threads, rtf_per_core, speedup, r.successes,
-                    r.trials);
+        std::printf("%-6s %7d %10.0f %12.0f %8.1fx %8.1fx %8.2fx %4d/%-4d\n", g.name, threads,
+                    steps_per_s, steps_per_s / threads, rtf_per_core, rtf_per_cpu_s, speedup,
+                    r.successes, r.trials);
       }
     }
   }
-  if (a.json)
+  const bool rtf_ok = flat_rtf_per_core >= kTargetRealTimePerCore;
+  const bool speedup_ok = flat_speedup >= kTargetTwoThreadSpeedup;
+  if (a.json) {
     PrintJson({{"benchmark", "rollout"},
-               {"time_step", options.simulation.time_step},
+               {"cpu", cpu},
                {"hardware_threads", std::thread::hardware_concurrency()},
-               {"rows", rows}});
+               {"time_step", options.simulation.time_step},
+               {"colliders", colliders},
+               {"rows", rows},
+               {"targets",
+                {{"real_time_factor_per_core", kTargetRealTimePerCore},
+                 {"two_thread_speedup", kTargetTwoThreadSpeedup}}},
+               {"flat",
+                {{"real_time_factor_per_core", flat_rtf_per_core},
+                 {"two_thread_speedup", flat_speedup},
+                 {"passed", rtf_ok && speedup_ok}}}});
+    return;
+  }
+  std::printf("\nflat ground, against issue 12's targets:\n");
+  std::printf("  [%s] real time per core, 1 thread: %.1fx (target >= %.0fx)\n",
+              rtf_ok ? "pass" : "FAIL", flat_rtf_per_core, kTargetRealTimePerCore);
+  std::printf("  [%s] throughput, 2 threads / 1 thread: %.2fx (target >= %.1fx)\n",
+              speedup_ok ? "pass" : "FAIL", flat_speedup, kTargetTwoThreadSpeedup);
+  if (std::thread::hardware_concurrency() < 2)
+    std::printf("  (one hardware thread here: the 2-thread figure cannot reach its target)\n");
 }
 
 void RunAcceptanceTable(const BenchArgs& a, const RobotDescription& robot,
@@ -205,8 +281,8 @@ void RegisterRolloutBench(CLI::App& root) {
   auto args = std::make_shared<BenchArgs>();
   CLI::App* cmd = BenchCommand(root).add_subcommand(
       "rollout",
-      "Physics trial speed (steps/s, real-time factor, 1 and 2 threads); --acceptance: issue 12's "
-      "table");
+      "Physics trial speed (real time per core, 1 and 2 threads, against issue 12's targets); "
+      "--acceptance: issue 12's table");
   cmd->add_option("--robot", args->robot, "Robot description")->capture_default_str();
   cmd->add_option("--config", args->config,
                   "Trial settings (configs/rollout.yaml); built-in defaults if absent");
