@@ -105,13 +105,23 @@ void RunRollout(const RolloutArgs& a) {
   if (a.json) {
     nlohmann::json trials = nlohmann::json::array();
     for (const datagen::TrialResult& t : r.trials)
-      trials.push_back({{"outcome", datagen::OutcomeName(t.outcome)},
+      trials.push_back({{"invalid_spawn", t.invalid_spawn},
+                        {"outcome", datagen::OutcomeName(t.outcome)},
                         {"time", t.time},
                         {"energy", t.energy},
                         {"friction", t.friction},
                         {"pushes", t.pushes},
+                        {"end",
+                         {{"tilt", t.end.tilt},
+                          {"speed", t.end.speed},
+                          {"feet_in_contact", t.end.feet_in_contact}}},
+                        {"max_joint_speed", t.max_joint_speed},
+                        {"settle_slide", t.settle_slide},
                         {"steps", t.steps}});
-    PrintJson({{"trials", trials},
+    // Everything but "sim"'s wall_s and real_time_factor is the same on
+    // every run with the same arguments.
+    PrintJson({{"invalid_spawn", r.invalid_spawn},
+               {"trials", trials},
                {"labels",
                 {{"time", NumberOrNull(r.labels.time)},
                  {"energy", NumberOrNull(r.labels.energy)},
@@ -127,13 +137,26 @@ void RunRollout(const RolloutArgs& a) {
   }
   for (std::size_t k = 0; k < r.trials.size(); ++k) {
     const datagen::TrialResult& t = r.trials[k];
-    std::printf("trial %3zu: %-7s  time %6.2f s  energy %8.1f J  friction %.2f  pushes %d\n", k,
-                datagen::OutcomeName(t.outcome), t.time, t.energy, t.friction, t.pushes);
+    if (t.invalid_spawn) {
+      std::printf("trial %3zu: invalid spawn (settle slide %.3f m, tilt %.3f rad)\n", k,
+                  t.settle_slide, t.end.tilt);
+      continue;
+    }
+    std::printf(
+        "trial %3zu: %-7s  time %6.2f s  energy %8.1f J  friction %.2f  pushes %d  end: tilt %.3f "
+        "rad, speed %.2f m/s, %d feet  max joint speed %.1f rad/s  settle slide %.3f m\n",
+        k, datagen::OutcomeName(t.outcome), t.time, t.energy, t.friction, t.pushes, t.end.tilt,
+        t.end.speed, t.end.feet_in_contact, t.max_joint_speed, t.settle_slide);
   }
-  std::printf("labels: time %s s, energy %s J, risk %.3f (%d of %d succeeded)\n",
+  if (r.invalid_spawn)
+    std::printf(
+        "invalid spawn: the start pose does not settle; the run stopped at trial %zu and "
+        "the labels mean nothing\n",
+        r.trials.size() - 1);
+  std::printf("labels: time %s s, energy %s J, risk %.3f (%d of %zu succeeded)\n",
               std::isfinite(r.labels.time) ? std::to_string(r.labels.time).c_str() : "none",
               std::isfinite(r.labels.energy) ? std::to_string(r.labels.energy).c_str() : "none",
-              r.labels.risk, r.labels.n_success, a.trials);
+              r.labels.risk, r.labels.n_success, r.trials.size());
   std::printf("sim: %lld steps, %.2f s simulated in %.2f s wall (%.1fx real time)\n",
               static_cast<long long>(r.steps), r.sim_time, r.wall_time, rtf);
   if (!a.png.empty()) std::printf("paths: %s\n", a.png.c_str());
