@@ -1,3 +1,9 @@
 stride_add_test(datagen_test
   SOURCES leg_kinematics_test.cc robot_simulation_test.cc trot_controller_test.cc rollout_test.cc
   LIBS stride::datagen)
+# Its own executable: it does not wait for the other datagen tests to build,
+# and it runs the stride binary (RolloutCommand.*).
+stride_add_test(acceptance_test
+  SOURCES acceptance_test.cc
+  LIBS stride::datagen stride::terrain nlohmann_json::nlohmann_json)
+add_dependencies(acceptance_test stride)
