@@ -226,7 +226,7 @@ void RunAcceptanceTable(const BenchArgs& a, const RobotDescription& robot,
       return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr);
     };
     for (const auto& r : rows) {
-      const bool valid = r.trials > r.invalid_spawns;
+      const bool valid = r.valid_trials() > 0;
       jr.push_back({{"case", r.name},
                     {"trials", r.trials},
                     {"invalid_spawns", r.invalid_spawns},
@@ -258,7 +258,7 @@ void RunAcceptanceTable(const BenchArgs& a, const RobotDescription& robot,
     return std::string(text);
   };
   for (const auto& r : rows) {
-    const bool valid = r.trials > r.invalid_spawns;
+    const bool valid = r.valid_trials() > 0;
     const double nan = std::nan("");
     std::printf("%-16s %5d %8d %s %s %s %s %s\n", r.name.c_str(), r.trials, r.invalid_spawns,
                 cell(valid ? 100 * r.success_rate : nan, 8, 1, "%").c_str(),

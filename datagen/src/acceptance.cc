@@ -193,9 +193,8 @@ std::vector<AcceptanceCheck> CheckAcceptance(const std::vector<AcceptanceRow>& r
     const AcceptanceRow& r = row(name);
     std::ostringstream measured;
     measured << Fixed(100 * r.success_rate, 1) << "% (" << r.labels.n_success << " of "
-             << r.trials - r.invalid_spawns << " valid; " << r.invalid_spawns << " invalid spawns)";
-    add(requirement, measured.str(),
-        r.trials > r.invalid_spawns && r.success_rate >= required - 1e-12);
+             << r.valid_trials() << " valid; " << r.invalid_spawns << " invalid spawns)";
+    add(requirement, measured.str(), r.valid_trials() > 0 && r.success_rate >= required - 1e-12);
   };
   success(
       "flat, default pushes, 0.6 m edge in a random direction with a random yaw change: "
@@ -211,7 +210,7 @@ std::vector<AcceptanceCheck> CheckAcceptance(const std::vector<AcceptanceRow>& r
   {
     const AcceptanceRow& a = row("flat_0.25_pushes");
     const AcceptanceRow& b = row("flat_0.5_pushes");
-    const bool valid = a.trials > a.invalid_spawns && b.trials > b.invalid_spawns;
+    const bool valid = a.valid_trials() > 0 && b.valid_trials() > 0;
     add("flat, default pushes, straight 0.25 m and 0.5 m edges: risks within 0.03 of each other",
         "risk " + Fixed(a.labels.risk, 3) + " vs " + Fixed(b.labels.risk, 3),
         valid && std::abs(a.labels.risk - b.labels.risk) <= 0.03 + 1e-12);

@@ -67,6 +67,9 @@ struct AcceptanceRow {
   std::vector<EndState> success_ends;
   double sim_time{0.0};   ///< s simulated, settling included
   double wall_time{0.0};  ///< s
+
+  /// Trials that measured something: K less the invalid spawns.
+  int valid_trials() const { return trials - invalid_spawns; }
 };
 
 struct AcceptanceCheck {
