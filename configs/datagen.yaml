@@ -38,6 +38,10 @@ datagen:
     start_attempts: 200          # [1, 1e6] start draws that must have the robot standing (torso
                                  # clear, every foot box on steppable ground) before falling
                                  # back to torso-clear starts (maps with no foothold, e.g. 37 deg).
+    spawn_redraws: 20            # [0, 1000] new start and goal draws for a sample whose robot fell
+                                 # or slid while settling at the start (an invalid spawn, never a
+                                 # label) before the job stops with an error naming the sample.
+                                 # The count per sample is the chunk array `spawn_redraws`.
 
   patch:                         # the cost network's map window (recorded in the manifest)
     size: 50                     # [1, 4096] cells: the receptive field (ArtPlanner: 50 = 2 m at 4 cm)

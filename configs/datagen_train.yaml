@@ -22,6 +22,7 @@ datagen:
   sampling:
     goal_radius: 0.6
     start_attempts: 200
+    spawn_redraws: 20    # redraws of a sample whose spawn did not settle, then an error
   patch:
     size: 50
     feature_stride: 2

@@ -129,10 +129,11 @@ struct Draws {
 };
 
 // Start where the robot can stand and the feature window is on the map; goal
-// uniform in the disc of goal_radius, any yaw, on the map.
+// uniform in the disc of goal_radius, any yaw, on the map. Redraw r (after r
+// invalid spawns) draws from PoseStream(seed, index, r).
 Draws DrawPoses(const DatagenOptions& o, const terrain::HeightMap& map, RolloutRunner& runner,
-                std::uint64_t index) {
-  RandomStream rng(o.seed, {kSampleTag, index});
+                std::uint64_t index, int redraw) {
+  RandomStream rng = PoseStream(o.seed, index, redraw);
   const Eigen::Vector2d lo = map.CellCenter({0, 0}),
                         hi = map.CellCenter({map.rows() - 1, map.cols() - 1});
   const auto draw_goal = [&](const Pose2& start, Pose2* goal) {
@@ -191,15 +192,39 @@ LabelledSample LabelSample(const DatagenOptions& o, Worker& w, std::uint64_t ind
         o.terrain_options, w.draw.type, w.draw.difficulty, w.draw.map_seed));
     w.terrain_id = terrain_id;
   }
-  // A fresh world for every sample: a Bullet world carries solver and contact
-  // state from one trial to the next, so a reused one would make a sample's
-  // labels depend on which samples its thread ran before.
-  w.runner = std::make_unique<RolloutRunner>(*w.map, o.robot, o.rollout);
-  const Draws d = DrawPoses(o, *w.map, *w.runner, index);
-  const RolloutResult r =
-      w.runner->Run(d.start, d.goal, o.trials, RandomStream(o.seed, {kTrialTag, index}));
-
+  // A spawn that does not settle (the robot fell or slid before the clock
+  // started) makes no label: the sample is drawn again, redraw r from its own
+  // stream, up to sampling.spawn_redraws times. The trials keep the sample's
+  // stream (seed, {trial tag, index}) whatever r: a redraw picks another place,
+  // not other friction and pushes, so the disturbances the labels average over
+  // are never selected by which spawns settled (a friction range too low for
+  // any spawn stops the job rather than being quietly resampled upwards).
   LabelledSample s;
+  Draws d;
+  RolloutResult r;
+  for (int redraw = 0;; ++redraw) {
+    // A fresh world for every sample and every redraw: a Bullet world carries
+    // solver and contact state from one trial to the next, so a reused one
+    // would make a sample's labels depend on what its thread ran before.
+    w.runner = std::make_unique<RolloutRunner>(*w.map, o.robot, o.rollout);
+    d = DrawPoses(o, *w.map, *w.runner, index, redraw);
+    r = w.runner->Run(d.start, d.goal, o.trials, RandomStream(o.seed, {kTrialTag, index}));
+    s.steps += r.steps;
+    if (!r.invalid_spawn) {
+      s.spawn_redraws = redraw;
+      break;
+    }
+    if (redraw == o.sampling.spawn_redraws)
+      STRIDE_THROW_INPUT("sample " << index << " (terrain " << terrain_id << ", type "
+                                   << terrain::TerrainTypeName(w.draw.type) << ", difficulty "
+                                   << w.draw.difficulty << "): the robot fell or slid while "
+                                   << "settling at all " << redraw + 1
+                                   << " starts drawn (datagen.sampling.spawn_redraws: " << redraw
+                                   << " redraws); raise that key and run the same command "
+                                   << "again, or make the terrain mix or the trial settings "
+                                   << "easier");
+  }
+
   const auto window = terrain::FeatureWindowAt(*w.map, {d.start.x, d.start.y}, o.patch.size,
                                                o.patch.feature_stride);
   const auto patch = terrain::ExtractPatch(*w.map, window, w.map->HeightAt({d.start.x, d.start.y}));
@@ -217,7 +242,6 @@ LabelledSample LabelSample(const DatagenOptions& o, Worker& w, std::uint64_t ind
   s.terrain_type = static_cast<std::uint8_t>(w.draw.type);
   s.difficulty = static_cast<float>(w.draw.difficulty);
   s.index = index;
-  s.steps = r.steps;
   return s;
 }
 
@@ -236,12 +260,13 @@ nlohmann::json WriteChunk(const DatagenOptions& o, const std::string& dir, std::
   const std::size_t n = samples.size(), P = static_cast<std::size_t>(o.patch.size),
                     K = static_cast<std::size_t>(o.trials);
   std::vector<float> patch, start, goal, time, energy, risk, difficulty;
-  std::vector<std::uint8_t> n_success, outcome, terrain_type;
+  std::vector<std::uint8_t> n_success, outcome, terrain_type, spawn_redraws;
   std::vector<std::uint32_t> terrain_id;
   std::vector<std::uint64_t> index;
   nlohmann::json stats = {
-      {"samples", n},    {"trials", n * K},   {"outcomes", {0, 0, 0, 0}},
-      {"risk_sum", 0.0}, {"with_success", 0}, {"per_type", nlohmann::json::object()}};
+      {"samples", n},       {"trials", n * K},     {"outcomes", {0, 0, 0, 0}},
+      {"risk_sum", 0.0},    {"with_success", 0},   {"per_type", nlohmann::json::object()},
+      {"spawn_redraws", 0}, {"samples_redrawn", 0}};
   double time_max = 0, energy_max = 0;
   for (const auto& s : samples) {
     patch.insert(patch.end(), s.patch.begin(), s.patch.end());
@@ -256,6 +281,11 @@ nlohmann::json WriteChunk(const DatagenOptions& o, const std::string& dir, std::
     terrain_type.push_back(s.terrain_type);
     difficulty.push_back(s.difficulty);
     index.push_back(s.index);
+    spawn_redraws.push_back(static_cast<std::uint8_t>(std::min(s.spawn_redraws, 255)));
+    if (s.spawn_redraws > 0) {
+      stats["spawn_redraws"] = stats["spawn_redraws"].get<std::int64_t>() + s.spawn_redraws;
+      stats["samples_redrawn"] = stats["samples_redrawn"].get<std::int64_t>() + 1;
+    }
     for (std::uint8_t code : s.outcome)
       stats["outcomes"][code] = stats["outcomes"][code].get<std::int64_t>() + 1;
     stats["risk_sum"] = stats["risk_sum"].get<double>() + s.risk;
@@ -286,6 +316,7 @@ nlohmann::json WriteChunk(const DatagenOptions& o, const std::string& dir, std::
   arrays["terrain_type"] = Array(DType::kUInt8, {n}, terrain_type);
   arrays["difficulty"] = Array(DType::kFloat32, {n}, difficulty);
   arrays["index"] = Array(DType::kUInt64, {n}, index);
+  arrays["spawn_redraws"] = Array(DType::kUInt8, {n}, spawn_redraws);
   const std::string file = dir + "/" + ChunkFileName(chunk);
   terrain::WriteNpz(file, arrays, /*compress=*/true);
 
@@ -319,7 +350,7 @@ bool VerifyChunk(const DatagenOptions& o, const std::string& dir, std::int64_t c
 
 nlohmann::json BuildManifest(const DatagenOptions& o, const std::string& dir) {
   nlohmann::json chunks = nlohmann::json::array();
-  std::int64_t completed = 0, trials = 0, with_success = 0;
+  std::int64_t completed = 0, trials = 0, with_success = 0, spawn_redraws = 0, samples_redrawn = 0;
   std::array<std::int64_t, 4> outcomes{};
   double risk_sum = 0, time_max = 0, energy_max = 0;
   nlohmann::json per_type = nlohmann::json::object();
@@ -336,6 +367,8 @@ nlohmann::json BuildManifest(const DatagenOptions& o, const std::string& dir) {
     completed += r["count"].get<std::int64_t>();
     trials += s["trials"].get<std::int64_t>();
     with_success += s["with_success"].get<std::int64_t>();
+    spawn_redraws += s.value("spawn_redraws", std::int64_t{0});
+    samples_redrawn += s.value("samples_redrawn", std::int64_t{0});
     for (int k = 0; k < 4; ++k) outcomes[k] += s["outcomes"][k].get<std::int64_t>();
     risk_sum += s["risk_sum"].get<double>();
     time_max = std::max(time_max, s["time_max"].get<double>());
@@ -377,7 +410,7 @@ nlohmann::json BuildManifest(const DatagenOptions& o, const std::string& dir) {
                       {"outcome_codes", {"success", "fall", "timeout", "stuck"}},
                       {"arrays",
                        {"patch", "start", "goal", "time", "energy", "risk", "n_success", "outcome",
-                        "terrain_id", "terrain_type", "difficulty", "index"}},
+                        "terrain_id", "terrain_type", "difficulty", "index", "spawn_redraws"}},
                       {"chunks", chunks},
                       {"chunks_completed", chunks.size()},
                       {"samples_completed", completed},
@@ -386,6 +419,8 @@ nlohmann::json BuildManifest(const DatagenOptions& o, const std::string& dir) {
                        {{"samples", completed},
                         {"trials", trials},
                         {"samples_with_success", with_success},
+                        {"spawn_redraws", spawn_redraws},
+                        {"samples_redrawn", samples_redrawn},
                         {"outcomes",
                          {{"success", outcomes[0]},
                           {"fall", outcomes[1]},
@@ -399,6 +434,11 @@ nlohmann::json BuildManifest(const DatagenOptions& o, const std::string& dir) {
 }
 
 }  // namespace
+
+RandomStream PoseStream(std::uint64_t seed, std::uint64_t index, int redraw) {
+  if (redraw == 0) return RandomStream(seed, {kSampleTag, index});
+  return RandomStream(seed, {kSampleTag, index, static_cast<std::uint64_t>(redraw)});
+}
 
 DatagenOptions DatagenOptions::LoadFile(const std::string& path) {
   const Config root = Config::LoadFile(path);
@@ -438,6 +478,7 @@ DatagenOptions DatagenOptions::LoadFile(const std::string& path) {
     const Config s = c.ChildOrEmpty("sampling");
     s.Read("goal_radius", &o.sampling.goal_radius, 0.0, 10.0);
     s.Read("start_attempts", &o.sampling.start_attempts, 1, 1'000'000);
+    s.Read("spawn_redraws", &o.sampling.spawn_redraws, 0, 1000);
     s.RejectUnknownKeys();
   }
   {
@@ -470,6 +511,9 @@ void DatagenOptions::Validate() const {
   if (chunk_size < 1) STRIDE_THROW_INPUT("datagen.chunk_size: expected >= 1, got " << chunk_size);
   if (trials < 1 || trials > 255)
     STRIDE_THROW_INPUT("datagen.trials: expected 1 to 255, got " << trials);
+  if (sampling.spawn_redraws < 0 || sampling.spawn_redraws > 1000)
+    STRIDE_THROW_INPUT("datagen.sampling.spawn_redraws: expected 0 to 1000, got "
+                       << sampling.spawn_redraws);
   double total = 0;
   for (const auto& [name, w] : terrain.weights) total += w;
   if (!(total > 0)) STRIDE_THROW_INPUT("datagen.terrain.mix: at least one type needs a weight > 0");
@@ -484,22 +528,23 @@ void DatagenOptions::Validate() const {
 void DatagenOptions::Resolve() {
   nlohmann::json mix = nlohmann::json::object();
   for (const auto& [name, w] : terrain.weights) mix[name] = w;
-  resolved = {
-      {"datagen",
-       {{"seed", seed},
-        {"samples", samples},
-        {"chunk_size", chunk_size},
-        {"trials", trials},
-        {"terrain",
-         {{"mix", mix},
-          {"difficulty", terrain.difficulty},
-          {"samples_per_terrain", terrain.samples_per_terrain}}},
-        {"sampling",
-         {{"goal_radius", sampling.goal_radius}, {"start_attempts", sampling.start_attempts}}},
-        {"patch", {{"size", patch.size}, {"feature_stride", patch.feature_stride}}}}},
-      {"terrain", FileAsJson(terrain_config)},
-      {"robot", FileAsJson(robot_config)},
-      {"rollout", FileAsJson(rollout_config)}};
+  resolved = {{"datagen",
+               {{"seed", seed},
+                {"samples", samples},
+                {"chunk_size", chunk_size},
+                {"trials", trials},
+                {"terrain",
+                 {{"mix", mix},
+                  {"difficulty", terrain.difficulty},
+                  {"samples_per_terrain", terrain.samples_per_terrain}}},
+                {"sampling",
+                 {{"goal_radius", sampling.goal_radius},
+                  {"start_attempts", sampling.start_attempts},
+                  {"spawn_redraws", sampling.spawn_redraws}}},
+                {"patch", {{"size", patch.size}, {"feature_stride", patch.feature_stride}}}}},
+              {"terrain", FileAsJson(terrain_config)},
+              {"robot", FileAsJson(robot_config)},
+              {"rollout", FileAsJson(rollout_config)}};
 }
 
 JobSummary RunDatagen(const DatagenOptions& o, const std::string& dir, const JobOptions& job) {
@@ -519,9 +564,15 @@ JobSummary RunDatagen(const DatagenOptions& o, const std::string& dir, const Job
     if (fs::exists(manifest_path)) {
       const nlohmann::json old = ReadJsonFile(manifest_path);
       // The planned size may change: sample i depends on (seed, i) alone, so a
-      // dataset grows (or is cut back) by chunks and the chunks it has stay valid.
+      // dataset grows (or is cut back) by chunks and the chunks it has stay
+      // valid. So may the redraw limit: a sample's bytes do not depend on it,
+      // only whether the job gives up, so a job that gave up resumes with a
+      // higher one and keeps its chunks.
       auto diff = DiffJson(old.value("config", nlohmann::json::object()), o.resolved);
-      std::erase_if(diff, [](const std::string& d) { return d.starts_with("datagen.samples:"); });
+      std::erase_if(diff, [](const std::string& d) {
+        return d.starts_with("datagen.samples:") ||
+               d.starts_with("datagen.sampling.spawn_redraws:");
+      });
       if (!diff.empty()) {
         std::string keys;
         for (std::size_t k = 0; k < diff.size() && k < 20; ++k) keys += "\n  " + diff[k];

@@ -14,6 +14,7 @@
 #include <string>
 #include <vector>
 
+#include "stride/core/random.h"
 #include "stride/core/robot.h"
 #include "stride/datagen/rollout.h"
 #include "stride/terrain/terrain_generator.h"
@@ -40,6 +41,9 @@ struct DatagenOptions {
   struct Sampling {
     double goal_radius{0.6};  ///< m, goals uniform in the disc of this radius around the start
     int start_attempts{200};  ///< start draws before falling back to torso-clear-only starts
+    /// New start and goal draws for a sample whose spawn was invalid (the robot
+    /// fell or slid while settling) before the job gives up. [0, 1000]
+    int spawn_redraws{20};
   } sampling;
 
   struct Patch {
@@ -92,9 +96,16 @@ struct JobSummary {
 /// Runs (or resumes) the job into `directory`.
 /// @throws InputError on a config that differs from the directory's
 ///         manifest (naming the keys), an unwritable directory, a full disk,
-///         a shard index out of range.
+///         a shard index out of range, a sample whose spawn stayed invalid after
+///         sampling.spawn_redraws redraws (naming the sample and its terrain).
 JobSummary RunDatagen(const DatagenOptions& options, const std::string& directory,
                       const JobOptions& job);
+
+/// The stream of sample `index`'s start and goal draws. Redraw 0 is
+/// (seed, {sample tag, index}), the stream samples had before invalid spawns
+/// were redrawn, so a sample that needs no redraw keeps its bytes; redraw
+/// r > 0 (after r invalid spawns) is (seed, {sample tag, index, r}).
+RandomStream PoseStream(std::uint64_t seed, std::uint64_t index, int redraw);
 
 /// One labelled sample, as it is stored (DESIGN.md, "Dataset").
 struct LabelledSample {
@@ -108,6 +119,9 @@ struct LabelledSample {
   std::uint8_t terrain_type{0};
   float difficulty{0};
   std::uint64_t index{0};
+  /// Start and goal redraws the sample needed after invalid spawns (stored as
+  /// `spawn_redraws` uint8, saturating at 255; the statistics use this count).
+  int spawn_redraws{0};
   std::int64_t steps{0};  ///< physics steps (not stored)
 };
 
