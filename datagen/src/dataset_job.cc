@@ -320,10 +320,14 @@ nlohmann::json WriteChunk(const DatagenOptions& o, const std::string& dir, std::
   const std::string file = dir + "/" + ChunkFileName(chunk);
   terrain::WriteNpz(file, arrays, /*compress=*/true);
 
-  nlohmann::json record = {
-      {"chunk", chunk}, {"file", ChunkFileName(chunk)}, {"first", samples.front().index},
-      {"count", n},     {"sha256", Sha256OfFile(file)}, {"bytes", fs::file_size(file)},
-      {"stats", stats}};
+  nlohmann::json record = {{"chunk", chunk},
+                           {"file", ChunkFileName(chunk)},
+                           {"first", samples.front().index},
+                           {"count", n},
+                           {"sha256", Sha256OfFile(file)},
+                           {"bytes", fs::file_size(file)},
+                           {"physics_version", kPhysicsVersion},
+                           {"stats", stats}};
   WriteJsonFileAtomic(dir + "/" + ChunkRecordName(chunk), record);
   return record;
 }
@@ -333,7 +337,8 @@ std::int64_t ChunkCount(const DatagenOptions& o, std::int64_t chunk) {
 }
 
 // A chunk from an earlier run counts when its file and record exist, agree
-// on the sample range and its bytes match the recorded sha256.
+// on the sample range and the physics version, and its bytes match the
+// recorded sha256.
 bool VerifyChunk(const DatagenOptions& o, const std::string& dir, std::int64_t chunk) {
   const std::string file = dir + "/" + ChunkFileName(chunk),
                     rec = dir + "/" + ChunkRecordName(chunk);
@@ -342,6 +347,7 @@ bool VerifyChunk(const DatagenOptions& o, const std::string& dir, std::int64_t c
     const nlohmann::json r = ReadJsonFile(rec);
     return r.value("first", -1) == chunk * o.chunk_size &&
            r.value("count", -1) == ChunkCount(o, chunk) &&
+           r.value("physics_version", -1) == kPhysicsVersion &&
            r.value("sha256", "") == Sha256OfFile(file);
   } catch (const InputError&) {
     return false;
@@ -363,6 +369,8 @@ nlohmann::json BuildManifest(const DatagenOptions& o, const std::string& dir) {
     } catch (const InputError&) {
       continue;
     }
+    // A chunk of another physics is not this dataset's (VerifyChunk redoes it).
+    if (r.value("physics_version", -1) != kPhysicsVersion) continue;
     const auto& s = r["stats"];
     completed += r["count"].get<std::int64_t>();
     trials += s["trials"].get<std::int64_t>();
@@ -394,6 +402,7 @@ nlohmann::json BuildManifest(const DatagenOptions& o, const std::string& dir) {
   nlohmann::json types = nlohmann::json::array();
   for (auto t : terrain::AllTerrainTypes()) types.push_back(terrain::TerrainTypeName(t));
   nlohmann::json m = {{"format", "stride-dataset/1"},
+                      {"physics_version", kPhysicsVersion},
                       {"program_version", kVersion},
                       {"config", o.resolved},
                       {"config_hash", Sha256OfString(o.resolved.dump())},
@@ -563,6 +572,19 @@ JobSummary RunDatagen(const DatagenOptions& o, const std::string& dir, const Job
     DirectoryLock lock(dir);
     if (fs::exists(manifest_path)) {
       const nlohmann::json old = ReadJsonFile(manifest_path);
+      // Labels of another robot, controller or trial rules must not mix with
+      // these, whatever the configuration says.
+      const auto version = old.find("physics_version");
+      if (version == old.end() || !version->is_number_integer() ||
+          version->get<std::int64_t>() != kPhysicsVersion)
+        STRIDE_THROW_INPUT(
+            dir << ": its manifest.json has "
+                << (version == old.end()
+                        ? std::string("no physics_version (made before it was recorded: version 1)")
+                        : "physics_version " + version->dump())
+                << ", this program makes physics_version " << kPhysicsVersion
+                << "; the robot, controller or trial rules changed the labels, so refusing to "
+                   "mix them. Use another --out directory.");
       // The planned size may change: sample i depends on (seed, i) alone, so a
       // dataset grows (or is cut back) by chunks and the chunks it has stay
       // valid. So may the redraw limit: a sample's bytes do not depend on it,

@@ -25,6 +25,14 @@ class Config;
 
 namespace stride::datagen {
 
+/// The physics version of a dataset's labels (manifest and chunk records:
+/// `physics_version`). Bump when the robot, controller or trial rules change
+/// labels: a resume into a directory made with another version is refused, so
+/// one dataset never mixes labels of two physics. 1 is what datasets written
+/// before the field existed hold (they do not record it); 2: a spawn that does
+/// not settle is redrawn, not labelled (RolloutResult::invalid_spawn).
+inline constexpr int kPhysicsVersion = 2;
+
 struct DatagenOptions {
   std::uint64_t seed{1};     ///< every random draw comes from (seed, index)
   std::int64_t samples{96};  ///< planned samples
@@ -95,8 +103,9 @@ struct JobSummary {
 
 /// Runs (or resumes) the job into `directory`.
 /// @throws InputError on a config that differs from the directory's
-///         manifest (naming the keys), an unwritable directory, a full disk,
-///         a shard index out of range, a sample whose spawn stayed invalid after
+///         manifest (naming the keys), a manifest of another physics version
+///         (kPhysicsVersion), an unwritable directory, a full disk, a shard
+///         index out of range, a sample whose spawn stayed invalid after
 ///         sampling.spawn_redraws redraws (naming the sample and its terrain).
 JobSummary RunDatagen(const DatagenOptions& options, const std::string& directory,
                       const JobOptions& job);
