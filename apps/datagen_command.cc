@@ -30,6 +30,15 @@ struct DatagenArgs {
   bool quiet{false};
 };
 
+// "3 redraws (2 of 96 samples)" or why it is not known.
+std::string InvalidSpawns(const nlohmann::json& info) {
+  const auto& s = info["invalid_spawns"];
+  if (s.is_null()) return "unknown (chunks made before spawn redraws were recorded)";
+  return std::to_string(s["redraws"].get<std::int64_t>()) + (s["saturated"].get<bool>() ? "+" : "") +
+         " redraws (" + std::to_string(s["samples"].get<std::int64_t>()) + " of " +
+         std::to_string(info["samples_complete"].get<std::int64_t>()) + " samples)";
+}
+
 std::string Range(const nlohmann::json& q, const char* unit) {
   if (q.is_null()) return "none succeeded";
   char buf[128];
@@ -83,6 +92,7 @@ void RunDatagenCommand(const DatagenArgs& a) {
               100 * out["fall"].get<double>() / trials, 100 * out["timeout"].get<double>() / trials,
               100 * out["stuck"].get<double>() / trials);
   std::printf("  time:   %s\n  energy: %s\n", Range(info["time"], "s").c_str(), Range(info["energy"], "J").c_str());
+  std::printf("  invalid spawns: %s\n", InvalidSpawns(info).c_str());
 }
 
 // --- dataset info ---------------------------------------------------------------
@@ -189,6 +199,11 @@ void RunInfo(const InfoArgs& a) {
                 static_cast<long long>(info["chunks_complete"].get<std::int64_t>()),
                 static_cast<long long>(info["chunks_planned"].get<std::int64_t>()), info["chunks_bad"].size(),
                 info["verified"].get<bool>() ? "; every listed chunk matches its sha256" : "");
+    if (info["physics_version"].is_null())
+      std::printf("  physics version: 1 (not recorded: made before manifests had physics_version)\n");
+    else
+      std::printf("  physics version: %s\n", info["physics_version"].dump().c_str());
+    std::printf("  invalid spawns: %s\n", InvalidSpawns(info).c_str());
     for (const auto& b : info["chunks_bad"])
       std::printf("  chunk %lld: %s\n", static_cast<long long>(b["chunk"].get<std::int64_t>()),
                   b["problem"].get<std::string>().c_str());

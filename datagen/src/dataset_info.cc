@@ -75,6 +75,10 @@ nlohmann::json InspectDataset(const std::string& dir, int num_shards) {
   };
   std::map<std::string, TypeStats> per_type;
   std::vector<double> all_time, all_energy;
+  // Invalid spawns (redraws per sample): unknown once a verified chunk has no
+  // `spawn_redraws` array (made before physics version 2).
+  bool redraws_known = true, redraws_saturated = false;
+  std::int64_t spawn_redraws = 0, samples_redrawn = 0;
   for (const auto& [index, c] : listed) {
     const std::string file = dir + "/" + c.at("file").get<std::string>();
     if (!fs::exists(file)) {
@@ -97,7 +101,22 @@ nlohmann::json InspectDataset(const std::string& dir, int num_shards) {
       bad.push_back({{"chunk", index}, {"problem", "array sizes do not match the manifest"}});
       continue;
     }
+    std::vector<double> redraws;
+    if (const auto it = a.find("spawn_redraws"); it == a.end()) {
+      redraws_known = false;
+    } else {
+      redraws = it->second.ToDoubles();
+      if (redraws.size() != risk.size()) {
+        bad.push_back({{"chunk", index}, {"problem", "array sizes do not match the manifest"}});
+        continue;
+      }
+    }
     verified.push_back(index);
+    for (double r : redraws) {
+      spawn_redraws += static_cast<std::int64_t>(r);
+      if (r > 0) ++samples_redrawn;
+      if (r >= 255) redraws_saturated = true;  // uint8: 255 means 255 or more
+    }
     samples += static_cast<std::int64_t>(risk.size());
     for (double o : outcome) ++outcomes[std::clamp(static_cast<int>(o), 0, 3)];
     for (std::size_t k = 0; k < risk.size(); ++k) {
@@ -142,6 +161,13 @@ nlohmann::json InspectDataset(const std::string& dir, int num_shards) {
   for (std::int64_t c = 0; c < planned_chunks; ++c)
     if (!listed.count(c)) missing.push_back(c);
 
+  nlohmann::json invalid_spawns = nullptr;
+  if (redraws_known)
+    invalid_spawns = {
+        {"redraws", spawn_redraws}, {"samples", samples_redrawn}, {"saturated", redraws_saturated}};
+  const nlohmann::json physics_version =
+      m.contains("physics_version") ? m["physics_version"] : nlohmann::json(nullptr);
+
   nlohmann::json report = {{"directory", dir},
                            {"samples_planned", m.at("samples_planned")},
                            {"samples_complete", samples},
@@ -152,6 +178,7 @@ nlohmann::json InspectDataset(const std::string& dir, int num_shards) {
                            {"complete", missing.empty() && bad.empty()},
                            {"verified", bad.empty()},
                            {"trials", trials},
+                           {"physics_version", physics_version},
                            {"seed", m.at("seed")},
                            {"config_hash", m.at("config_hash")},
                            {"patch", m.at("patch")},
@@ -167,6 +194,7 @@ nlohmann::json InspectDataset(const std::string& dir, int num_shards) {
                            {"normalization",
                             {{"time_max", m.at("label_stats").at("time_max")},
                              {"energy_max", m.at("label_stats").at("energy_max")}}},
+                           {"invalid_spawns", invalid_spawns},
                            {"per_type", types_json}};
   if (num_shards > 0) {
     nlohmann::json shards = nlohmann::json::array();
