@@ -6,6 +6,7 @@
     torch_ds = StrideDataset("out/dataset")     # a torch.utils.data.Dataset
 
 Chunks are found through manifest.json and checked against its sha256 sums.
+The format is docs/dataset_format.md.
 """
 from __future__ import annotations
 
@@ -18,6 +19,10 @@ import numpy as np
 
 ARRAYS = ("patch", "start", "goal", "time", "energy", "risk", "n_success", "outcome",
           "terrain_id", "terrain_type", "difficulty", "index")
+# Arrays that datasets of older physics versions lack: loaded when every chunk
+# has them, else left out. spawn_redraws (physics version 2): start and goal
+# redraws a sample needed after invalid spawns, uint8 saturating at 255.
+OPTIONAL_ARRAYS = ("spawn_redraws",)
 
 
 class DatasetError(ValueError):
@@ -50,12 +55,14 @@ def load_dataset(directories, verify: bool = True, require_complete: bool = True
     """Concatenates the arrays of every chunk of one or more dataset directories.
 
     Adds `source` (int, which directory) and, per directory, nothing else: the
-    manifests are in `load_manifests`. Raises DatasetError on a missing or
+    manifests are in `load_manifests`. An array of OPTIONAL_ARRAYS is in the
+    result only when every chunk has it. Raises DatasetError on a missing or
     corrupt chunk, or (with require_complete) on an incomplete dataset.
     """
     if isinstance(directories, (str, os.PathLike)):
         directories = [directories]
-    parts: Dict[str, List[np.ndarray]] = {name: [] for name in ARRAYS}
+    parts: Dict[str, List[np.ndarray]] = {name: [] for name in ARRAYS + OPTIONAL_ARRAYS}
+    missing_optional = set()
     parts["source"] = []
     patch_size = None
     for source, directory in enumerate(directories):
@@ -78,10 +85,15 @@ def load_dataset(directories, verify: bool = True, require_complete: bool = True
                     if name not in arrays.files:
                         raise DatasetError(f"{path}: chunk has no '{name}' array")
                     parts[name].append(arrays[name])
+                for name in OPTIONAL_ARRAYS:
+                    if name in arrays.files:
+                        parts[name].append(arrays[name])
+                    else:
+                        missing_optional.add(name)
                 parts["source"].append(np.full(len(arrays["index"]), source, dtype=np.int32))
     if not parts["index"]:
         raise DatasetError(f"{', '.join(map(str, directories))}: no chunks")
-    return {name: np.concatenate(values) for name, values in parts.items()}
+    return {name: np.concatenate(values) for name, values in parts.items() if name not in missing_optional}
 
 
 def load_manifests(directories) -> List[dict]:
