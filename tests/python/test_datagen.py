@@ -69,7 +69,10 @@ def test_chunks_hold_the_designed_arrays(reference):
     manifest = json.loads((out / "manifest.json").read_text())
     assert manifest["complete"] and manifest["samples_completed"] == 12
     assert manifest["patch"] == {"size": 50, "feature_stride": 2, "resolution": 0.04}
+    assert manifest["physics_version"] == 2
+    assert manifest["arrays"] == list(stride_dataset.ARRAYS + stride_dataset.OPTIONAL_ARRAYS)
     assert len(manifest["chunks"]) == 4
+    redraws = []
     for c in manifest["chunks"]:
         with np.load(out / c["file"]) as a:
             n = c["count"]
@@ -82,6 +85,8 @@ def test_chunks_hold_the_designed_arrays(reference):
             assert a["outcome"].shape == (n, K) and set(np.unique(a["outcome"])) <= {0, 1, 2, 3}
             assert a["terrain_id"].dtype == np.uint32 and a["index"].dtype == np.uint64
             assert list(a["index"]) == list(range(c["first"], c["first"] + n))
+            assert a["spawn_redraws"].dtype == np.uint8 and a["spawn_redraws"].shape == (n,)
+            redraws.append(a["spawn_redraws"])
             # risk is a multiple of 1/K in [0, 1], and agrees with the outcomes
             assert np.allclose(a["risk"] * K, np.round(a["risk"] * K), atol=1e-5)
             assert np.all((a["risk"] >= 0) & (a["risk"] <= 1))
@@ -95,12 +100,17 @@ def test_chunks_hold_the_designed_arrays(reference):
             assert np.all(np.abs(centre) < 0.5)
             # goals within the configured 0.6 m
             assert np.all(np.hypot(*(a["goal"][:, :2] - a["start"][:, :2]).T) <= 0.6 + 1e-5)
+    redraws = np.concatenate(redraws)
+    assert manifest["label_stats"]["spawn_redraws"] == int(redraws.sum())
+    assert manifest["label_stats"]["samples_redrawn"] == int((redraws > 0).sum())
+    assert manifest["config"]["datagen"]["sampling"]["spawn_redraws"] == 20
 
 
 def test_python_loader_reads_and_verifies(reference, tmp_path):
     _, out = reference
     data = stride_dataset.load_dataset(str(out))
     assert data["patch"].shape == (12, 50, 50) and list(data["index"]) == list(range(12))
+    assert data["spawn_redraws"].dtype == np.uint8 and data["spawn_redraws"].shape == (12,)
     copy = tmp_path / "copy"
     shutil.copytree(out, copy)
     with open(copy / "chunks" / "chunk-0000001.npz", "r+b") as f:
@@ -243,8 +253,41 @@ def test_dataset_info_reports_and_draws(reference, tmp_path):
     assert r.returncode == 0, r.stderr
     info = json.loads(r.stdout)
     assert info["samples_complete"] == 12 and info["verified"]
+    assert info["physics_version"] == 2
+    redraws = stride_dataset.load_dataset(str(out))["spawn_redraws"]
+    assert info["invalid_spawns"] == {"redraws": int(redraws.sum()), "samples": int((redraws > 0).sum()),
+                                      "saturated": False}
     assert set(info["per_type"]) <= {"flat", "rough", "steps"}
     assert png.read_bytes()[:4] == b"\x89PNG"
+
+
+def test_a_dataset_from_before_physics_version_2_loads_reports_unknown_and_refuses_a_resume(reference, tmp_path):
+    config, ref = reference
+    old = tmp_path / "old"
+    shutil.copytree(ref, old)
+    manifest = json.loads((old / "manifest.json").read_text())
+    del manifest["physics_version"]
+    for c in manifest["chunks"]:
+        path = old / c["file"]
+        with np.load(path) as a:
+            arrays = {name: a[name] for name in a.files if name != "spawn_redraws"}
+        with open(path, "wb") as f:
+            np.savez_compressed(f, **arrays)
+        c["sha256"] = stride_dataset._sha256(path)
+    (old / "manifest.json").write_text(json.dumps(manifest))
+    data = stride_dataset.load_dataset(str(old))
+    assert "spawn_redraws" not in data and data["patch"].shape == (12, 50, 50)
+    # Mixed with a new one, the array is left out rather than half there.
+    assert "spawn_redraws" not in stride_dataset.load_dataset([str(ref), str(old)])
+    r = subprocess.run([STRIDE, "dataset", "info", str(old), "--json"], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    info = json.loads(r.stdout)
+    assert info["verified"] and info["invalid_spawns"] is None and info["physics_version"] is None
+    r = subprocess.run([STRIDE, "dataset", "info", str(old)], capture_output=True, text=True)
+    assert r.returncode == 0 and "invalid spawns: unknown" in r.stdout, r.stdout + r.stderr
+    r = datagen(config, old, check=False)
+    assert r.returncode == 2
+    assert str(old) in r.stderr and "no physics_version" in r.stderr and "makes physics_version 2" in r.stderr
 
 
 @pytest.mark.parametrize("name", ["datagen.yaml", "datagen_train.yaml"])
