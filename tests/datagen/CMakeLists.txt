@@ -7,3 +7,9 @@ stride_add_test(acceptance_test
   SOURCES acceptance_test.cc
   LIBS stride::datagen stride::terrain nlohmann_json::nlohmann_json)
 add_dependencies(acceptance_test stride)
+
+# The dataset job end to end, in-process and through the program.
+stride_add_test(dataset_test
+  SOURCES dataset_job_test.cc
+  LIBS stride::datagen)
+add_dependencies(dataset_test stride)

@@ -14,6 +14,7 @@
 #include <string>
 #include <vector>
 
+#include "stride/core/random.h"
 #include "stride/core/robot.h"
 #include "stride/datagen/rollout.h"
 #include "stride/terrain/terrain_generator.h"
@@ -23,6 +24,14 @@ class Config;
 }
 
 namespace stride::datagen {
+
+/// The physics version of a dataset's labels (manifest and chunk records:
+/// `physics_version`). Bump when the robot, controller or trial rules change
+/// labels: a resume into a directory made with another version is refused, so
+/// one dataset never mixes labels of two physics. 1 is what datasets written
+/// before the field existed hold (they do not record it); 2: a spawn that does
+/// not settle is redrawn, not labelled (RolloutResult::invalid_spawn).
+inline constexpr int kPhysicsVersion = 2;
 
 struct DatagenOptions {
   std::uint64_t seed{1};     ///< every random draw comes from (seed, index)
@@ -40,6 +49,9 @@ struct DatagenOptions {
   struct Sampling {
     double goal_radius{0.6};  ///< m, goals uniform in the disc of this radius around the start
     int start_attempts{200};  ///< start draws before falling back to torso-clear-only starts
+    /// New start and goal draws for a sample whose spawn was invalid (the robot
+    /// fell or slid while settling) before the job gives up. [0, 1000]
+    int spawn_redraws{20};
   } sampling;
 
   struct Patch {
@@ -91,10 +103,18 @@ struct JobSummary {
 
 /// Runs (or resumes) the job into `directory`.
 /// @throws InputError on a config that differs from the directory's
-///         manifest (naming the keys), an unwritable directory, a full disk,
-///         a shard index out of range.
+///         manifest (naming the keys), a manifest of another physics version
+///         (kPhysicsVersion), an unwritable directory, a full disk, a shard
+///         index out of range, a sample whose spawn stayed invalid after
+///         sampling.spawn_redraws redraws (naming the sample and its terrain).
 JobSummary RunDatagen(const DatagenOptions& options, const std::string& directory,
                       const JobOptions& job);
+
+/// The stream of sample `index`'s start and goal draws. Redraw 0 is
+/// (seed, {sample tag, index}), the stream samples had before invalid spawns
+/// were redrawn, so a sample that needs no redraw keeps its bytes; redraw
+/// r > 0 (after r invalid spawns) is (seed, {sample tag, index, r}).
+RandomStream PoseStream(std::uint64_t seed, std::uint64_t index, int redraw);
 
 /// One labelled sample, as it is stored (DESIGN.md, "Dataset").
 struct LabelledSample {
@@ -108,6 +128,9 @@ struct LabelledSample {
   std::uint8_t terrain_type{0};
   float difficulty{0};
   std::uint64_t index{0};
+  /// Start and goal redraws the sample needed after invalid spawns (stored as
+  /// `spawn_redraws` uint8, saturating at 255; the statistics use this count).
+  int spawn_redraws{0};
   std::int64_t steps{0};  ///< physics steps (not stored)
 };
 
