@@ -459,11 +459,12 @@ TrialResult RolloutRunner::RunTrial(const Pose2& start, const Pose2& goal, Rando
     if (v.norm() > robot_.max_speed) v *= robot_.max_speed / v.norm();
     const double w = std::clamp(options_.command.yaw_gain * yaw_error, -robot_.max_yaw_rate,
                                 robot_.max_yaw_rate);
-    // Stand once well inside the tolerances, walk again once outside them.
+    // Stand once well inside the tolerances and slow; step again once
+    // outside them or moving (a robot stops a push by stepping, not standing).
     const bool inside = error.norm() <= kStandFraction * to.position_tolerance &&
                         std::abs(yaw_error) <= kStandFraction * to.yaw_tolerance;
-    if (inside) standing = true;
-    if (!at_goal) standing = false;
+    if (inside && now.speed < 0.5 * to.arrival_speed) standing = true;
+    if (!at_goal || now.speed > to.arrival_speed) standing = false;
     const BodyCommand command =
         standing ? BodyCommand{} : BodyCommand{v.x(), v.y(), w};
     const JointVector tau = controller_.Compute(s, command, dt, !standing);

@@ -1,6 +1,7 @@
 #include "stride/datagen/trot_controller.h"
 
 #include <Eigen/Geometry>
+#include <Eigen/Cholesky>
 #include <Eigen/LU>
 #include <algorithm>
 #include <cmath>
@@ -21,6 +22,16 @@ constexpr double kMaxStepOffset = 0.22;
 // reaching down, at kReachSpeed m/s.
 constexpr double kLateReach = 0.1;
 constexpr double kReachSpeed = 0.5;
+// The base's spring-damper of the stance force distribution, in 1/s^2 and
+// 1/s: times the robot's mass for position, times mass x (foot reach)^2 (a
+// measure of its inertia) for posture; and the share of a foot's normal
+// force its tangential force may reach (below the lowest friction).
+constexpr double kBaseKpXy = 40.0, kBaseKdXy = 12.0;
+constexpr double kBaseKpZ = 300.0, kBaseKdZ = 30.0;
+constexpr double kAttitudeKp = 40.0, kAttitudeKd = 4.0;
+constexpr double kFrictionMargin = 0.4;
+// Top sideways speed as a fraction of the top forward speed.
+constexpr double kLateralFraction = 0.6;
 // Largest distance of the stance reference position from the base, m.
 constexpr double kMaxReferenceLag = 0.05;
 
@@ -79,6 +90,9 @@ TrotController::TrotController(const RobotDescription& robot, const RobotModel& 
     }
   }
   weight_ = model.TotalMass() * 9.81;
+  mass_ = model.TotalMass();
+  for (const LegKinematics& k : legs_) foot_reach_ = std::max(foot_reach_, k.nominal_foot().norm());
+  attitude_inertia_ = mass_ * foot_reach_ * foot_reach_;
   stance_.fill(true);
 }
 
@@ -101,6 +115,8 @@ void TrotController::Reset(const RobotState& state) noexcept {
   late_.fill(0.0);
   reference_ = state.position.head<2>();
   const Eigen::Matrix3d r = state.orientation.toRotationMatrix();
+  const double yaw = std::atan2(r(1, 0), r(0, 0));
+  tilt_reference_ = Eigen::AngleAxisd(-yaw, Eigen::Vector3d::UnitZ()).toRotationMatrix() * r;
   for (int leg = 0; leg < kLegs; ++leg) {
     const Eigen::Vector3d foot =
         state.position + r * legs_[leg].Forward(state.q.segment<3>(3 * leg));
@@ -108,15 +124,43 @@ void TrotController::Reset(const RobotState& state) noexcept {
   }
 }
 
-JointVector TrotController::Compute(const RobotState& state, const BodyCommand& command, double dt,
-                                    bool walk) noexcept {
+JointVector TrotController::Compute(const RobotState& state, const BodyCommand& command_in,
+                                    double dt, bool walk) noexcept {
+  // What the legs can do: the stance feet move against the base at the
+  // commanded velocity plus the turn's speed at the feet; beyond the robot's
+  // top speed both are scaled down together (the gait's speed limit, not the
+  // command's).
+  BodyCommand command = command_in;
+  {
+    // Side steps are slower than forward ones (legs swing inwards): the
+    // velocity stays inside an ellipse of max_speed forward and
+    // kLateralFraction of it sideways.
+    const double ellipse = std::hypot(command.forward / robot_.max_speed,
+                                      command.lateral / (kLateralFraction * robot_.max_speed));
+    if (ellipse > 1.0) {
+      command.forward /= ellipse;
+      command.lateral /= ellipse;
+    }
+    const double foot_speed = std::hypot(command.forward, command.lateral) +
+                              std::abs(command.yaw_rate) * foot_reach_;
+    if (foot_speed > robot_.max_speed) {
+      const double scale = robot_.max_speed / foot_speed;
+      command.forward *= scale;
+      command.lateral *= scale;
+      command.yaw_rate *= scale;
+    }
+  }
   const Eigen::Matrix3d r = state.orientation.toRotationMatrix();
   const double yaw = std::atan2(r(1, 0), r(0, 0));
   const Eigen::Matrix3d heading =
       Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ()).toRotationMatrix();
   const Eigen::Matrix3d tilt = heading.transpose() * r;  // roll and pitch only
-  const double roll = std::atan2(tilt(2, 1), tilt(2, 2));
-  const double pitch = -std::asin(std::clamp(tilt(2, 0), -1.0, 1.0));
+  // Roll and pitch against the posture held since Reset.
+  const Eigen::Matrix3d tilt_error = tilt * tilt_reference_.transpose();
+  const double roll = std::atan2(tilt_error(2, 1), tilt_error(2, 2));
+  const double pitch = -std::asin(std::clamp(tilt_error(2, 0), -1.0, 1.0));
+  // The desired base orientation: the current heading, the held posture.
+  const Eigen::Matrix3d r_des = heading * tilt_reference_;
 
   std::array<Eigen::Vector3d, kLegs> foot;
   for (int leg = 0; leg < kLegs; ++leg)
@@ -170,8 +214,26 @@ JointVector TrotController::Compute(const RobotState& state, const BodyCommand& 
     stance_count += stance_[leg] ? 1 : 0;
     ground_feet += (touchdown_[leg].z() - foot_radius_[leg]) / kLegs;
   }
-  // ground_feet: mean ground height under the last footholds.
-  const double base_z_des = ground_feet + robot_.standing_height;
+  // The ground as the plane through the last footholds (what a blind robot
+  // knows of the terrain): z = plane[0] + plane[1] x + plane[2] y.
+  Eigen::Vector3d plane(ground_feet, 0.0, 0.0);
+  {
+    Eigen::Matrix3d ata = Eigen::Matrix3d::Zero();
+    Eigen::Vector3d atb = Eigen::Vector3d::Zero();
+    for (int leg = 0; leg < kLegs; ++leg) {
+      const Eigen::Vector3d row(1.0, touchdown_[leg].x(), touchdown_[leg].y());
+      ata += row * row.transpose();
+      atb += row * (touchdown_[leg].z() - foot_radius_[leg]);
+    }
+    const Eigen::Vector3d fit = ata.ldlt().solve(atb);
+    if (fit.allFinite()) plane = fit;
+  }
+  const auto ground_at = [&](const Eigen::Vector2d& xy) {
+    return plane[0] + plane[1] * xy.x() + plane[2] * xy.y();
+  };
+  // ground_feet: mean ground height under the last footholds; the base
+  // stands at standing height along its held z axis above their plane.
+  const double base_z_des = ground_feet + robot_.standing_height * tilt_reference_(2, 2);
 
   // Desired base motion in the world frame.
   const Eigen::Vector3d v_cmd_world =
@@ -190,6 +252,49 @@ JointVector TrotController::Compute(const RobotState& state, const BodyCommand& 
   const Eigen::Vector3d base_des(reference_.x(), reference_.y(), base_z_des);
   const Eigen::Vector3d v_heading = heading.transpose() * state.linear_velocity;
 
+  // Stance forces: the wrench that drives the base to its reference (a
+  // spring-damper on position, height and posture, plus its weight), shared
+  // by the stance feet in the least-squares sense, each kept inside a
+  // friction cone so that it does not ask a foot to slip.
+  std::array<Eigen::Vector3d, kLegs> f_foot{};
+  if (stance_count > 0) {
+    const double g = 9.81;
+    Eigen::Matrix<double, 6, 1> wrench;
+    const Eigen::Vector3d p_err = base_des - state.position;
+    const Eigen::Vector3d v_err(v_cmd_world.x() - state.linear_velocity.x(),
+                                v_cmd_world.y() - state.linear_velocity.y(),
+                                -state.linear_velocity.z());
+    wrench.head<3>() = mass_ * Eigen::Vector3d(kBaseKpXy * p_err.x() + kBaseKdXy * v_err.x(),
+                                               kBaseKpXy * p_err.y() + kBaseKdXy * v_err.y(),
+                                               kBaseKpZ * p_err.z() + kBaseKdZ * v_err.z() + g);
+    const Eigen::Vector3d rot_err = heading * Eigen::Vector3d(-roll, -pitch, 0.0);
+    const Eigen::Vector3d w_err = Eigen::Vector3d(0.0, 0.0, command.yaw_rate) - state.angular_velocity;
+    wrench.tail<3>() = attitude_inertia_ * (kAttitudeKp * rot_err + kAttitudeKd * w_err);
+    Eigen::Matrix<double, 6, Eigen::Dynamic> a(6, 3 * stance_count);
+    int c = 0;
+    for (int leg = 0; leg < kLegs; ++leg) {
+      if (!stance_[leg]) continue;
+      const Eigen::Vector3d rel = foot[leg] - state.position;
+      Eigen::Matrix3d cross;
+      cross << 0, -rel.z(), rel.y(), rel.z(), 0, -rel.x(), -rel.y(), rel.x(), 0;
+      a.block<3, 3>(0, 3 * c) = Eigen::Matrix3d::Identity();
+      a.block<3, 3>(3, 3 * c) = cross;
+      ++c;
+    }
+    const Eigen::Matrix<double, 6, 6> aat =
+        a * a.transpose() + 1e-4 * Eigen::Matrix<double, 6, 6>::Identity();
+    const Eigen::VectorXd f = a.transpose() * aat.ldlt().solve(wrench);
+    c = 0;
+    for (int leg = 0; leg < kLegs; ++leg) {
+      if (!stance_[leg]) continue;
+      Eigen::Vector3d fi = f.segment<3>(3 * c++);
+      fi.z() = std::max(fi.z(), 0.0);
+      const double tangential = fi.head<2>().norm(), cap = kFrictionMargin * fi.z();
+      if (tangential > cap) fi.head<2>() *= cap / tangential;
+      f_foot[leg] = fi;
+    }
+  }
+
   JointVector torque;
   for (int leg = 0; leg < kLegs; ++leg) {
     const LegKinematics& k = legs_[leg];
@@ -199,13 +304,12 @@ JointVector TrotController::Compute(const RobotState& state, const BodyCommand& 
     Eigen::Vector3d q_des, qd_des = Eigen::Vector3d::Zero(), tau_ff = Eigen::Vector3d::Zero();
     double kp, kd;
     if (stance_[leg]) {
-      // The foot's target is where it would be, in the heading frame, under
-      // a level base at standing height and at the reference position: a
-      // tilt lengthens the legs on the low side and shortens them on the
-      // high side; a drift from the reference pushes back.
+      // The foot's target is where it would be, in the base frame, under a
+      // base in the desired orientation at standing height and at the
+      // reference position: a tilt lengthens the legs on the low side and
+      // shortens them on the high side; a drift from the reference pushes back.
       const Eigen::Vector3d d = foot[leg] - base_des;
-      Eigen::Vector3d target = heading.transpose() * d;
-      target.z() = d.z();
+      const Eigen::Vector3d target = r_des.transpose() * d;
       q_des = q;
       k.Inverse(target, &q_des);
       const Eigen::Vector3d rel = foot[leg] - state.position;
@@ -213,8 +317,7 @@ JointVector TrotController::Compute(const RobotState& state, const BodyCommand& 
       const Eigen::Vector3d v_foot = r.transpose() * v_foot_world;
       const Eigen::FullPivLU<Eigen::Matrix3d> lu(jac);
       if (lu.isInvertible()) qd_des = lu.solve(v_foot);
-      const Eigen::Vector3d f_ground(0.0, 0.0, weight_ / std::max(stance_count, 1));
-      tau_ff = -jac.transpose() * (r.transpose() * f_ground);
+      tau_ff = -jac.transpose() * (r.transpose() * f_foot[leg]);
       kp = robot_.gains.stance_kp;
       kd = robot_.gains.stance_kd;
     } else {
@@ -227,14 +330,17 @@ JointVector TrotController::Compute(const RobotState& state, const BodyCommand& 
       Eigen::Vector2d offset = (turned - nominal) + 0.5 * stance_time * v_cmd +
                                options_.raibert_gain * (v_heading.head<2>() - v_cmd);
       if (offset.norm() > kMaxStepOffset) offset *= kMaxStepOffset / offset.norm();
-      const Eigen::Vector2d target_xy =
-          state.position.head<2>() + (heading.topLeftCorner<2, 2>() * (nominal + offset));
+      // Under a tilted posture the nominal foothold moves with the base's z axis.
+      const Eigen::Vector3d nominal_3d(nominal.x(), nominal.y(), -robot_.standing_height);
+      const Eigen::Vector2d posture_shift = ((r_des - heading) * nominal_3d).head<2>();
+      const Eigen::Vector2d target_xy = state.position.head<2>() + posture_shift +
+                                        (heading.topLeftCorner<2, 2>() * (nominal + offset));
       // Lift first, move across high, set down last: a foot crossing an edge
       // does so near the apex. Vertically: rise to liftoff + swing height in
       // the first 30 %, hold, descend to touchdown in the last 30 %.
       // Aim a little below the mean foothold: a step up is found early
       // (contact), a small step down is still reached.
-      const double z_end = ground_feet + foot_radius_[leg] - options_.touchdown_depth;
+      const double z_end = ground_at(target_xy) + foot_radius_[leg] - options_.touchdown_depth;
       const double z_apex = std::max(liftoff_[leg].z(), z_end) + options_.swing_height;
       const auto path = [&](double u) {
         const double s_h = SmoothStep((u - 0.15) / 0.6);

@@ -82,8 +82,6 @@ TEST(Rollout, SameSeedSameBytesOtherSeedOtherTrajectories) {
 }
 
 TEST(Rollout, CrossesMildRoughGround) {
-  GTEST_SKIP() << "the blind trot does not yet cross rough ground reliably on ANYmal C "
-                  "(issue 12 left open, issue 13: perceptive controller)";
   const terrain::HeightMap map = RoughTestMap();
   RolloutRunner runner(map, DefaultRobot(), NoPushes());
   const RolloutResult r = runner.Run({0, 0, 0}, {1.0, 0.2, 0.5}, 2, RandomStream(8));
@@ -91,8 +89,6 @@ TEST(Rollout, CrossesMildRoughGround) {
 }
 
 TEST(Rollout, WalksUpAGentleSlope) {
-  GTEST_SKIP() << "the blind trot with a level base falls on 10 deg slopes on ANYmal C "
-                  "(issue 12 left open, issue 13: posture follows the terrain)";
   const terrain::HeightMap slope = SlopeTestMap(10.0);
   RolloutRunner on_slope(slope, DefaultRobot(), NoPushes());
   EXPECT_EQ(on_slope.Run({0, 0, 0}, {0.5, 0, 0}, 1, RandomStream(2)).labels.n_success, 1);

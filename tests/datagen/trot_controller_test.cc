@@ -6,6 +6,7 @@
 
 #include "stride/core/error.h"
 #include "stride/datagen/acceptance.h"
+#include "stride/datagen/rollout.h"
 #include "test_robot.h"
 
 namespace stride::datagen {
@@ -26,7 +27,13 @@ struct Walk {
 Walk RunCommand(const terrain::HeightMap& map, const BodyCommand& command, double seconds) {
   RobotSimulation sim(map, DefaultRobot(), DefaultModel());
   TrotController c(DefaultRobot(), DefaultModel(), {});
-  sim.Reset({0.0, 0.0, DefaultRobot().standing_height + 0.01}, 0.0, c.StandingPose());
+  // Placed standing on the terrain's plane, as a trial places it.
+  const RolloutRunner placer(map, DefaultRobot(), {});
+  Eigen::Vector3d position;
+  Eigen::Quaterniond orientation;
+  JointVector q;
+  placer.SpawnPose({0.0, 0.0, 0.0}, &position, &orientation, &q);
+  sim.Reset(position, orientation, q);
   c.Reset(sim.state());
   const double dt = sim.time_step();
   Walk w;
@@ -93,12 +100,10 @@ TEST(TrotController, FollowsLateralAndYawCommands) {
 }
 
 TEST(TrotController, WalksUpAGentleSlope) {
-  GTEST_SKIP() << "the blind trot with a level base falls on 10 deg slopes on ANYmal C "
-                  "(issue 12 left open, issue 13: posture follows the terrain)";
   const Walk w = RunCommand(SlopeTestMap(10.0), {0.4, 0.0, 0.0}, 2.0);
   EXPECT_GT(w.end.position.x() - w.start.position.x(), 0.5);
   EXPECT_GT(w.end.position.z() - w.start.position.z(), 0.08);
-  EXPECT_LT(w.max_tilt, 0.25);
+  EXPECT_LT(w.max_tilt, 0.35);  // it holds the slope's 10 deg (0.17 rad) and sways a little
 }
 
 TEST(TrotController, InvalidOptionsAreInputErrors) {

@@ -45,13 +45,13 @@ class TrotController {
   struct Options {
     /// s, one full gait cycle. Shorter steps react faster to pushes but cost
     /// more energy; ANYmal trots at 0.6-0.8 s cycles. Range [0.2, 2].
-    double gait_period{0.7};
+    double gait_period{0.6};
     /// Fraction of a cycle each foot is on the ground. 0.5 is a pure trot;
     /// a little more gives a moment of four-foot support. Range [0.5, 0.8].
     double duty_factor{0.55};
     /// m, apex of the swing foot above its straight path; clears small
     /// obstacles, larger costs time and energy. Range [0.01, 0.3].
-    double swing_height{0.12};
+    double swing_height{0.08};
     /// m, how far below the estimated ground the swing aims at touchdown, so
     /// a foot stepping down keeps reaching. Range [0, 0.1].
     double touchdown_depth{0.02};
@@ -72,7 +72,9 @@ class TrotController {
   /// Joint PD gains come from the robot file (robot.gains).
   TrotController(const RobotDescription& robot, const RobotModel& model, const Options& options);
 
-  /// Starts a new gait at phase 0 from the current state (all feet stance).
+  /// Starts a new gait at phase 0 from the current state (all feet stance);
+  /// the base's current roll and pitch become the posture it holds. The
+  /// trot is blind: it never looks at the terrain ahead.
   void Reset(const RobotState& state) noexcept;
   /// Joint torques for the next step. With `walk` false all four feet stay
   /// in stance (standing, settling) and the gait clock does not run.
@@ -96,9 +98,15 @@ class TrotController {
   std::array<double, kLegs> phase_offset_{};
   JointVector torque_limit_, velocity_limit_, lower_, upper_;
   double weight_{0.0};  // N
+  double mass_{0.0};    // kg
+  double foot_reach_{0.0};  // m, the farthest nominal foothold from the base centre
+  double attitude_inertia_{0.0};  // kg·m², mass x foot_reach², scales the posture gains
 
   double clock_{0.0};                                   // s since Reset, gait time
   Eigen::Vector2d reference_{Eigen::Vector2d::Zero()};  // stance reference base position, world
+  // Roll and pitch held since Reset (heading frame to base frame): level on
+  // flat ground, the terrain's plane where the robot was placed on a slope.
+  Eigen::Matrix3d tilt_reference_{Eigen::Matrix3d::Identity()};
   std::array<bool, kLegs> stance_{};
   std::array<Eigen::Vector3d, kLegs> liftoff_{};    // world foot centre at lift-off
   std::array<Eigen::Vector3d, kLegs> touchdown_{};  // world foot centre at last touchdown
