@@ -11,7 +11,7 @@ simulation:
 
 controller:                # trot: see datagen/include/stride/datagen/trot_controller.h
   gait_period: 0.6         # s, [0.2, 2]; one full cycle (ANYmal trots at 0.6-0.8 s); 0.7 recovers from pushes less often, 0.5 needs faster joints than the drives have
-  duty_factor: 0.55        # [0.5, 0.8]; stance fraction; > 0.5 gives brief four-foot support
+  duty_factor: 0.5         # [0.5, 0.8]; stance fraction; 0.5 is a pure trot, the longest swing the 7.5 rad/s joints allow
   swing_height: 0.08       # m, [0.01, 0.3]; blind foot clearance; 0.12 recovers from pushes less often (longer swings), higher costs energy
   touchdown_depth: 0.02    # m, [0, 0.1]; swing aims this far below the estimated ground so a step down still lands
   raibert_gain: 0.1        # s, [0, 0.5]; foot placement gain on the velocity error (Raibert)

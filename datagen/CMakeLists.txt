@@ -3,6 +3,7 @@
 find_package(Bullet REQUIRED)
 find_package(OpenSSL REQUIRED)  # sha256 of dataset chunks
 find_package(urdfdom REQUIRED)  # the robot's URDF
+find_package(console_bridge REQUIRED)  # urdfdom's logger, silenced: stride reports errors itself
 
 add_library(stride_datagen
   src/robot_model.cc
@@ -23,5 +24,5 @@ target_include_directories(stride_datagen SYSTEM PRIVATE ${urdfdom_INCLUDE_DIRS}
 target_compile_definitions(stride_datagen PRIVATE ${BULLET_DEFINITIONS})
 target_link_libraries(stride_datagen
   PUBLIC stride::core stride::terrain Eigen3::Eigen
-  PRIVATE BulletDynamics BulletCollision LinearMath OpenSSL::Crypto ${urdfdom_LIBRARIES})
+  PRIVATE BulletDynamics BulletCollision LinearMath OpenSSL::Crypto ${urdfdom_LIBRARIES} console_bridge::console_bridge)
 

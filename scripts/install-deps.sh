@@ -16,6 +16,7 @@ packages=(
   libopencv-core-dev libopencv-imgproc-dev libopencv-imgcodecs-dev libopencv-photo-dev
   libbullet-dev            # physics rollouts (datagen)
   liburdfdom-dev           # the robot model from its URDF (datagen)
+  libconsole-bridge-dev    # urdfdom's logger (datagen silences it)
   libceres-dev             # path refinement (planner)
   libfcl-dev               # reference collision checks (planner)
   libssl-dev               # sha256 of dataset chunks

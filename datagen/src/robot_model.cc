@@ -1,5 +1,6 @@
 #include "stride/datagen/robot_model.h"
 
+#include <console_bridge/console.h>
 #include <urdf_parser/urdf_parser.h>
 
 #include <Eigen/Eigenvalues>
@@ -143,6 +144,9 @@ double RobotModel::TotalMass() const {
 
 RobotModel LoadRobotModel(const RobotDescription& robot) {
   const std::string& file = robot.urdf;
+  // urdfdom logs warnings (e.g. undefined visual materials) and errors to
+  // stderr; what matters for stride is reported as InputError below.
+  console_bridge::setLogLevel(console_bridge::CONSOLE_BRIDGE_LOG_NONE);
   const urdf::ModelInterfaceSharedPtr urdf = urdf::parseURDF(ReadFile(file));
   if (!urdf || !urdf->getRoot())
     STRIDE_THROW_INPUT(file << ": not a valid URDF (urdfdom could not parse it)");

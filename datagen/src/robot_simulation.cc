@@ -337,6 +337,13 @@ void RobotSimulation::Step(const JointVector& torque, const Eigen::Vector3d& bas
   body.addBaseForce(ToBt(base_force));
   const btScalar dt = btScalar(options_.time_step);
   bullet_->world.stepSimulation(dt, 1, dt);
+  // The velocity limit is hard: what an impact or the coupling of the legs
+  // adds beyond it within a step, the drive's speed loop takes out.
+  for (int i = 0; i < kJoints; ++i) {
+    const double qd = body.getJointVel(i);
+    if (std::abs(qd) > velocity_limit_[i])
+      body.setJointVel(i, btScalar(std::copysign(velocity_limit_[i], qd)));
+  }
   ++steps_;
   ReadState();
 }

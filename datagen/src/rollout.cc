@@ -252,12 +252,9 @@ double RolloutRunner::ExpectedDuration(const Pose2& start, const Pose2& goal) co
   return std::max(0.5, distance / (f * robot_.max_speed) + turn / (f * robot_.max_yaw_rate));
 }
 
-void RolloutRunner::SpawnPose(const Pose2& start, Eigen::Vector3d* position,
-                              Eigen::Quaterniond* orientation, JointVector* q) const {
-  // Plane z = a + b x + c y fitted (least squares) to the ground under the
-  // four nominal feet and the base centre, around the start.
-  const Eigen::Rotation2Dd turn(start.yaw);
-  const Eigen::Vector2d centre(start.x, start.y);
+Eigen::Vector3d RolloutRunner::TerrainPlane(const Eigen::Vector2d& centre, double yaw) const {
+  // Least squares over the ground under the four nominal feet and the base centre.
+  const Eigen::Rotation2Dd turn(yaw);
   Eigen::Matrix3d ata = Eigen::Matrix3d::Zero();
   Eigen::Vector3d atb = Eigen::Vector3d::Zero();
   const auto add = [&](const Eigen::Vector2d& xy) {
@@ -271,10 +268,25 @@ void RolloutRunner::SpawnPose(const Pose2& start, Eigen::Vector3d* position,
   for (const LegKinematics& k : legs_) add(centre + turn * k.nominal_foot());
   Eigen::Vector3d plane(map_.HeightAt(centre), 0.0, 0.0);
   if (std::abs(ata.determinant()) > 1e-12) plane = ata.ldlt().solve(atb);
-  // Tilt the base to the plane (at most to 35 deg), keeping the heading.
+  if (!plane.allFinite()) plane = Eigen::Vector3d::Zero();
+  return plane;
+}
+
+double RolloutRunner::Tilt(const RobotState& state) const {
+  const Eigen::Matrix3d r = state.orientation.toRotationMatrix();
+  const Eigen::Vector3d plane = TerrainPlane(state.position.head<2>(), std::atan2(r(1, 0), r(0, 0)));
+  const Eigen::Vector3d normal = Eigen::Vector3d(-plane[1], -plane[2], 1.0).normalized();
+  return std::acos(std::clamp(normal.dot(r.col(2)), -1.0, 1.0));
+}
+
+void RolloutRunner::SpawnPose(const Pose2& start, Eigen::Vector3d* position,
+                              Eigen::Quaterniond* orientation, JointVector* q) const {
+  const Eigen::Vector2d centre(start.x, start.y);
+  const Eigen::Vector3d plane = TerrainPlane(centre, start.yaw);
+  // Tilt the base to the plane (at most to 45 deg), keeping the heading.
   Eigen::Vector3d normal(-plane[1], -plane[2], 1.0);
   normal.normalize();
-  const double max_tilt = 35.0 * M_PI / 180.0;
+  const double max_tilt = 45.0 * M_PI / 180.0;
   const double tilt = std::acos(std::clamp(normal.z(), -1.0, 1.0));
   if (tilt > max_tilt) {
     const Eigen::Vector3d axis = Eigen::Vector3d::UnitZ().cross(normal).normalized();
@@ -348,14 +360,18 @@ TrialResult RolloutRunner::RunTrial(const Pose2& start, const Pose2& goal, Rando
   const double dt = simulation_.time_step();
   const std::int64_t steps_before = simulation_.steps();
   const double time_limit = TimeLimit(start, goal, static_cast<int>(pushes.size()));
-  const double cos_fall = std::cos(to.fall_angle);
+  // Fallen: tilted beyond fall_angle from the terrain's normal, or upside
+  // down whatever the terrain.
+  const double cos_fall_vertical = std::cos(std::min(M_PI / 2, to.fall_angle + 0.8));
   const auto up_z = [](const RobotState& s) {
     return (s.orientation * Eigen::Vector3d::UnitZ()).z();
   };
-  const auto fallen = [&](const RobotState& s) { return s.base_contact || up_z(s) < cos_fall; };
+  const auto fallen = [&](const RobotState& s) {
+    return s.base_contact || up_z(s) < cos_fall_vertical || Tilt(s) > to.fall_angle;
+  };
   const auto end_state = [&](const RobotState& s) {
     EndState e;
-    e.tilt = std::acos(std::clamp(up_z(s), -1.0, 1.0));
+    e.tilt = Tilt(s);
     e.speed = s.linear_velocity.head<2>().norm();
     for (bool c : s.foot_contact) e.feet_in_contact += c ? 1 : 0;
     return e;

@@ -343,7 +343,7 @@ JointVector TrotController::Compute(const RobotState& state, const BodyCommand& 
       const double z_end = ground_at(target_xy) + foot_radius_[leg] - options_.touchdown_depth;
       const double z_apex = std::max(liftoff_[leg].z(), z_end) + options_.swing_height;
       const auto path = [&](double u) {
-        const double s_h = SmoothStep((u - 0.15) / 0.6);
+        const double s_h = SmoothStep((u - 0.05) / 0.85);
         Eigen::Vector3d p;
         p.head<2>() = (1.0 - s_h) * liftoff_[leg].head<2>() + s_h * target_xy;
         p.z() = u < 0.5 ? liftoff_[leg].z() + (z_apex - liftoff_[leg].z()) * SmoothStep(u / 0.3)

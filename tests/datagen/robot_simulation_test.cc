@@ -153,10 +153,8 @@ TEST(RobotSimulation, DrivesKeepToEffortVelocityAndTheTorqueSpeedEnvelope) {
     fastest = std::max(fastest, std::abs(sim.state().qd[2]));
   }
   EXPECT_GT(fastest, 0.9 * limit);
-  // A free shank accelerates by several rad/s in one 2.5 ms step, so the
-  // speed overshoots the limit by up to about one step's worth before the brake holds it.
-  EXPECT_LT(fastest, limit + 3.0);
-  EXPECT_LT(std::abs(sim.state().qd[2]), limit + 0.5);
+  // The velocity limit is hard, whatever the commanded torque.
+  EXPECT_LE(fastest, limit + 1e-6);
 }
 
 TEST(RobotSimulation, InvalidOptionsAreInputErrors) {

@@ -44,8 +44,9 @@ TEST(Rollout, WalksToAGoalHalfAMetreAheadOnFlatGround) {
     EXPECT_LT(t.end.speed, NoPushes().trial.arrival_speed);
     EXPECT_GE(t.end.feet_in_contact, NoPushes().trial.arrival_feet);
     EXPECT_LT(t.settle_slide, 0.01);
-    // The drives keep near their 7.5 rad/s (impacts overshoot it briefly).
-    EXPECT_LT(t.max_joint_speed, 1.7 * 7.5);
+    // The drives' 7.5 rad/s is a hard limit.
+    EXPECT_LE(t.max_joint_speed, 7.5 + 1e-6);
+    EXPECT_GT(t.max_joint_speed, 1.0);
     EXPECT_GE(t.friction, 0.6 * DefaultRobot().foot_friction);
     EXPECT_LE(t.friction, 1.25 * DefaultRobot().foot_friction);
     EXPECT_EQ(t.pushes, 0);

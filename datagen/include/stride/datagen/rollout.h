@@ -75,7 +75,8 @@ struct RolloutOptions {
     double stuck_progress{0.05};
     /// m, weighs yaw error against distance in the progress measure. [0, 5]
     double turn_radius{0.3};
-    /// rad, base tilt beyond which the robot has fallen. (0, pi/2]
+    /// rad, base tilt (from the terrain plane's normal) beyond which the
+    /// robot has fallen. (0, pi/2]
     double fall_angle{0.8};
     /// A settled arrival (success): within the tolerances, tilt below
     /// `arrival_tilt` rad (0, pi/2], horizontal base speed below
@@ -191,6 +192,13 @@ class RolloutRunner {
   double TimeLimit(const Pose2& start, const Pose2& goal, int pushes = 0) const;
   /// The duration pushes are spread over, s.
   double ExpectedDuration(const Pose2& start, const Pose2& goal) const;
+  /// The ground plane z = c0 + c1 (x - cx) + c2 (y - cy) fitted to the map
+  /// under the base centre (cx, cy) and the four nominal feet at heading `yaw`.
+  Eigen::Vector3d TerrainPlane(const Eigen::Vector2d& centre, double yaw) const;
+  /// rad, the angle between the base's z axis and the normal of the terrain
+  /// plane under it: what the fall and settled-arrival rules judge, so that
+  /// standing square on a 37 deg slope is upright.
+  double Tilt(const RobotState& state) const;
   /// The standing pose at `start`: base frame on the plane fitted under the
   /// footprint, at standing height along its normal, feet on the surface.
   void SpawnPose(const Pose2& start, Eigen::Vector3d* position, Eigen::Quaterniond* orientation,

@@ -48,7 +48,7 @@ class TrotController {
     double gait_period{0.6};
     /// Fraction of a cycle each foot is on the ground. 0.5 is a pure trot;
     /// a little more gives a moment of four-foot support. Range [0.5, 0.8].
-    double duty_factor{0.55};
+    double duty_factor{0.5};
     /// m, apex of the swing foot above its straight path; clears small
     /// obstacles, larger costs time and energy. Range [0.01, 0.3].
     double swing_height{0.08};
