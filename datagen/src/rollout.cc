@@ -298,13 +298,14 @@ void RolloutRunner::SpawnPose(const Pose2& start, Eigen::Vector3d* position,
   Eigen::Matrix3d r;
   r << x_axis, y_axis, normal;
   *orientation = Eigen::Quaterniond(r);
-  *position = Eigen::Vector3d(centre.x(), centre.y(), plane[0]) + robot_.standing_height * normal;
-  // Feet straight below their nominal spots, on the surface.
+  // Standing height above the plane, feet straight below their nominal
+  // spots (vertically: the centre of mass over the middle of the support).
+  *position = Eigen::Vector3d(centre.x(), centre.y(), plane[0] + robot_.standing_height);
   for (int leg = 0; leg < RobotDescription::kLegs; ++leg) {
     const LegKinematics& k = legs_[leg];
     const Eigen::Vector3d nominal_world =
-        *position + r * Eigen::Vector3d(k.nominal_foot().x(), k.nominal_foot().y(),
-                                        -robot_.standing_height);
+        *position + r * Eigen::Vector3d(k.nominal_foot().x(), k.nominal_foot().y(), 0.0) -
+        Eigen::Vector3d(0.0, 0.0, robot_.standing_height);
     double h = map_.HeightAt(nominal_world.head<2>());
     if (std::isnan(h)) h = nominal_world.z();
     const Eigen::Vector3d foot(nominal_world.x(), nominal_world.y(),

@@ -28,7 +28,7 @@ constexpr double kReachSpeed = 0.5;
 // force its tangential force may reach (below the lowest friction).
 constexpr double kBaseKpXy = 40.0, kBaseKdXy = 12.0;
 constexpr double kBaseKpZ = 300.0, kBaseKdZ = 30.0;
-constexpr double kAttitudeKp = 40.0, kAttitudeKd = 4.0;
+constexpr double kAttitudeKp = 40.0, kAttitudeKd = 4.0, kYawKd = 12.0;
 constexpr double kFrictionMargin = 0.4;
 // Top sideways speed as a fraction of the top forward speed.
 constexpr double kLateralFraction = 0.6;
@@ -115,8 +115,7 @@ void TrotController::Reset(const RobotState& state) noexcept {
   late_.fill(0.0);
   reference_ = state.position.head<2>();
   const Eigen::Matrix3d r = state.orientation.toRotationMatrix();
-  const double yaw = std::atan2(r(1, 0), r(0, 0));
-  tilt_reference_ = Eigen::AngleAxisd(-yaw, Eigen::Vector3d::UnitZ()).toRotationMatrix() * r;
+  up_reference_ = r.col(2);
   for (int leg = 0; leg < kLegs; ++leg) {
     const Eigen::Vector3d foot =
         state.position + r * legs_[leg].Forward(state.q.segment<3>(3 * leg));
@@ -154,13 +153,17 @@ JointVector TrotController::Compute(const RobotState& state, const BodyCommand& 
   const double yaw = std::atan2(r(1, 0), r(0, 0));
   const Eigen::Matrix3d heading =
       Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ()).toRotationMatrix();
-  const Eigen::Matrix3d tilt = heading.transpose() * r;  // roll and pitch only
-  // Roll and pitch against the posture held since Reset.
-  const Eigen::Matrix3d tilt_error = tilt * tilt_reference_.transpose();
-  const double roll = std::atan2(tilt_error(2, 1), tilt_error(2, 2));
-  const double pitch = -std::asin(std::clamp(tilt_error(2, 0), -1.0, 1.0));
-  // The desired base orientation: the current heading, the held posture.
-  const Eigen::Matrix3d r_des = heading * tilt_reference_;
+  // The desired base orientation: its z axis the one held since Reset (a
+  // direction in the world, so turning on a slope keeps square to it), its
+  // x axis the current heading. rot_err: the rotation (world, small-angle)
+  // that takes the base's z axis there.
+  Eigen::Matrix3d r_des;
+  {
+    const Eigen::Vector3d& z = up_reference_;
+    const Eigen::Vector3d x = (heading.col(0) - heading.col(0).dot(z) * z).normalized();
+    r_des << x, z.cross(x), z;
+  }
+  const Eigen::Vector3d rot_err = r.col(2).cross(up_reference_);
 
   std::array<Eigen::Vector3d, kLegs> foot;
   for (int leg = 0; leg < kLegs; ++leg)
@@ -232,16 +235,15 @@ JointVector TrotController::Compute(const RobotState& state, const BodyCommand& 
     return plane[0] + plane[1] * xy.x() + plane[2] * xy.y();
   };
   // ground_feet: mean ground height under the last footholds; the base
-  // stands at standing height along its held z axis above their plane.
-  const double base_z_des = ground_feet + robot_.standing_height * tilt_reference_(2, 2);
+  // stands at standing height above it, legs vertical.
+  const double base_z_des = ground_feet + robot_.standing_height;
 
   // Desired base motion in the world frame.
   const Eigen::Vector3d v_cmd_world =
       heading * Eigen::Vector3d(command.forward, command.lateral, 0.0);
   const Eigen::Vector3d v_des(v_cmd_world.x(), v_cmd_world.y(),
                               options_.height_gain * (base_z_des - state.position.z()));
-  const Eigen::Vector3d w_des = heading * Eigen::Vector3d(-options_.attitude_gain * roll,
-                                                          -options_.attitude_gain * pitch, 0.0) +
+  const Eigen::Vector3d w_des = options_.attitude_gain * rot_err +
                                 Eigen::Vector3d(0.0, 0.0, command.yaw_rate);
   // The reference position runs at the commanded velocity and stays within
   // kMaxReferenceLag of the base, so a push does not wind it up.
@@ -267,9 +269,10 @@ JointVector TrotController::Compute(const RobotState& state, const BodyCommand& 
     wrench.head<3>() = mass_ * Eigen::Vector3d(kBaseKpXy * p_err.x() + kBaseKdXy * v_err.x(),
                                                kBaseKpXy * p_err.y() + kBaseKdXy * v_err.y(),
                                                kBaseKpZ * p_err.z() + kBaseKdZ * v_err.z() + g);
-    const Eigen::Vector3d rot_err = heading * Eigen::Vector3d(-roll, -pitch, 0.0);
     const Eigen::Vector3d w_err = Eigen::Vector3d(0.0, 0.0, command.yaw_rate) - state.angular_velocity;
     wrench.tail<3>() = attitude_inertia_ * (kAttitudeKp * rot_err + kAttitudeKd * w_err);
+    // Yaw: the commanded rate, tracked more firmly than the posture damps.
+    wrench[5] += attitude_inertia_ * (kYawKd - kAttitudeKd) * w_err.z();
     Eigen::Matrix<double, 6, Eigen::Dynamic> a(6, 3 * stance_count);
     int c = 0;
     for (int leg = 0; leg < kLegs; ++leg) {
@@ -330,8 +333,9 @@ JointVector TrotController::Compute(const RobotState& state, const BodyCommand& 
       Eigen::Vector2d offset = (turned - nominal) + 0.5 * stance_time * v_cmd +
                                options_.raibert_gain * (v_heading.head<2>() - v_cmd);
       if (offset.norm() > kMaxStepOffset) offset *= kMaxStepOffset / offset.norm();
-      // Under a tilted posture the nominal foothold moves with the base's z axis.
-      const Eigen::Vector3d nominal_3d(nominal.x(), nominal.y(), -robot_.standing_height);
+      // Feet go straight below the hips, also under a tilted posture: the
+      // centre of mass stays over the middle of the support on a slope.
+      const Eigen::Vector3d nominal_3d(nominal.x(), nominal.y(), 0.0);
       const Eigen::Vector2d posture_shift = ((r_des - heading) * nominal_3d).head<2>();
       const Eigen::Vector2d target_xy = state.position.head<2>() + posture_shift +
                                         (heading.topLeftCorner<2, 2>() * (nominal + offset));

@@ -104,9 +104,9 @@ class TrotController {
 
   double clock_{0.0};                                   // s since Reset, gait time
   Eigen::Vector2d reference_{Eigen::Vector2d::Zero()};  // stance reference base position, world
-  // Roll and pitch held since Reset (heading frame to base frame): level on
-  // flat ground, the terrain's plane where the robot was placed on a slope.
-  Eigen::Matrix3d tilt_reference_{Eigen::Matrix3d::Identity()};
+  // The base's z axis (world) held since Reset: up on flat ground, the
+  // terrain's normal where the robot was placed on a slope.
+  Eigen::Vector3d up_reference_{Eigen::Vector3d::UnitZ()};
   std::array<bool, kLegs> stance_{};
   std::array<Eigen::Vector3d, kLegs> liftoff_{};    // world foot centre at lift-off
   std::array<Eigen::Vector3d, kLegs> touchdown_{};  // world foot centre at last touchdown
