@@ -180,11 +180,19 @@ class Builder {
   }
 
   // Compiles one section; `values` maps graph names to value ids (inputs preset).
+  // `outputs` are the section's graph outputs: each counts as a reader of its
+  // value, so no activation or BatchNorm is fused into a value the caller reads.
   void Compile(const std::vector<arch::Node>& nodes, Section& s, std::map<std::string, int>& values,
-               std::map<int, Geometry>* geometry, const std::string& section) {
+               std::map<int, Geometry>* geometry, const std::string& section,
+               const std::vector<std::string>& outputs) {
+    // Readers per name (node inputs and graph outputs), and per value id the
+    // readers of every name that aliases it (dropout and fusion alias names).
     std::map<std::string, int> consumers;
     for (const arch::Node& n : nodes)
       for (const std::string& in : n.inputs) ++consumers[in];
+    for (const std::string& out : outputs) ++consumers[out];
+    std::map<int, int> readers;
+    for (const auto& [name, id] : values) readers[id] += consumers[name];
     std::set<std::string> names;
     for (const auto& [name, id] : values) names.insert(name);
     std::map<int, int> producer;  // value id -> step index
@@ -207,7 +215,7 @@ class Builder {
       auto fusable = [&](Kind kind) -> Step* {
         // The producer of in[0] if it is a step of `kind` read by this node alone.
         const auto p = producer.find(in[0]);
-        if (p == producer.end() || consumers[n.inputs[0]] != 1) return nullptr;
+        if (p == producer.end() || readers[in[0]] != 1) return nullptr;
         Step& st = s.steps[p->second];
         return st.kind == kind ? &st : nullptr;
       };
@@ -280,6 +288,7 @@ class Builder {
               p->bias[c] = p->bias[c] * scale[c] + shift[c];
             }
             values[n.name] = p->out;
+            readers[p->out] = consumers[n.name];
             continue;
           }
           step.kind = Kind::kAffine;
@@ -291,6 +300,7 @@ class Builder {
         }
         case Op::kDropout:
           values[n.name] = in[0];  // identity at inference
+          readers[in[0]] += consumers[n.name] - 1;
           continue;
         case Op::kRelu:
         case Op::kLeakyRelu:
@@ -300,6 +310,7 @@ class Builder {
                 n.op == Op::kRelu ? kernels::Epilogue::kRelu : kernels::Epilogue::kLeakyRelu;
             p->alpha = n.alpha;
             values[n.name] = p->out;
+            readers[p->out] = consumers[n.name];
             continue;
           }
           [[fallthrough]];
@@ -356,6 +367,7 @@ class Builder {
           if (name == "edges")
             STRIDE_THROW_INPUT(where << ": 'edges' may only be read by motion_features");
       values[n.name] = step.out;
+      readers[step.out] = consumers[n.name];
       producer[step.out] = static_cast<int>(s.steps.size());
       s.steps.push_back(std::move(step));
     }
@@ -1002,7 +1014,7 @@ CostModel CostModel::FromFile(const SafetensorsFile& file, const std::string& wh
   impl->map.num_values = 1;
   impl->map.channels = {1};
   std::map<int, Geometry> geometry{{0, Geometry{}}};
-  builder.Compile(a.map_nodes, impl->map, map_values, &geometry, "map_pass");
+  builder.Compile(a.map_nodes, impl->map, map_values, &geometry, "map_pass", {a.map_output});
   if (!map_values.count(a.map_output))
     STRIDE_THROW_INPUT(what << ": map_pass output '" << a.map_output << "' is not a node");
   impl->map_input = 0;
@@ -1019,7 +1031,8 @@ CostModel CostModel::FromFile(const SafetensorsFile& file, const std::string& wh
   std::map<std::string, int> head_values{{"feature", 0}, {"edges", 1}};
   impl->head.num_values = 2;
   impl->head.channels = {info.feature_channels, 6};
-  builder.Compile(a.head_nodes, impl->head, head_values, nullptr, "edge_head");
+  builder.Compile(a.head_nodes, impl->head, head_values, nullptr, "edge_head",
+                  {a.time_output, a.energy_output, a.risk_output});
   impl->head_feature = 0, impl->head_edges = 1;
   auto output = [&](const std::string& name, const char* role) {
     const auto it = head_values.find(name);

@@ -1,5 +1,5 @@
 stride_add_test(inference_test
-  SOURCES safetensors_test.cc cost_model_test.cc
+  SOURCES safetensors_test.cc cost_model_test.cc model_limits_test.cc
   LIBS stride::inference stride::terrain nlohmann_json::nlohmann_json)
 
 # The fuzz target of the safetensors reader and model loader (fuzz/), built
