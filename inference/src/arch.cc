@@ -1,8 +1,11 @@
 #include "arch.h"
 
+#include <cmath>
+#include <cstdint>
 #include <nlohmann/json.hpp>
 #include <set>
 
+#include "strict_json.h"
 #include "stride/core/error.h"
 
 namespace stride::inference::arch {
@@ -34,11 +37,15 @@ constexpr OpEntry kOps[] = {
 int GetInt(const json& node, const char* key, const std::string& where, int lo, int hi) {
   if (!node.contains(key) || !node[key].is_number_integer())
     STRIDE_THROW_INPUT(where << ": '" << key << "' must be an integer");
-  const auto v = node[key].get<long long>();
-  if (v < lo || v > hi)
+  const bool in_range =
+      node[key].is_number_unsigned()
+          ? node[key].get<std::uint64_t>() <= static_cast<std::uint64_t>(hi)
+          : node[key].get<std::int64_t>() >= lo && node[key].get<std::int64_t>() <= hi;
+  const std::string v = node[key].dump();
+  if (!in_range)
     STRIDE_THROW_INPUT(where << ": '" << key << "' must be in [" << lo << ", " << hi << "], got "
                              << v);
-  return static_cast<int>(v);
+  return static_cast<int>(node[key].get<std::int64_t>());
 }
 
 void GetPair(const json& node, const char* key, int out[2], const std::string& where, int lo,
@@ -49,20 +56,22 @@ void GetPair(const json& node, const char* key, int out[2], const std::string& w
     return;
   }
   const json& v = node[key];
-  if (v.is_number_integer()) {
-    out[0] = out[1] = static_cast<int>(v.get<long long>());
-  } else if (v.is_array() && v.size() == 2 && v[0].is_number_integer() &&
-             v[1].is_number_integer()) {
-    out[0] = static_cast<int>(v[0].get<long long>());
-    out[1] = static_cast<int>(v[1].get<long long>());
-  } else {
-    STRIDE_THROW_INPUT(where << ": '" << key << "' must be an integer or [rows, cols], got "
-                             << v.dump());
-  }
-  for (int i = 0; i < 2; ++i)
-    if (out[i] < lo || out[i] > hi)
+  const json* parts[2]{&v, &v};
+  if (v.is_array() && v.size() == 2) parts[0] = &v[0], parts[1] = &v[1];
+  for (int i = 0; i < 2; ++i) {
+    // Range-checked before narrowing: 2^32 + 3 must not become 3.
+    if (!parts[i]->is_number_integer())
+      STRIDE_THROW_INPUT(where << ": '" << key << "' must be an integer or [rows, cols], got "
+                               << v.dump());
+    const bool in_range =
+        parts[i]->is_number_unsigned()
+            ? parts[i]->get<std::uint64_t>() <= static_cast<std::uint64_t>(hi)
+            : parts[i]->get<std::int64_t>() >= lo && parts[i]->get<std::int64_t>() <= hi;
+    if (!in_range)
       STRIDE_THROW_INPUT(where << ": '" << key << "' must be in [" << lo << ", " << hi << "], got "
                                << v.dump());
+    out[i] = static_cast<int>(parts[i]->get<std::int64_t>());
+  }
 }
 
 void CheckKeys(const json& node, const std::set<std::string>& allowed, const std::string& where) {
@@ -139,8 +148,10 @@ Node ParseNode(const json& j, const std::string& section) {
       allowed.insert(key);
       n.alpha = n.op == Op::kLeakyRelu ? 0.01f : 1.0f;
       if (j.contains(key)) {
-        if (!j[key].is_number()) STRIDE_THROW_INPUT(where << ": '" << key << "' must be a number");
-        n.alpha = j[key].get<float>();
+        // Converted to float only when it fits (a larger double is UB to narrow).
+        if (!j[key].is_number() || !(std::abs(j[key].get<double>()) <= 1e6))
+          STRIDE_THROW_INPUT(where << ": '" << key << "' must be a number in [-1e6, 1e6]");
+        n.alpha = static_cast<float>(j[key].get<double>());
       }
       break;
     }
@@ -196,12 +207,9 @@ const char* OpName(Op op) {
 
 Arch ParseArch(const std::string& json_text, const std::string& what) {
   const std::string where = what + ": stride.arch";
-  json j;
-  try {
-    j = json::parse(json_text);
-  } catch (const json::exception& e) {
-    STRIDE_THROW_INPUT(where << " is not valid JSON (" << e.what() << ")");
-  }
+  // Duplicate keys are refused, as in the safetensors header: nlohmann would
+  // keep the last one silently, so two readers could see two graphs.
+  const json j = ParseStrictJson(json_text, where);
   if (!j.is_object()) STRIDE_THROW_INPUT(where << " must be a JSON object");
   CheckKeys(j, {"format", "name", "map_pass", "edge_head"}, where);
   if (!j.contains("format") || j["format"] != "stride.arch/1")

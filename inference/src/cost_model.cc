@@ -16,6 +16,7 @@
 
 #include "arch.h"
 #include "kernels.h"
+#include "strict_json.h"
 #include "stride/core/error.h"
 
 namespace stride::inference {
@@ -146,8 +147,15 @@ namespace {
 
 // ---- Building ---------------------------------------------------------------
 
+// Bound on a map-pass value's receptive field, feature stride and |offset|,
+// in cells: 2^16 cells is 2.6 km at 4 cm, far past any map the planner uses
+// (8 m = 200 cells), and keeps every product below in int64 and the results in
+// int. Checked after every layer, so a hostile stack (four pools of stride
+// 255: 255^4 > 2^31) is an error naming the layer, not an overflow.
+constexpr std::int64_t kMaxWindow = std::int64_t{1} << 16;
+
 struct Geometry {  // of a map-pass value: window of output index u = [offset + stride*u, +rf)
-  int stride{1}, rf{1}, offset{0};
+  std::int64_t stride{1}, rf{1}, offset{0};
 };
 
 class Builder {
@@ -258,8 +266,9 @@ class Builder {
             if (step.kh != step.kw || step.sh != step.sw || step.ph != step.pw ||
                 step.dh != step.dw)
               STRIDE_THROW_INPUT(where << ": map-pass layers must be square (same rows and cols)");
-            (*geometry)[step.out] = {g.stride * step.sh, g.rf + (span - 1) * g.stride,
-                                     g.offset - step.ph * g.stride};
+            (*geometry)[step.out] = CheckedGeometry(
+                {g.stride * step.sh, g.rf + (span - 1) * g.stride, g.offset - step.ph * g.stride},
+                where);
           }
           break;
         }
@@ -276,8 +285,16 @@ class Builder {
             if (!(v[c] >= 0.0f))
               STRIDE_THROW_INPUT(where << ": running_var[" << c << "] must be >= 0, got " << v[c]);
             const double k = g[c] / std::sqrt(static_cast<double>(v[c]) + n.eps);
+            const double sh = b[c] - m[c] * k;
+            // A tiny running_var + eps gives a huge scale: refused unless it
+            // and the shift are finite floats (narrowing a larger double is UB).
+            constexpr double kMaxFloat = std::numeric_limits<float>::max();
+            if (!(std::abs(k) <= kMaxFloat) || !(std::abs(sh) <= kMaxFloat))
+              STRIDE_THROW_INPUT(where << ": folded BatchNorm of channel " << c
+                                       << " is not finite (weight / sqrt(running_var + eps) = " << k
+                                       << ", shift " << sh << ")");
             scale[c] = static_cast<float>(k);
-            shift[c] = static_cast<float>(b[c] - m[c] * k);
+            shift[c] = static_cast<float>(sh);
           }
           if (Step* p = fusable(Kind::kConv);
               p != nullptr && p->epilogue == kernels::Epilogue::kNone) {
@@ -286,6 +303,12 @@ class Builder {
             for (int c = 0; c < p->cout; ++c) {
               for (std::int64_t i = 0; i < per; ++i) p->weights[c * per + i] *= scale[c];
               p->bias[c] = p->bias[c] * scale[c] + shift[c];
+              bool finite = std::isfinite(p->bias[c]);
+              for (std::int64_t i = 0; i < per; ++i)
+                finite = finite && std::isfinite(p->weights[c * per + i]);
+              if (!finite)
+                STRIDE_THROW_INPUT(where << ": folding it into '" << p->name
+                                         << "' gives non-finite weights or bias in channel " << c);
             }
             values[n.name] = p->out;
             readers[p->out] = consumers[n.name];
@@ -335,7 +358,8 @@ class Builder {
             STRIDE_THROW_INPUT(where << ": map-pass layers must be square (same rows and cols)");
           step.out = new_value(c_in);
           const Geometry g = (*geometry)[in[0]];
-          (*geometry)[step.out] = {g.stride * step.sh, g.rf + (step.kh - 1) * g.stride, g.offset};
+          (*geometry)[step.out] = CheckedGeometry(
+              {g.stride * step.sh, g.rf + (step.kh - 1) * g.stride, g.offset}, where);
           break;
         }
         case Op::kConcat: {
@@ -390,6 +414,15 @@ class Builder {
   }
 
  private:
+  static Geometry CheckedGeometry(const Geometry& g, const std::string& where) {
+    if (g.rf > kMaxWindow || g.stride > kMaxWindow || g.offset < -kMaxWindow ||
+        g.offset > kMaxWindow)
+      STRIDE_THROW_INPUT(where << ": receptive field " << g.rf << ", stride " << g.stride
+                               << " or offset " << g.offset << " exceeds " << kMaxWindow
+                               << " cells");
+    return g;
+  }
+
   void CheckZeroSum(const Step& step, const std::string& where) const {
     const int per = step.kh * step.kw;
     for (int k = 0; k < step.cout * step.cin; ++k) {
@@ -580,19 +613,194 @@ void Pack(Step& st, bool fft) {
   st.weights.shrink_to_fit();
 }
 
+// ---- Work and memory, before running ------------------------------------------
+//
+// A file chooses its graph and its self-check input, so both are priced before
+// anything runs: FLOPs as the direct kernels count them (the FFT path does
+// fewer) and the workspace bytes the run allocates (value buffers, which a
+// Workspace keeps, plus the largest scratch). Doubles: no overflow whatever
+// the shapes.
+
+struct Shape {
+  double c{0}, h{0}, w{0}, rs{0};
+};
+
+struct Cost {
+  double flops{0.0};
+  double bytes{0.0};
+  std::string too_small;  ///< the first step whose output would be empty, if any
+};
+
+double Buffer(double c, double npix) {
+  return 4.0 * (RoundUp(static_cast<std::int64_t>(c), kBlock) * (npix + kSlack + 16) + kSlack);
+}
+
+// Caps on what a weights file may ask for, priced by Estimate. ArtPlanner,
+// the heaviest default net, needs 15 GFLOP (direct count) and 0.05 GB of
+// workspace per map pass on the planner's 8 m x 8 m map (200 x 200 cells at
+// 4 cm), 123 GFLOP and 0.34 GB on a 512 x 512 map (20 m), 25 kFLOP per edge in
+// the head, and ~1 GFLOP for its own self-check. The caps sit far above that,
+// priced on the 512 x 512 reference map (larger than any map the planner
+// uses), so any sensible net loads while a hostile file cannot make a load or
+// a planning query take minutes or exhaust memory:
+//  - map pass on the reference map: kMaxMapPassFlops (~33x ArtPlanner's) and
+//    kMaxMapPassBytes (~24x);
+//  - edge head: kMaxHeadFlopsPerEdge (~40x);
+//  - the load-time self-check (a map and edges of the file's choosing):
+//    kMaxCheckFlops in all (~3 ArtPlanner map passes on the planner's map,
+//    ~40x its own check) and kMaxMapPassBytes, checked before it runs.
+constexpr int kReferenceCells = 512;
+constexpr double kMaxMapPassFlops = 4e12;
+constexpr double kMaxMapPassBytes = 8e9;
+constexpr double kMaxHeadFlopsPerEdge = 1e6;
+constexpr double kMaxCheckFlops = 5e10;
+
+// The cost of running section `s` with its input values shaped as `inputs`.
+Cost Estimate(const Section& s, std::vector<Shape> shapes) {
+  Cost cost;
+  shapes.resize(s.num_values);
+  double scratch = 0.0;
+  for (const Shape& in : shapes)
+    if (in.c > 0) cost.bytes += Buffer(in.c, (in.h - 1) * in.rs + in.w);
+  for (const Step& st : s.steps) {
+    const Shape in = shapes[st.in[0]];
+    Shape out;
+    double step_scratch = 0.0;
+    switch (st.kind) {
+      case Kind::kConv: {
+        const double hp = in.h + 2 * st.ph, wp = in.w + 2 * st.pw;
+        const double rs = st.ph > 0 || st.pw > 0 ? wp : in.rs;
+        if (st.ph > 0 || st.pw > 0) step_scratch += 4.0 * st.cin * (hp * wp + kSlack + 16);
+        const double oh = hp - (st.kh - 1.0) * st.dh, ow = wp - (st.kw - 1.0) * st.dw;
+        if (oh < 1 || ow < 1) {
+          cost.too_small = st.name;
+          return cost;
+        }
+        const double npix = (oh - 1) * rs + ow;
+        cost.flops += 2.0 * st.cin * RoundUp(st.cout, kBlock) * st.kh * st.kw * npix;
+        out = {static_cast<double>(st.cout), oh, ow, rs};
+        if (st.sh > 1 || st.sw > 1) {
+          step_scratch += Buffer(st.cout, npix);
+          out.h = std::floor((oh - 1) / st.sh) + 1, out.w = std::floor((ow - 1) / st.sw) + 1;
+          out.rs = out.w;
+        }
+        if (st.fft) {  // the stages' scratch (fa, fb, fc of RunFftConv)
+          const double t = kFftN - st.kh + 1;
+          const double tiles = std::ceil(oh / t) * std::ceil(ow / t);
+          const double stage =
+              std::max({kFftN * st.cin * tiles * kFftN,
+                        2.0 * kFftN * kFftBinsJ * std::max(st.cin, st.cout) * tiles,
+                        2.0 * kFftBinsJ * st.cout * tiles * t});
+          step_scratch += 4.0 * (2 * (stage + 64 * 2 * kFftN) +
+                                 kFftBins * (tiles + kBlock) * (2.0 * st.cout + 80));
+        }
+        break;
+      }
+      case Kind::kPool:
+        if (in.h < st.kh || in.w < st.kw) {
+          cost.too_small = st.name;
+          return cost;
+        }
+        out = {in.c, std::floor((in.h - st.kh) / st.sh) + 1, std::floor((in.w - st.kw) / st.sw) + 1,
+               0};
+        out.rs = out.w;
+        cost.flops += out.c * out.h * out.w * st.kh * st.kw;
+        break;
+      case Kind::kAffine:
+      case Kind::kActivation:
+        out = in;
+        cost.flops += (st.kind == Kind::kAffine ? 2.0 : 20.0) * in.c * ((in.h - 1) * in.rs + in.w);
+        break;
+      case Kind::kConcat:
+        out = {0, in.h, in.w, in.w};
+        for (int v : st.in) {
+          if (shapes[v].h != in.h || shapes[v].w != in.w) {
+            cost.too_small = st.name;
+            return cost;
+          }
+          out.c += shapes[v].c;
+        }
+        cost.flops += out.c * out.h * out.w;
+        break;
+      case Kind::kMotion:
+        out = {10, 1, in.w, in.w};
+        cost.flops += 40.0 * in.w;
+        break;
+    }
+    shapes[st.out] = out;
+    cost.bytes += Buffer(out.c, (out.h - 1) * out.rs + out.w);
+    scratch = std::max(scratch, step_scratch);
+  }
+  cost.bytes += scratch;
+  return cost;
+}
+
+Cost MapPassCost(const CostModel::Impl& m, double rows, double cols) {
+  return Estimate(m.map, {{1, rows, cols, cols}});
+}
+
+Cost HeadCost(const CostModel::Impl& m, double edges) {
+  return Estimate(m.head, {{static_cast<double>(m.info.feature_channels), 1, edges, edges},
+                           {0, 1, edges, edges}});
+}
+
+void CheckWorkCaps(const CostModel::Impl& m, const std::string& what) {
+  const double side = std::max(kReferenceCells, m.rf);
+  const Cost map = MapPassCost(m, side, side);
+  if (!map.too_small.empty())
+    STRIDE_THROW_INPUT(what << ": map_pass node '" << map.too_small << "' has an empty output on a "
+                            << side << " x " << side << " map");
+  if (map.flops > kMaxMapPassFlops || map.bytes > kMaxMapPassBytes)
+    STRIDE_THROW_INPUT(what << ": stride.arch asks for " << map.flops / 1e9 << " GFLOP and "
+                            << map.bytes / 1e9 << " GB per map pass on a " << side << " x " << side
+                            << " map; the caps are " << kMaxMapPassFlops / 1e9 << " GFLOP and "
+                            << kMaxMapPassBytes / 1e9 << " GB");
+  const Cost head = HeadCost(m, 1024);
+  if (head.flops / 1024 > kMaxHeadFlopsPerEdge)
+    STRIDE_THROW_INPUT(what << ": stride.arch's edge_head asks for " << head.flops / 1024 / 1e6
+                            << " MFLOP per edge; the cap is " << kMaxHeadFlopsPerEdge / 1e6);
+}
+
+void CheckCheckCaps(const CostModel::Impl& m, double rows, double cols, double edges,
+                    const std::string& what) {
+  if (rows < m.rf || cols < m.rf)
+    STRIDE_THROW_INPUT(what << ": reference tensor 'stride.check.map' (" << rows << " x " << cols
+                            << ") is smaller than the receptive field (" << m.rf << ")");
+  const Cost map = MapPassCost(m, rows, cols);
+  if (!map.too_small.empty())
+    STRIDE_THROW_INPUT(what << ": reference tensor 'stride.check.map' is too small: node '"
+                            << map.too_small << "' has an empty output");
+  const Cost head = HeadCost(m, std::min(edges, 1024.0));
+  const double flops = map.flops + head.flops * std::ceil(edges / 1024);
+  if (flops > kMaxCheckFlops || map.bytes > kMaxMapPassBytes)
+    STRIDE_THROW_INPUT(what << ": the reference check ('stride.check.map' " << rows << " x " << cols
+                            << ", 'stride.check.edges' " << edges << ") asks for " << flops / 1e9
+                            << " GFLOP and " << map.bytes / 1e9 << " GB; the caps are "
+                            << kMaxCheckFlops / 1e9 << " GFLOP and " << kMaxMapPassBytes / 1e9
+                            << " GB");
+}
+
 nlohmann::json ParseMetaJson(const SafetensorsFile& file, const std::string& key,
                              const std::string& what) {
   const auto it = file.metadata.find(key);
   if (it == file.metadata.end()) STRIDE_THROW_INPUT(what << ": __metadata__ lacks '" << key << "'");
-  try {
-    nlohmann::json j = nlohmann::json::parse(it->second);
-    if (!j.is_object())
-      STRIDE_THROW_INPUT(what << ": __metadata__ '" << key << "' must be a JSON object");
-    return j;
-  } catch (const nlohmann::json::exception& e) {
-    STRIDE_THROW_INPUT(what << ": __metadata__ '" << key << "' is not valid JSON (" << e.what()
-                            << ")");
-  }
+  nlohmann::json j = ParseStrictJson(it->second, what + ": __metadata__ '" + key + "'");
+  if (!j.is_object())
+    STRIDE_THROW_INPUT(what << ": __metadata__ '" << key << "' must be a JSON object");
+  return j;
+}
+
+// An integer in [lo, hi]; a fraction (50.7) or a float (50.0) is an error, not 50.
+int GetBoundedInt(const nlohmann::json& j, const char* key, const std::string& where,
+                  std::int64_t lo, std::int64_t hi) {
+  const bool ok = j.contains(key) && j[key].is_number_integer() &&
+                  (j[key].is_number_unsigned()
+                       ? j[key].get<std::uint64_t>() <= static_cast<std::uint64_t>(hi)
+                       : j[key].get<std::int64_t>() >= lo && j[key].get<std::int64_t>() <= hi);
+  if (!ok)
+    STRIDE_THROW_INPUT(where << ": '" << key << "' must be an integer in [" << lo << ", " << hi
+                             << "], got " << (j.contains(key) ? j[key].dump() : "nothing"));
+  return static_cast<int>(j[key].get<std::int64_t>());
 }
 
 double GetPositive(const nlohmann::json& j, const char* key, const std::string& where) {
@@ -996,8 +1204,12 @@ CostModel CostModel::FromFile(const SafetensorsFile& file, const std::string& wh
   const nlohmann::json input = ParseMetaJson(file, "stride.input", what);
   const std::string iw = what + ": stride.input";
   info.resolution = GetPositive(input, "resolution", iw);
-  info.patch_size = static_cast<int>(GetPositive(input, "patch_size", iw));
-  info.feature_stride = static_cast<int>(GetPositive(input, "feature_stride", iw));
+  info.patch_size = GetBoundedInt(input, "patch_size", iw, 1, kMaxWindow);
+  info.feature_stride = GetBoundedInt(input, "feature_stride", iw, 1, kMaxWindow);
+  // Optional (older files lack it); when present it must match the graph.
+  const bool has_offset = input.contains("feature_offset");
+  const int feature_offset =
+      has_offset ? GetBoundedInt(input, "feature_offset", iw, -kMaxWindow, kMaxWindow) : 0;
   if (!input.contains("heights") || !input["heights"].is_string() ||
       (input["heights"] != "raw" && input["heights"] != "relative"))
     STRIDE_THROW_INPUT(iw << ": 'heights' must be \"raw\" or \"relative\"");
@@ -1020,11 +1232,16 @@ CostModel CostModel::FromFile(const SafetensorsFile& file, const std::string& wh
   impl->map_input = 0;
   impl->map_output = map_values[a.map_output];
   const Geometry g = geometry[impl->map_output];
-  impl->rf = g.rf, impl->stride = g.stride, impl->offset = g.offset;
+  impl->rf = static_cast<int>(g.rf), impl->stride = static_cast<int>(g.stride),
+  impl->offset = static_cast<int>(g.offset);
   if (g.rf != info.patch_size || g.stride != info.feature_stride)
     STRIDE_THROW_INPUT(what << ": stride.input declares patch_size " << info.patch_size
                             << " and feature_stride " << info.feature_stride
                             << ", the map_pass graph has " << g.rf << " and " << g.stride);
+  if (has_offset && g.offset != feature_offset)
+    STRIDE_THROW_INPUT(iw << ": 'feature_offset' is " << feature_offset
+                          << ", the map_pass graph's first feature window starts at cell "
+                          << g.offset);
   info.feature_channels = impl->map.channels[impl->map_output];
 
   // Edge head: inputs "feature" (value 0) and "edges" (value 1).
@@ -1054,6 +1271,7 @@ CostModel CostModel::FromFile(const SafetensorsFile& file, const std::string& wh
       info.parameters += tensor.Count();
   for (Step& st : impl->map.steps) Pack(st, options.fft_convolution);
   for (Step& st : impl->head.steps) Pack(st, false);
+  CheckWorkCaps(*impl, what);
 
   CostModel model(impl, options);
   if (options.verify_reference) {
@@ -1072,6 +1290,7 @@ CostModel CostModel::FromFile(const SafetensorsFile& file, const std::string& wh
         expected.shape != std::vector<std::int64_t>{edges.shape[0], 3})
       STRIDE_THROW_INPUT(
           what << ": reference tensors must be map [H, W], edges [B, 6], output [B, 3]");
+    CheckCheckCaps(*impl, map.shape[0], map.shape[1], edges.shape[0], what);
     MapView view{map.values.data(),
                  static_cast<int>(map.shape[0]),
                  static_cast<int>(map.shape[1]),
@@ -1122,6 +1341,10 @@ void CostModel::ComputeFeatures(const MapView& map, FeatureMap* features,
       STRIDE_THROW_INPUT("map pass: cell ("
                          << i / map.cols << ", " << i % map.cols
                          << ") is not finite (NaN = unknown): inpaint the map first");
+  if (const Cost c = MapPassCost(m, map.rows, map.cols); !c.too_small.empty())
+    STRIDE_THROW_INPUT("map pass: the map (" << map.rows << " x " << map.cols
+                                             << " cells) is too small for this network: layer '"
+                                             << c.too_small << "' would have an empty output");
   Workspace local;
   Workspace::Impl& ws = workspace != nullptr ? workspace->impl() : local.impl();
   ws.images.assign(m.map.num_values, Image{});

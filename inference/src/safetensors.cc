@@ -10,6 +10,7 @@
 #include <set>
 #include <vector>
 
+#include "strict_json.h"
 #include "stride/core/error.h"
 
 namespace stride::inference {
@@ -95,9 +96,15 @@ void Convert(const std::string& dtype, const std::uint8_t* src, std::int64_t cou
   }
 }
 
-// Parses JSON rejecting duplicate keys in any object (nlohmann keeps the last
-// one silently otherwise).
-json ParseStrictJson(const char* begin, const char* end, const std::string& what) {
+struct Span {
+  std::uint64_t begin;
+  std::uint64_t end;
+  std::string name;
+};
+
+}  // namespace
+
+json ParseStrictJson(const char* begin, const char* end, const std::string& where) {
   std::vector<std::set<std::string>> open_objects;
   std::string duplicate;
   const json::parser_callback_t callback = [&](int /*depth*/, json::parse_event_t event,
@@ -112,24 +119,15 @@ json ParseStrictJson(const char* begin, const char* end, const std::string& what
     }
     return true;
   };
-  json header;
+  json parsed;
   try {
-    header = json::parse(begin, end, callback);
+    parsed = json::parse(begin, end, callback);
   } catch (const json::exception& e) {
-    STRIDE_THROW_INPUT(what << ": header is not valid JSON (" << e.what() << ")");
+    STRIDE_THROW_INPUT(where << " is not valid JSON (" << e.what() << ")");
   }
-  if (!duplicate.empty())
-    STRIDE_THROW_INPUT(what << ": duplicate key '" << duplicate << "' in header");
-  return header;
+  if (!duplicate.empty()) STRIDE_THROW_INPUT(where << ": duplicate key '" << duplicate << "'");
+  return parsed;
 }
-
-struct Span {
-  std::uint64_t begin;
-  std::uint64_t end;
-  std::string name;
-};
-
-}  // namespace
 
 std::int64_t StoredTensor::Count() const {
   std::int64_t n = 1;
@@ -153,7 +151,7 @@ SafetensorsFile ParseSafetensors(const std::uint8_t* data, std::size_t size,
   const char* text = reinterpret_cast<const char*>(data + 8);
   if (text[0] != '{')
     STRIDE_THROW_INPUT(what << ": header must be a JSON object starting with '{'");
-  const json header = ParseStrictJson(text, text + header_size, what);
+  const json header = ParseStrictJson(text, text + header_size, what + ": header");
   if (!header.is_object()) STRIDE_THROW_INPUT(what << ": header must be a JSON object");
 
   const std::uint8_t* payload = data + 8 + header_size;

@@ -1,5 +1,7 @@
 // CostModel on small weights files built here (no Python): fusion must not
-// change a value the graph outputs.
+// change a value the graph outputs, and hostile files (overflowing geometry,
+// fractional integers, unbounded work, non-finite folded BatchNorm, duplicate
+// keys, a wrong feature_offset) are InputErrors naming the tensor or key.
 
 #include <gtest/gtest.h>
 
@@ -55,11 +57,11 @@ SafetensorsFile Build(const json& arch, int patch, int stride, unsigned seed = 1
       }
     }
   f.metadata["stride.arch"] = arch.dump();
-  f.metadata["stride.input"] = json{{"resolution", 0.1},
-                                    {"patch_size", patch},
-                                    {"feature_stride", stride},
-                                    {"heights", "raw"}}
-                                   .dump();
+  f.metadata["stride.input"] = json{
+      {"resolution", 0.1},
+      {"patch_size", patch},
+      {"feature_stride", stride},
+      {"heights", "raw"}}.dump();
   f.metadata["stride.normalization"] = R"({"time_max":1,"energy_max":1})";
   f.metadata["stride.provenance"] = R"({"source":"model_limits_test"})";
   return f;
@@ -152,6 +154,177 @@ TEST(ModelFusionTest, AGraphOutputKeepsItsValueWhenAnActivationOrBatchNormReadsI
     }
     EXPECT_GT(negative_times, 0);  // the case fusion got wrong
   }
+}
+
+// ---- Hostile files --------------------------------------------------------------
+
+// A small valid net: conv 3x3, pool 2, conv 2x2; head over the feature.
+json SmallArch() {
+  return json::parse(R"({"format":"stride.arch/1","name":"small",
+   "map_pass":{"input":"heights","output":"c2","nodes":[
+    {"name":"c1","op":"conv2d","input":"heights","in_channels":1,"out_channels":4,"kernel":3,"bias":true},
+    {"name":"bn","op":"batchnorm","input":"c1","channels":4},
+    {"name":"r","op":"relu","input":"bn"},
+    {"name":"p","op":"maxpool2d","input":"r","kernel":2},
+    {"name":"c2","op":"conv2d","input":"p","in_channels":4,"out_channels":3,"kernel":2}]},
+   "edge_head":{"outputs":{"time":"o","energy":"o","risk":"s"},"nodes":[
+    {"name":"o","op":"linear","input":"feature","in_features":3,"out_features":1,"bias":true},
+    {"name":"s","op":"sigmoid","input":"o"}]}})");
+}
+
+// Loads `f` and expects an InputError whose message contains every one of `parts`.
+void ExpectError(const SafetensorsFile& f, const std::vector<std::string>& parts,
+                 const CostModel::Options& options = NoCheck()) {
+  try {
+    CostModel::FromFile(f, "hostile.safetensors", options);
+    FAIL() << "loaded; expected an error containing '" << parts[0] << "'";
+  } catch (const InputError& e) {
+    for (const std::string& part : parts)
+      EXPECT_NE(std::string(e.what()).find(part), std::string::npos) << e.what();
+  }
+}
+
+SafetensorsFile EditArch(SafetensorsFile f, const std::function<void(json&)>& edit) {
+  json a = json::parse(f.metadata["stride.arch"]);
+  edit(a);
+  f.metadata["stride.arch"] = a.dump();
+  return f;
+}
+
+SafetensorsFile WithInput(SafetensorsFile f, const std::string& key, const json& value) {
+  json in = json::parse(f.metadata["stride.input"]);
+  in[key] = value;
+  f.metadata["stride.input"] = in.dump();
+  return f;
+}
+
+TEST(ModelLimitsTest, TheSmallNetLoads) {
+  EXPECT_NO_THROW(CostModel::FromFile(Build(SmallArch(), 6, 2), "small", NoCheck()));
+  EXPECT_NO_THROW(CostModel::FromFile(WithInput(Build(SmallArch(), 6, 2), "feature_offset", 0), "s",
+                                      NoCheck()));
+}
+
+TEST(ModelLimitsTest, GeometryThatOverflowsIntIsAnErrorNamingTheLayer) {
+  // Four pools of stride 255: the stride reaches 255^4 > 2^31.
+  json a = SmallArch();
+  json& nodes = a["map_pass"]["nodes"];
+  nodes = json::array({nodes[0]});
+  std::string last = "c1";
+  for (int i = 0; i < 4; ++i) {
+    const std::string name = std::string(1, 'p') + static_cast<char>('0' + i);
+    nodes.push_back({{"name", name}, {"op", "maxpool2d"}, {"input", last}, {"kernel", 255}});
+    last = name;
+  }
+  a["map_pass"]["output"] = last;
+  a["edge_head"]["nodes"][0]["in_features"] = 4;
+  ExpectError(Build(a, 1, 1), {"map_pass node 'p2'", "exceeds 65536 cells"});
+}
+
+TEST(ModelLimitsTest, IntegersMustBeIntegers) {
+  const SafetensorsFile f = Build(SmallArch(), 6, 2);
+  ExpectError(WithInput(f, "patch_size", 6.7), {"'patch_size' must be an integer", "6.7"});
+  ExpectError(WithInput(f, "patch_size", 6.0), {"'patch_size' must be an integer"});
+  ExpectError(WithInput(f, "patch_size", 3e9), {"'patch_size' must be an integer"});
+  ExpectError(WithInput(f, "patch_size", 4294967302LL), {"'patch_size' must be an integer"});
+  ExpectError(WithInput(f, "feature_stride", 2.5), {"'feature_stride' must be an integer"});
+  ExpectError(WithInput(f, "feature_offset", 0.5), {"'feature_offset' must be an integer"});
+  // Attributes of stride.arch: 2^32 + 3 must not wrap to 3.
+  ExpectError(EditArch(f, [](json& a) { a["map_pass"]["nodes"][0]["kernel"] = 4294967299LL; }),
+              {"node 'c1'", "'kernel' must be in [1, 255]"});
+  ExpectError(EditArch(f, [](json& a) { a["map_pass"]["nodes"][0]["kernel"] = 2.5; }),
+              {"node 'c1'", "'kernel' must be an integer"});
+  ExpectError(
+      EditArch(f, [](json& a) { a["map_pass"]["nodes"][0]["out_channels"] = 4294967300LL; }),
+      {"node 'c1'", "'out_channels' must be in"});
+  ExpectError(EditArch(f,
+                       [](json& a) {
+                         a["map_pass"]["nodes"][2]["op"] = "leaky_relu";
+                         a["map_pass"]["nodes"][2]["negative_slope"] = 1e300;
+                       }),
+              {"node 'r'", "'negative_slope'"});
+}
+
+TEST(ModelLimitsTest, FeatureOffsetMustMatchTheGraph) {
+  ExpectError(WithInput(Build(SmallArch(), 6, 2), "feature_offset", 1),
+              {"stride.input", "'feature_offset' is 1", "starts at cell 0"});
+  json a = SmallArch();
+  a["map_pass"]["nodes"][0]["padding"] = 1;  // the first window starts at cell -1
+  EXPECT_NO_THROW(
+      CostModel::FromFile(WithInput(Build(a, 6, 2), "feature_offset", -1), "padded", NoCheck()));
+  ExpectError(WithInput(Build(a, 6, 2), "feature_offset", 0), {"'feature_offset' is 0"});
+}
+
+TEST(ModelLimitsTest, DuplicateKeysAreRefusedInEveryJsonMetadata) {
+  SafetensorsFile f = Build(SmallArch(), 6, 2);
+  std::string arch = f.metadata["stride.arch"];
+  arch.insert(1, R"("name":"other",)");
+  f.metadata["stride.arch"] = arch;
+  ExpectError(f, {"stride.arch", "duplicate key 'name'"});
+  f = Build(SmallArch(), 6, 2);
+  f.metadata["stride.input"] = R"({"resolution":0.1,"patch_size":6,"feature_stride":2,)"
+                               R"("heights":"raw","patch_size":7})";
+  ExpectError(f, {"stride.input", "duplicate key 'patch_size'"});
+  f = Build(SmallArch(), 6, 2);
+  std::string nested = f.metadata["stride.arch"];
+  const std::string bias = R"("bias":true)";
+  nested.replace(nested.find(bias), bias.size(), R"("bias":true,"bias":false)");
+  f.metadata["stride.arch"] = nested;
+  ExpectError(f, {"stride.arch", "duplicate key 'bias'"});
+}
+
+TEST(ModelLimitsTest, FoldedBatchNormMustBeFinite) {
+  SafetensorsFile f = Build(SmallArch(), 6, 2);
+  f.tensors["bn.running_var"].values[1] = 0.0f;
+  ExpectError(EditArch(f, [](json& a) { a["map_pass"]["nodes"][1]["eps"] = 1e-300; }),
+              {"node 'bn'", "folded BatchNorm of channel 1 is not finite"});
+  // A finite scale whose product with the convolution's weights overflows.
+  f.tensors["c1.weight"].values[9] = 1e30f;  // channel 1
+  ExpectError(EditArch(f, [](json& a) { a["map_pass"]["nodes"][1]["eps"] = 1e-20; }),
+              {"node 'bn'", "folding it into 'c1'", "channel 1"});
+}
+
+TEST(ModelLimitsTest, TheMapPassWorkAndMemoryAreCapped) {
+  // 1024 -> 1024 channels of 3 x 3: ~4.9 TFLOP on the 512 x 512 reference map.
+  json a = json::parse(R"({"format":"stride.arch/1","name":"heavy",
+   "map_pass":{"input":"heights","output":"c2","nodes":[
+    {"name":"c1","op":"conv2d","input":"heights","in_channels":1,"out_channels":1024,"kernel":3},
+    {"name":"c2","op":"conv2d","input":"c1","in_channels":1024,"out_channels":1024,"kernel":3}]},
+   "edge_head":{"outputs":{"time":"o","energy":"o","risk":"o"},"nodes":[
+    {"name":"o","op":"linear","input":"feature","in_features":1024,"out_features":1}]}})");
+  ExpectError(Build(a, 5, 1), {"GFLOP", "per map pass on a 512 x 512 map", "4000 GFLOP"});
+  // 12000 channels of 1 x 1: ~12.6 GB of activations on that map, few FLOPs.
+  a["map_pass"]["nodes"] = json::parse(
+      R"([{"name":"c1","op":"conv2d","input":"heights","in_channels":1,"out_channels":12000,"kernel":1}])");
+  a["map_pass"]["output"] = "c1";
+  a["edge_head"]["nodes"][0]["in_features"] = 12000;
+  ExpectError(Build(a, 1, 1), {"GB per map pass", "8 GB"});
+}
+
+TEST(ModelLimitsTest, TheSelfCheckIsPricedBeforeItRuns) {
+  // 256 -> 256 channels of 3 x 3 (~1.2 MFLOP per cell) on a 220 x 220 check
+  // map: ~5.7e10 FLOP, over the 5e10 cap; fine as a network.
+  json a = json::parse(R"({"format":"stride.arch/1","name":"check",
+   "map_pass":{"input":"heights","output":"c2","nodes":[
+    {"name":"c1","op":"conv2d","input":"heights","in_channels":1,"out_channels":256,"kernel":3},
+    {"name":"c2","op":"conv2d","input":"c1","in_channels":256,"out_channels":1,"kernel":3}]},
+   "edge_head":{"outputs":{"time":"o","energy":"o","risk":"o"},"nodes":[
+    {"name":"o","op":"linear","input":"feature","in_features":1,"out_features":1}]}})");
+  a["map_pass"]["nodes"][1]["in_channels"] = 256;
+  a["map_pass"]["nodes"][1]["out_channels"] = 256;
+  a["edge_head"]["nodes"][0]["in_features"] = 256;
+  SafetensorsFile f = Build(a, 5, 1);
+  EXPECT_NO_THROW(CostModel::FromFile(f, "check", NoCheck()));
+  auto with_check = [&](int rows, int cols, int edges) {
+    SafetensorsFile g = f;
+    g.tensors["stride.check.map"] = {"F32", {rows, cols}, std::vector<float>(rows * cols, 0.0f)};
+    g.tensors["stride.check.edges"] = {"F32", {edges, 6}, std::vector<float>(edges * 6, 0.0f)};
+    g.tensors["stride.check.output"] = {"F32", {edges, 3}, std::vector<float>(edges * 3, 0.0f)};
+    return g;
+  };
+  ExpectError(with_check(220, 220, 4), {"reference check", "'stride.check.map' 220 x 220", "GFLOP"},
+              {});
+  EXPECT_NO_THROW(CostModel::FromFile(with_check(60, 60, 4), "check", {}));  // zeros in, zeros out
+  ExpectError(with_check(4, 40, 4), {"'stride.check.map' (4 x 40) is smaller"}, {});
 }
 
 }  // namespace
