@@ -146,8 +146,9 @@ RobotSimulation::RobotSimulation(const terrain::HeightMap& map, const RobotDescr
       const float h = map.elevation()(i, j);
       b.heights[static_cast<std::size_t>(j) * rows + i] = std::isnan(h) ? lo : h;
     }
-  // A range wider than the data keeps the shape's box non-degenerate on flat maps.
-  const double min_h = lo - 1.0, max_h = hi + 1.0;
+  // A range just wider than the data: the box stays non-degenerate on flat maps,
+  // and robot shapes above the highest cell do not reach the narrow phase.
+  const double min_h = lo - 0.05, max_h = hi + 0.05;
   b.min_h = min_h;
   b.max_h = max_h;
   b.terrain_shape = std::make_unique<btHeightfieldTerrainShape>(
