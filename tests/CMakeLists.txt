@@ -3,10 +3,12 @@ include(GoogleTest)
 
 # stride_add_test(NAME SOURCES a.cc b.cc LIBS stride::x ...)
 # One GoogleTest executable; every TEST in it becomes its own CTest test.
+set(STRIDE_TESTS_DIR ${CMAKE_CURRENT_SOURCE_DIR})  # test_util.h
 function(stride_add_test name)
   cmake_parse_arguments(ARG "" "" "SOURCES;LIBS" ${ARGN})
   add_executable(${name} ${ARG_SOURCES})
   target_link_libraries(${name} PRIVATE ${ARG_LIBS} GTest::gtest GTest::gtest_main)
+  target_include_directories(${name} PRIVATE ${STRIDE_TESTS_DIR})
   target_compile_definitions(${name} PRIVATE
     STRIDE_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
     STRIDE_BINARY_DIR="${PROJECT_BINARY_DIR}"

@@ -9,6 +9,7 @@
 #include <memory>
 #include <mutex>
 #include <numbers>
+#include <optional>
 #include <string>
 #include <thread>
 #include <vector>
@@ -180,6 +181,7 @@ struct Worker {
   std::int64_t terrain_id{-1};
   TerrainDraw draw;
   std::unique_ptr<terrain::HeightMap> map;
+  std::optional<RobotModel> model;  // the robot's URDF, read once per thread
   std::unique_ptr<RolloutRunner> runner;
 };
 
@@ -206,7 +208,8 @@ LabelledSample LabelSample(const DatagenOptions& o, Worker& w, std::uint64_t ind
     // A fresh world for every sample and every redraw: a Bullet world carries
     // solver and contact state from one trial to the next, so a reused one
     // would make a sample's labels depend on what its thread ran before.
-    w.runner = std::make_unique<RolloutRunner>(*w.map, o.robot, o.rollout);
+    if (!w.model) w.model = LoadRobotModel(o.robot);
+    w.runner = std::make_unique<RolloutRunner>(*w.map, o.robot, *w.model, o.rollout);
     d = DrawPoses(o, *w.map, *w.runner, index, redraw);
     r = w.runner->Run(d.start, d.goal, o.trials, RandomStream(o.seed, {kTrialTag, index}));
     s.steps += r.steps;

@@ -45,8 +45,8 @@ LegKinematics::LegKinematics(const RobotDescription& robot, const RobotModel& mo
   double bend = stand_[2] - straight;
   bend = std::atan2(std::sin(bend), std::cos(bend));
   if (std::abs(bend) < kKneeMargin)
-    STRIDE_THROW_INPUT(robot.source << ": legs[" << leg << "].stand_joints: the knee ("
-                                    << stand_[2] << " rad) is straight; bend it");
+    STRIDE_THROW_INPUT(robot.source << ": legs[" << leg << "].stand_joints: the knee (" << stand_[2]
+                                    << " rad) is straight; bend it");
   if (bend > 0) {
     knee_lo_ = straight + kKneeMargin;
     knee_hi_ = straight + M_PI - kKneeMargin;
@@ -55,7 +55,8 @@ LegKinematics::LegKinematics(const RobotDescription& robot, const RobotModel& mo
     knee_hi_ = straight - kKneeMargin;
   }
   // Unwrap into the side that holds the standing posture.
-  const double shift = 2 * M_PI * std::round((stand_[2] - 0.5 * (knee_lo_ + knee_hi_)) / (2 * M_PI));
+  const double shift =
+      2 * M_PI * std::round((stand_[2] - 0.5 * (knee_lo_ + knee_hi_)) / (2 * M_PI));
   knee_lo_ += shift;
   knee_hi_ += shift;
   knee_lo_ = std::max(knee_lo_, lower_[2]);
@@ -79,14 +80,19 @@ Eigen::Vector3d LegKinematics::Forward(const Eigen::Vector3d& q) const noexcept 
   return foot;
 }
 
+Eigen::Matrix3d LegKinematics::Jacobian(const std::array<Eigen::Isometry3d, 3>& frames,
+                                        const Eigen::Vector3d& foot) const noexcept {
+  Eigen::Matrix3d j;
+  for (int i = 0; i < 3; ++i)
+    j.col(i) = (frames[i].linear() * axis_[i]).cross(foot - frames[i].translation());
+  return j;
+}
+
 Eigen::Matrix3d LegKinematics::Jacobian(const Eigen::Vector3d& q) const noexcept {
   std::array<Eigen::Isometry3d, 3> f;
   Eigen::Vector3d foot;
   Frames(q, &f, &foot);
-  Eigen::Matrix3d j;
-  for (int i = 0; i < 3; ++i)
-    j.col(i) = (f[i].linear() * axis_[i]).cross(foot - f[i].translation());
-  return j;
+  return Jacobian(f, foot);
 }
 
 bool LegKinematics::Inverse(const Eigen::Vector3d& target, Eigen::Vector3d* q) const noexcept {
@@ -105,9 +111,7 @@ bool LegKinematics::Inverse(const Eigen::Vector3d& target, Eigen::Vector3d* q) c
     const Eigen::Vector3d e = target - foot;
     error = e.norm();
     if (error < 1e-7) break;
-    Eigen::Matrix3d j;
-    for (int i = 0; i < 3; ++i)
-      j.col(i) = (f[i].linear() * axis_[i]).cross(foot - f[i].translation());
+    const Eigen::Matrix3d j = Jacobian(f, foot);
     // Damped least squares: well-behaved at the edge of the workspace.
     const double lambda2 = 1e-4;
     const Eigen::Vector3d dx =

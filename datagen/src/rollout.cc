@@ -3,10 +3,10 @@
 #include <Eigen/Geometry>
 #include <algorithm>
 #include <chrono>
-#include <Eigen/Cholesky>
 #include <cmath>
 #include <limits>
 
+#include "plane_fit.h"
 #include "stride/core/config.h"
 #include "stride/core/error.h"
 
@@ -181,10 +181,14 @@ Labels ComputeLabels(const std::vector<TrialResult>& trials) {
 
 RolloutRunner::RolloutRunner(const terrain::HeightMap& map, const RobotDescription& robot,
                              const RolloutOptions& options)
+    : RolloutRunner(map, robot, LoadRobotModel(robot), options) {}
+
+RolloutRunner::RolloutRunner(const terrain::HeightMap& map, const RobotDescription& robot,
+                             const RobotModel& model, const RolloutOptions& options)
     : map_(map),
       robot_(robot),
       options_((options.Validate(), options)),
-      model_(LoadRobotModel(robot)),
+      model_(model),
       legs_{LegKinematics(robot, model_, 0), LegKinematics(robot, model_, 1),
             LegKinematics(robot, model_, 2), LegKinematics(robot, model_, 3)},
       simulation_(map, robot, model_, options.simulation),
@@ -255,26 +259,21 @@ double RolloutRunner::ExpectedDuration(const Pose2& start, const Pose2& goal) co
 Eigen::Vector3d RolloutRunner::TerrainPlane(const Eigen::Vector2d& centre, double yaw) const {
   // Least squares over the ground under the four nominal feet and the base centre.
   const Eigen::Rotation2Dd turn(yaw);
-  Eigen::Matrix3d ata = Eigen::Matrix3d::Zero();
-  Eigen::Vector3d atb = Eigen::Vector3d::Zero();
+  PlaneFit fit(centre);
   const auto add = [&](const Eigen::Vector2d& xy) {
     const double h = map_.HeightAt(xy);
-    if (std::isnan(h)) return;
-    const Eigen::Vector3d row(1.0, xy.x() - centre.x(), xy.y() - centre.y());
-    ata += row * row.transpose();
-    atb += row * h;
+    if (!std::isnan(h)) fit.Add(xy, h);
   };
   add(centre);
   for (const LegKinematics& k : legs_) add(centre + turn * k.nominal_foot());
-  Eigen::Vector3d plane(map_.HeightAt(centre), 0.0, 0.0);
-  if (std::abs(ata.determinant()) > 1e-12) plane = ata.ldlt().solve(atb);
-  if (!plane.allFinite()) plane = Eigen::Vector3d::Zero();
-  return plane;
+  const Eigen::Vector3d plane = fit.Solve({map_.HeightAt(centre), 0.0, 0.0});
+  return plane.allFinite() ? plane : Eigen::Vector3d::Zero();
 }
 
 double RolloutRunner::Tilt(const RobotState& state) const {
   const Eigen::Matrix3d r = state.orientation.toRotationMatrix();
-  const Eigen::Vector3d plane = TerrainPlane(state.position.head<2>(), std::atan2(r(1, 0), r(0, 0)));
+  const Eigen::Vector3d plane =
+      TerrainPlane(state.position.head<2>(), std::atan2(r(1, 0), r(0, 0)));
   const Eigen::Vector3d normal = Eigen::Vector3d(-plane[1], -plane[2], 1.0).normalized();
   return std::acos(std::clamp(normal.dot(r.col(2)), -1.0, 1.0));
 }
@@ -367,8 +366,9 @@ TrialResult RolloutRunner::RunTrial(const Pose2& start, const Pose2& goal, Rando
   const auto up_z = [](const RobotState& s) {
     return (s.orientation * Eigen::Vector3d::UnitZ()).z();
   };
-  const auto fallen = [&](const RobotState& s) {
-    return s.base_contact || up_z(s) < cos_fall_vertical || Tilt(s) > to.fall_angle;
+  // `tilt`: Tilt(s), computed once per step by end_state.
+  const auto fallen = [&](const RobotState& s, double tilt) {
+    return s.base_contact || up_z(s) < cos_fall_vertical || tilt > to.fall_angle;
   };
   const auto end_state = [&](const RobotState& s) {
     EndState e;
@@ -386,10 +386,11 @@ TrialResult RolloutRunner::RunTrial(const Pose2& start, const Pose2& goal, Rando
     simulation_.Step(tau, Eigen::Vector3d::Zero());
     const RobotState& s = simulation_.state();
     result.settle_slide = (s.position.head<2>() - spawn_position.head<2>()).norm();
-    if (fallen(s) || result.settle_slide > to.spawn_slide) {
+    const EndState now = end_state(s);
+    if (fallen(s, now.tilt) || result.settle_slide > to.spawn_slide) {
       result.invalid_spawn = true;
       result.outcome = TrialOutcome::kFall;
-      result.end = end_state(s);
+      result.end = now;
       result.steps = simulation_.steps() - steps_before;
       return result;
     }
@@ -436,7 +437,7 @@ TrialResult RolloutRunner::RunTrial(const Pose2& start, const Pose2& goal, Rando
     } else {
       arrival_time = -1.0;
     }
-    if (fallen(s)) {
+    if (fallen(s, now.tilt)) {
       result.outcome = TrialOutcome::kFall;
       result.end = now;
       break;
@@ -482,8 +483,7 @@ TrialResult RolloutRunner::RunTrial(const Pose2& start, const Pose2& goal, Rando
                         std::abs(yaw_error) <= kStandFraction * to.yaw_tolerance;
     if (inside && now.speed < 0.5 * to.arrival_speed) standing = true;
     if (!at_goal || now.speed > to.arrival_speed) standing = false;
-    const BodyCommand command =
-        standing ? BodyCommand{} : BodyCommand{v.x(), v.y(), w};
+    const BodyCommand command = standing ? BodyCommand{} : BodyCommand{v.x(), v.y(), w};
     const JointVector tau = controller_.Compute(s, command, dt, !standing);
 
     // Pushes at their drawn times, one at a time.

@@ -1,11 +1,12 @@
 #include "stride/datagen/trot_controller.h"
 
-#include <Eigen/Geometry>
 #include <Eigen/Cholesky>
+#include <Eigen/Geometry>
 #include <Eigen/LU>
 #include <algorithm>
 #include <cmath>
 
+#include "plane_fit.h"
 #include "stride/core/config.h"
 #include "stride/core/error.h"
 
@@ -89,7 +90,6 @@ TrotController::TrotController(const RobotDescription& robot, const RobotModel& 
       upper_[3 * leg + j] = j == 2 ? legs_[leg].knee_max() : d.upper - kLimitMargin;
     }
   }
-  weight_ = model.TotalMass() * 9.81;
   mass_ = model.TotalMass();
   for (const LegKinematics& k : legs_) foot_reach_ = std::max(foot_reach_, k.nominal_foot().norm());
   attitude_inertia_ = mass_ * foot_reach_ * foot_reach_;
@@ -140,8 +140,8 @@ JointVector TrotController::Compute(const RobotState& state, const BodyCommand& 
       command.forward /= ellipse;
       command.lateral /= ellipse;
     }
-    const double foot_speed = std::hypot(command.forward, command.lateral) +
-                              std::abs(command.yaw_rate) * foot_reach_;
+    const double foot_speed =
+        std::hypot(command.forward, command.lateral) + std::abs(command.yaw_rate) * foot_reach_;
     if (foot_speed > robot_.max_speed) {
       const double scale = robot_.max_speed / foot_speed;
       command.forward *= scale;
@@ -219,18 +219,10 @@ JointVector TrotController::Compute(const RobotState& state, const BodyCommand& 
   }
   // The ground as the plane through the last footholds (what a blind robot
   // knows of the terrain): z = plane[0] + plane[1] x + plane[2] y.
-  Eigen::Vector3d plane(ground_feet, 0.0, 0.0);
-  {
-    Eigen::Matrix3d ata = Eigen::Matrix3d::Zero();
-    Eigen::Vector3d atb = Eigen::Vector3d::Zero();
-    for (int leg = 0; leg < kLegs; ++leg) {
-      const Eigen::Vector3d row(1.0, touchdown_[leg].x(), touchdown_[leg].y());
-      ata += row * row.transpose();
-      atb += row * (touchdown_[leg].z() - foot_radius_[leg]);
-    }
-    const Eigen::Vector3d fit = ata.ldlt().solve(atb);
-    if (fit.allFinite()) plane = fit;
-  }
+  PlaneFit footholds;
+  for (int leg = 0; leg < kLegs; ++leg)
+    footholds.Add(touchdown_[leg].head<2>(), touchdown_[leg].z() - foot_radius_[leg]);
+  const Eigen::Vector3d plane = footholds.Solve({ground_feet, 0.0, 0.0});
   const auto ground_at = [&](const Eigen::Vector2d& xy) {
     return plane[0] + plane[1] * xy.x() + plane[2] * xy.y();
   };
@@ -243,8 +235,8 @@ JointVector TrotController::Compute(const RobotState& state, const BodyCommand& 
       heading * Eigen::Vector3d(command.forward, command.lateral, 0.0);
   const Eigen::Vector3d v_des(v_cmd_world.x(), v_cmd_world.y(),
                               options_.height_gain * (base_z_des - state.position.z()));
-  const Eigen::Vector3d w_des = options_.attitude_gain * rot_err +
-                                Eigen::Vector3d(0.0, 0.0, command.yaw_rate);
+  const Eigen::Vector3d w_des =
+      options_.attitude_gain * rot_err + Eigen::Vector3d(0.0, 0.0, command.yaw_rate);
   // The reference position runs at the commanded velocity and stays within
   // kMaxReferenceLag of the base, so a push does not wind it up.
   reference_ += dt * v_cmd_world.head<2>();
@@ -269,7 +261,8 @@ JointVector TrotController::Compute(const RobotState& state, const BodyCommand& 
     wrench.head<3>() = mass_ * Eigen::Vector3d(kBaseKpXy * p_err.x() + kBaseKdXy * v_err.x(),
                                                kBaseKpXy * p_err.y() + kBaseKdXy * v_err.y(),
                                                kBaseKpZ * p_err.z() + kBaseKdZ * v_err.z() + g);
-    const Eigen::Vector3d w_err = Eigen::Vector3d(0.0, 0.0, command.yaw_rate) - state.angular_velocity;
+    const Eigen::Vector3d w_err =
+        Eigen::Vector3d(0.0, 0.0, command.yaw_rate) - state.angular_velocity;
     wrench.tail<3>() = attitude_inertia_ * (kAttitudeKp * rot_err + kAttitudeKd * w_err);
     // Yaw: the commanded rate, tracked more firmly than the posture damps.
     wrench[5] += attitude_inertia_ * (kYawKd - kAttitudeKd) * w_err.z();

@@ -2,35 +2,19 @@
 // (0 success, 2 bad input, 1 internal failure) and clear messages.
 
 #include <gtest/gtest.h>
-#include <sys/wait.h>
 
-#include <array>
-#include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <string>
+
+#include "test_util.h"
 
 namespace {
 
 namespace fs = std::filesystem;
 
-struct Result {
-  int code{-1};
-  std::string output;  // stdout and stderr together
-};
-
-Result RunStride(const std::string& args) {
-  const std::string command = std::string(STRIDE_EXE) + " " + args + " 2>&1";
-  Result r;
-  FILE* pipe = popen(command.c_str(), "r");
-  if (!pipe) return r;
-  std::array<char, 4096> buf{};
-  std::size_t n;
-  while ((n = fread(buf.data(), 1, buf.size(), pipe)) > 0) r.output.append(buf.data(), n);
-  const int status = pclose(pipe);
-  r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  return r;
-}
+using Result = stride::testing::CommandResult;
+using stride::testing::RunStride;
 
 class Cli : public ::testing::Test {
  protected:

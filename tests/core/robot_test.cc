@@ -3,12 +3,12 @@
 #include <gtest/gtest.h>
 
 #include <fstream>
-#include <functional>
 #include <sstream>
 #include <string>
 
 #include "stride/core/config.h"
 #include "stride/core/error.h"
+#include "test_util.h"
 
 namespace stride {
 namespace {
@@ -35,14 +35,7 @@ std::string Edit(const std::string& from, const std::string& to) {
   return t;
 }
 
-std::string ErrorOf(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const InputError& e) {
-    return e.what();
-  }
-  return "(no error)";
-}
+using stride::testing::ErrorOf;
 
 TEST(Robot, DefaultFilePointsAtAnymalCAndAddsWhatAUrdfLacks) {
   const RobotDescription r =
@@ -93,8 +86,8 @@ TEST(Robot, LegsMustBeFourWithDistinctNamesAndFeet) {
   });
   EXPECT_NE(three.find("legs"), std::string::npos) << three;
   EXPECT_NE(three.find("4"), std::string::npos) << three;
-  const std::string twice =
-      ErrorOf([] { Parse(Edit("{name: RH, foot_link: RH_FOOT", "{name: RH, foot_link: LH_FOOT")); });
+  const std::string twice = ErrorOf(
+      [] { Parse(Edit("{name: RH, foot_link: RH_FOOT", "{name: RH, foot_link: LH_FOOT")); });
   EXPECT_NE(twice.find("legs[3].foot_link"), std::string::npos) << twice;
 }
 

@@ -12,12 +12,9 @@
 #include "stride/datagen/dataset_job.h"
 
 #include <gtest/gtest.h>
-#include <sys/wait.h>
 #include <unistd.h>
 
 #include <algorithm>
-#include <array>
-#include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
@@ -28,6 +25,7 @@
 #include "stride/datagen/dataset_files.h"
 #include "stride/datagen/dataset_info.h"
 #include "stride/terrain/npz.h"
+#include "test_util.h"
 
 namespace stride::datagen {
 namespace {
@@ -48,23 +46,8 @@ void WriteText(const fs::path& path, const std::string& text) {
   std::ofstream(path, std::ios::binary) << text;
 }
 
-struct Result {
-  int code{-1};
-  std::string output;  // stdout and stderr together
-};
-
-Result RunStride(const std::string& args) {
-  const std::string command = std::string(STRIDE_EXE) + " " + args + " 2>&1";
-  Result r;
-  FILE* pipe = popen(command.c_str(), "r");
-  if (!pipe) return r;
-  std::array<char, 4096> buf{};
-  std::size_t n;
-  while ((n = fread(buf.data(), 1, buf.size(), pipe)) > 0) r.output.append(buf.data(), n);
-  const int status = pclose(pipe);
-  r.code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  return r;
-}
+using Result = stride::testing::CommandResult;
+using stride::testing::RunStride;
 
 std::string Quote(const fs::path& p) {
   std::string quoted = p.string();

@@ -7,7 +7,6 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
-#include <functional>
 #include <regex>
 #include <sstream>
 #include <string>
@@ -17,6 +16,7 @@
 #include "stride/datagen/acceptance.h"
 #include "stride/datagen/rollout.h"
 #include "test_robot.h"
+#include "test_util.h"
 
 namespace stride::datagen {
 namespace {
@@ -31,14 +31,7 @@ std::string Read(const std::string& path) {
   return s.str();
 }
 
-std::string ErrorOf(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const InputError& e) {
-    return e.what();
-  }
-  return "(no error)";
-}
+using stride::testing::ErrorOf;
 
 // A folder with a robot YAML (the default one's text, edited) and a URDF.
 class RobotFiles {
@@ -49,7 +42,8 @@ class RobotFiles {
     std::filesystem::create_directories(dir_);
   }
   ~RobotFiles() { std::filesystem::remove_all(dir_); }
-  RobotDescription Write(const std::string& urdf, std::string yaml = Read(testing::DefaultRobotPath())) {
+  RobotDescription Write(const std::string& urdf,
+                         std::string yaml = Read(testing::DefaultRobotPath())) {
     std::ofstream(dir_ / "robot.urdf") << urdf;
     yaml = std::regex_replace(yaml, std::regex("urdf: [^ ]+"), "urdf: robot.urdf");
     std::ofstream((dir_ / "robot.yaml").string()) << yaml;
@@ -133,8 +127,8 @@ TEST(RobotModel, NotAQuadrupedIsAClearError) {
   EXPECT_NE(msg.find("not revolute"), std::string::npos) << msg;
   // A foot without its sphere.
   msg = ErrorOf([&] {
-    LoadRobotModel(files.Write(Replace(AnymalUrdf(), "<sphere radius=\"0.03\"/>",
-                                       "<box size=\"0.03 0.03 0.03\"/>")));
+    LoadRobotModel(files.Write(
+        Replace(AnymalUrdf(), "<sphere radius=\"0.03\"/>", "<box size=\"0.03 0.03 0.03\"/>")));
   });
   EXPECT_NE(msg.find("LF_FOOT"), std::string::npos) << msg;
   EXPECT_NE(msg.find("sphere"), std::string::npos) << msg;

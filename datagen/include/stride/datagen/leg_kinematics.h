@@ -44,6 +44,9 @@ class LegKinematics {
   // Joint i's frame in the base frame at q, for i = 0..2, and the foot.
   void Frames(const Eigen::Vector3d& q, std::array<Eigen::Isometry3d, 3>* frames,
               Eigen::Vector3d* foot) const noexcept;
+  // d foot / d q from those frames.
+  Eigen::Matrix3d Jacobian(const std::array<Eigen::Isometry3d, 3>& frames,
+                           const Eigen::Vector3d& foot) const noexcept;
 
   std::array<Eigen::Isometry3d, 3> origin_;
   std::array<Eigen::Vector3d, 3> axis_;

@@ -123,8 +123,8 @@ struct RolloutOptions {
 
 /// The robot's state when a trial ended (what the settled-arrival rule judged).
 struct EndState {
-  double tilt{0.0};      ///< rad, angle of the base's z axis from vertical
-  double speed{0.0};     ///< m/s, horizontal base speed
+  double tilt{0.0};   ///< rad, base z axis from the terrain plane's normal (RolloutRunner::Tilt)
+  double speed{0.0};  ///< m/s, horizontal base speed
   int feet_in_contact{0};
 };
 
@@ -135,13 +135,13 @@ struct TrialResult {
   bool invalid_spawn{false};
   TrialOutcome outcome{TrialOutcome::kTimeout};
   EndState end;
-  double time{0.0};       ///< s of walking until the trial ended (to the goal for a success)
-  double energy{0.0};     ///< J, ∫ Σ_joints |τ·q̇| dt over the walk
-  double friction{0.0};   ///< foot friction coefficient drawn for this trial
-  int pushes{0};          ///< pushes that started
+  double time{0.0};             ///< s of walking until the trial ended (to the goal for a success)
+  double energy{0.0};           ///< J, ∫ Σ_joints |τ·q̇| dt over the walk
+  double friction{0.0};         ///< foot friction coefficient drawn for this trial
+  int pushes{0};                ///< pushes that started
   double max_joint_speed{0.0};  ///< rad/s, the fastest any joint turned
   double settle_slide{0.0};     ///< m, horizontal base motion while settling
-  std::int64_t steps{0};  ///< physics steps, settling included
+  std::int64_t steps{0};        ///< physics steps, settling included
   /// Base x, y, yaw every 0.05 s (only when recording paths).
   std::vector<std::array<float, 3>> path;
 };
@@ -170,9 +170,13 @@ struct RolloutResult {
 /// one runner per thread). The map must outlive the runner.
 class RolloutRunner {
  public:
+  /// Reads the robot's URDF (LoadRobotModel).
   /// @throws InputError on invalid options or a map without known cells.
   RolloutRunner(const terrain::HeightMap& map, const RobotDescription& robot,
                 const RolloutOptions& options);
+  /// With the robot's body already read (a job making many runners reads it once).
+  RolloutRunner(const terrain::HeightMap& map, const RobotDescription& robot,
+                const RobotModel& model, const RolloutOptions& options);
 
   /// @throws InputError if start or goal is off the map or on unknown cells,
   ///         or the start puts the robot's body inside the terrain.

@@ -4,22 +4,27 @@
 // (issue 3, "Locomotion controller"). Deliberately the same naive, blind
 // controller on every terrain: the cost network learns what it costs.
 //
-//  - Gait: diagonal pairs alternate with a fixed period; a duty factor above
-//    0.5 gives short four-foot support phases.
+//  - Gait: diagonal pairs alternate with a fixed period; a lift-off waits
+//    until the other pair is down. Asked to stand, legs in the air finish
+//    their swing first.
+//  - Command limits of the gait: translation plus the turn's speed at the
+//    feet stay within the robot's top speed, side steps within 0.6 of it.
 //  - Swing legs: the foot moves from lift-off to a Raibert target (hip
 //    position + v·T_stance/2 + k·(v − v_cmd)) along a curve that lifts by the
-//    swing height first and sets down last; touchdown aims a little below
-//    the mean foothold so a foot stepping down a little still finds ground;
-//    a swing foot that touches in the second half of swing becomes a stance
-//    foot at once (step up).
-//  - Stance legs: inverse kinematics of the stance foot against the desired
-//    base pose (level, at standing height above the feet, at a reference
-//    position that runs at the commanded velocity) gives joint targets;
-//    joint velocity targets carry the body at the commanded velocity; joint
-//    PD plus a gravity feedforward (−Jᵀ f, the body weight shared by the stance
-//    feet), clamped at the torque limits; a joint at its speed limit gets
-//    no torque that would speed it up further. The height, roll and pitch
-//    error of the base thus enter every stance joint's target.
+//    swing height first and sets down last, with a velocity feed-forward;
+//    touchdown aims a little below the ground plane fitted through the last
+//    footholds (all a blind robot knows of the terrain); a foot that touches
+//    in the second half of swing stands at once (step up), one that has not
+//    touched at the end keeps reaching down briefly (step down).
+//  - Stance legs: a base wrench (spring-damper on the reference position,
+//    height, held posture and commanded yaw rate, plus the weight) shared by
+//    the stance feet in least squares, each force inside a friction cone,
+//    applied as −Jᵀ f; on top, joint PD towards the inverse kinematics of the
+//    desired base pose, clamped at the torque limits; a joint at its speed
+//    limit gets no torque that would speed it up further.
+//  - Posture: the base z axis at Reset is held as a world direction (level on
+//    flat ground, the terrain's normal where the robot was placed on a
+//    slope); legs stand vertically under the hips.
 
 #include <array>
 
@@ -97,7 +102,6 @@ class TrotController {
   std::array<LegKinematics, kLegs> legs_;
   std::array<double, kLegs> phase_offset_{};
   JointVector torque_limit_, velocity_limit_, lower_, upper_;
-  double weight_{0.0};  // N
   double mass_{0.0};    // kg
   double foot_reach_{0.0};  // m, the farthest nominal foothold from the base centre
   double attitude_inertia_{0.0};  // kg·m², mass x foot_reach², scales the posture gains
