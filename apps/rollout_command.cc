@@ -38,7 +38,9 @@ nlohmann::json NumberOrNull(double v) {
   return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr);
 }
 
-// Draws the trial paths over the rendered map: successes white, failures red.
+// Draws the trial paths over the rendered map: successes white, failures red;
+// each swing as a blue line from lift-off to touchdown with its foothold a
+// green dot (magenta where the perceptive trot found no acceptable one).
 // The picture places cell (i, j) at column i, row (cols - 1 - j) of the map
 // area, which starts 6 pixels in from the left and the top (no title).
 void SavePathsPng(const terrain::HeightMap& map, const datagen::RolloutResult& result,
@@ -61,15 +63,23 @@ void SavePathsPng(const terrain::HeightMap& map, const datagen::RolloutResult& r
           image.at<cv::Vec3b>(py, px) = colour;
       }
   };
+  const auto line = [&](const cv::Point2d& a, const cv::Point2d& b, const cv::Vec3b& colour) {
+    const int n = std::max(1, static_cast<int>(std::ceil(cv::norm(b - a))));
+    for (int s = 0; s <= n; ++s) dot(a + (b - a) * (double(s) / n), colour, 0);
+  };
+  for (const datagen::TrialResult& t : result.trials)
+    for (const auto& step : t.footsteps)
+      line(pixel(step.liftoff.x(), step.liftoff.y()), pixel(step.touchdown.x(), step.touchdown.y()),
+           cv::Vec3b(255, 150, 0));
+  for (const datagen::TrialResult& t : result.trials)
+    for (const auto& step : t.footsteps)
+      dot(pixel(step.touchdown.x(), step.touchdown.y()),
+          step.acceptable ? cv::Vec3b(60, 200, 60) : cv::Vec3b(220, 60, 220), 1);
   for (const datagen::TrialResult& t : result.trials) {
     const cv::Vec3b colour = t.outcome == datagen::TrialOutcome::kSuccess ? cv::Vec3b(255, 255, 255)
                                                                           : cv::Vec3b(40, 40, 230);
-    for (std::size_t k = 1; k < t.path.size(); ++k) {
-      const cv::Point2d a = pixel(t.path[k - 1][0], t.path[k - 1][1]);
-      const cv::Point2d b = pixel(t.path[k][0], t.path[k][1]);
-      const int n = std::max(1, static_cast<int>(std::ceil(cv::norm(b - a))));
-      for (int s = 0; s <= n; ++s) dot(a + (b - a) * (double(s) / n), colour, 0);
-    }
+    for (std::size_t k = 1; k < t.path.size(); ++k)
+      line(pixel(t.path[k - 1][0], t.path[k - 1][1]), pixel(t.path[k][0], t.path[k][1]), colour);
   }
   dot(pixel(goal.x, goal.y), cv::Vec3b(0, 200, 255), 2);
   terrain::WritePng(path, image);
@@ -180,7 +190,8 @@ void RegisterRolloutCommands(CLI::App& root) {
                   "Trial settings (configs/rollout.yaml); built-in defaults if absent");
   cmd->add_flag("--no-pushes", args->no_pushes, "Disable random pushes");
   cmd->add_flag("--json", args->json, "Print one line of JSON");
-  cmd->add_option("--png", args->png, "Draw the trial paths over the map into this PNG");
+  cmd->add_option("--png", args->png,
+                  "Draw the trial paths, swings and footholds over the map into this PNG");
   cmd->callback([args] { RunRollout(*args); });
   RegisterRolloutBench(root);
 }

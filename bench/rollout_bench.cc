@@ -37,6 +37,7 @@ struct BenchArgs {
   std::string config;
   double sim_seconds{60.0};
   bool acceptance{false};
+  std::string suite{"trials"};
   int trials{100};
   int threads{1};
   std::int64_t seed{0};
@@ -48,6 +49,7 @@ struct SpeedResult {
   double sim_time{0.0};
   double wall_time{0.0};  // of the slowest thread
   double cpu_time{0.0};   // summed over the threads
+  double controller_time{0.0};  // summed over the threads
   int successes{0};
   int trials{0};
 };
@@ -99,6 +101,7 @@ SpeedResult MeasureSpeed(const terrain::HeightMap& map, const RobotDescription& 
         const datagen::TrialResult r =
             runner.RunTrial(start, goal, RandomStream(7, {std::uint64_t(t), std::uint64_t(k)}));
         per[t].steps += r.steps;
+        per[t].controller_time += r.controller_time;
         per[t].sim_time = per[t].steps * runner.simulation().time_step();
         per[t].successes += r.outcome == datagen::TrialOutcome::kSuccess;
         ++per[t].trials;
@@ -114,6 +117,7 @@ SpeedResult MeasureSpeed(const terrain::HeightMap& map, const RobotDescription& 
     sum.sim_time += p.sim_time;
     sum.wall_time = std::max(sum.wall_time, p.wall_time);
     sum.cpu_time += p.cpu_time;
+    sum.controller_time += p.controller_time;
     sum.successes += p.successes;
     sum.trials += p.trials;
   }
@@ -136,8 +140,8 @@ void RunSpeed(const BenchArgs& a, const RobotDescription& robot,
     std::printf("cpu: %s (%u hardware threads here); time step %.4f s; all %d URDF colliders on\n",
                 cpu.c_str(), std::thread::hardware_concurrency(), options.simulation.time_step,
                 colliders);
-    std::printf("%-6s %7s %10s %12s %9s %9s %9s %9s\n", "ground", "threads", "steps/s",
-                "steps/s/core", "RTF/core", "RTF/cpu-s", "vs 1 thr", "success");
+    std::printf("%-6s %7s %10s %12s %9s %9s %9s %9s %9s\n", "ground", "threads", "steps/s",
+                "steps/s/core", "RTF/core", "RTF/cpu-s", "vs 1 thr", "ctrl %", "success");
   }
   nlohmann::json rows = nlohmann::json::array();
   double flat_rtf_per_core = 0.0, flat_speedup = 0.0;
@@ -148,6 +152,8 @@ void RunSpeed(const BenchArgs& a, const RobotDescription& robot,
       const double steps_per_s = r.steps / r.wall_time;
       const double rtf_per_core = r.sim_time / r.wall_time / threads;
       const double rtf_per_cpu_s = r.cpu_time > 0 ? r.sim_time / r.cpu_time : 0.0;
+      // The controller's share of a step's time (issue 13: at most 20 %).
+      const double controller_share = r.cpu_time > 0 ? r.controller_time / r.cpu_time : 0.0;
       if (threads == 1) single = steps_per_s;
       const double speedup = steps_per_s / single;  // throughput against the 1-thread peer
       if (g.name == std::string("flat")) {
@@ -161,12 +167,13 @@ void RunSpeed(const BenchArgs& a, const RobotDescription& robot,
                         {"real_time_factor_per_core", rtf_per_core},
                         {"real_time_factor_per_cpu_s", rtf_per_cpu_s},
                         {"speedup", speedup},
+                        {"controller_share", controller_share},
                         {"success", r.successes},
                         {"trials", r.trials}});
       } else {
-        std::printf("%-6s %7d %10.0f %12.0f %8.1fx %8.1fx %8.2fx %4d/%-4d\n", g.name, threads,
-                    steps_per_s, steps_per_s / threads, rtf_per_core, rtf_per_cpu_s, speedup,
-                    r.successes, r.trials);
+        std::printf("%-6s %7d %10.0f %12.0f %8.1fx %8.1fx %8.2fx %8.1f%% %4d/%-4d\n", g.name,
+                    threads, steps_per_s, steps_per_s / threads, rtf_per_core, rtf_per_cpu_s,
+                    speedup, 100.0 * controller_share, r.successes, r.trials);
       }
     }
   }
@@ -200,7 +207,8 @@ void RunSpeed(const BenchArgs& a, const RobotDescription& robot,
 void RunAcceptanceTable(const BenchArgs& a, const RobotDescription& robot,
                         const datagen::RolloutOptions& options) {
   const bool terminal = isatty(fileno(stderr));
-  const std::size_t cases = datagen::AcceptanceCases().size();
+  const datagen::AcceptanceSuite suite = datagen::ParseAcceptanceSuite(a.suite);
+  const std::size_t cases = datagen::AcceptanceCases(suite).size();
   std::size_t done = 0;
   const auto begin = std::chrono::steady_clock::now();
   const auto rows = datagen::RunAcceptance(
@@ -215,9 +223,9 @@ void RunAcceptanceTable(const BenchArgs& a, const RobotDescription& robot,
             terminal ? "\r[%zu/%zu] %-16s eta %4.0f s   " : "[%zu/%zu] %s done, eta %.0f s\n", done,
             cases, r.name.c_str(), eta);
       },
-      a.threads);
+      a.threads, suite);
   if (terminal) std::fprintf(stderr, "\n");
-  const auto checks = datagen::CheckAcceptance(rows, options);
+  const auto checks = datagen::CheckAcceptance(rows, options, suite);
   bool all = true;
   for (const auto& c : checks) all = all && c.passed;
   if (a.json) {
@@ -234,20 +242,24 @@ void RunAcceptanceTable(const BenchArgs& a, const RobotDescription& robot,
                     {"risk", valid ? nlohmann::json(r.labels.risk) : nullptr},
                     {"time", num(r.labels.time)},
                     {"median_time", num(datagen::Median(r.success_times))},
-                    {"energy", num(r.labels.energy)}});
+                    {"energy", num(r.labels.energy)},
+                    {"falls", r.outcomes[1]},
+                    {"timeouts", r.outcomes[2]},
+                    {"stuck", r.outcomes[3]}});
     }
     for (const auto& c : checks)
       jc.push_back(
           {{"requirement", c.requirement}, {"measured", c.measured}, {"passed", c.passed}});
     PrintJson({{"benchmark", "rollout_acceptance"},
+               {"suite", a.suite},
                {"seed", a.seed},
                {"cases", jr},
                {"checks", jc},
                {"passed", all}});
     return;
   }
-  std::printf("%-16s %5s %8s %8s %6s %8s %8s %9s\n", "case", "K", "invalid", "success", "risk",
-              "time s", "median s", "energy J");
+  std::printf("%-16s %5s %8s %8s %6s %8s %8s %9s %5s %5s %5s\n", "case", "K", "invalid",
+              "success", "risk", "time s", "median s", "energy J", "fall", "stuck", "t/o");
   // "-" where there is nothing to average (no valid trial, no success).
   const auto cell = [](double v, int width, int digits, const char* unit = "") {
     char text[64];
@@ -260,11 +272,13 @@ void RunAcceptanceTable(const BenchArgs& a, const RobotDescription& robot,
   for (const auto& r : rows) {
     const bool valid = r.valid_trials() > 0;
     const double nan = std::nan("");
-    std::printf("%-16s %5d %8d %s %s %s %s %s\n", r.name.c_str(), r.trials, r.invalid_spawns,
+    std::printf("%-16s %5d %8d %s %s %s %s %s %5d %5d %5d\n", r.name.c_str(), r.trials,
+                r.invalid_spawns,
                 cell(valid ? 100 * r.success_rate : nan, 8, 1, "%").c_str(),
                 cell(valid ? r.labels.risk : nan, 6, 3).c_str(), cell(r.labels.time, 8, 2).c_str(),
                 cell(datagen::Median(r.success_times), 8, 2).c_str(),
-                cell(r.labels.energy, 9, 1).c_str());
+                cell(r.labels.energy, 9, 1).c_str(), r.outcomes[1], r.outcomes[3],
+                r.outcomes[2]);
   }
   std::printf(
       "(invalid: spawns that failed, neither success nor failure; success and risk are "
@@ -291,6 +305,11 @@ void RegisterRolloutBench(CLI::App& root) {
       ->capture_default_str();
   cmd->add_flag("--acceptance", args->acceptance,
                 "Run the acceptance cases instead of the speed table");
+  cmd->add_option("--suite", args->suite,
+                  "Acceptance table: 'trials' (issue 12: flat ground, pushes, slopes) or 'terrain' "
+                  "(issue 13: steps, stairs, gap, ramps, bumps)")
+      ->check(CLI::IsMember({"trials", "terrain"}))
+      ->capture_default_str();
   cmd->add_option("--trials", args->trials, "Trials K per acceptance case")
       ->check(CLI::Range(1, 100000))
       ->capture_default_str();

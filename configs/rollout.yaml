@@ -10,9 +10,14 @@ simulation:
   margin: 0.002            # m, (0, 0.05]; collision margin of the robot's boxes and cylinders (Bullet's 0.04 would pad them)
 
 controller:                # trot: see datagen/include/stride/datagen/trot_controller.h
+  perception: true         # perceptive trot (reads the map: footholds, swing over the terrain, posture
+                           # along the footholds, slower on hard ground); false: the blind trot
+  swing_clearance: 0.06    # m, [0, 0.3]; perceptive swing clears the terrain profile under its path by this
+  hard_speed_fraction: 0.5 # [0.1, 1]; perceptive gait's top speed on the hardest ground ahead, as a
+                           # fraction of the robot's (the naive command is unchanged)
   gait_period: 0.6         # s, [0.2, 2]; one full cycle (ANYmal trots at 0.6-0.8 s); 0.7 recovers from pushes less often, 0.5 needs faster joints than the drives have
   duty_factor: 0.5         # [0.5, 0.8]; stance fraction; 0.5 is a pure trot, the longest swing the 7.5 rad/s joints allow
-  swing_height: 0.08       # m, [0.01, 0.3]; blind foot clearance; 0.12 recovers from pushes less often (longer swings), higher costs energy
+  swing_height: 0.08       # m, [0.01, 0.3]; foot lift above the higher end of the swing (blind: its only clearance); 0.12 recovers from pushes less often (longer swings), higher costs energy
   touchdown_depth: 0.02    # m, [0, 0.1]; swing aims this far below the estimated ground so a step down still lands
   raibert_gain: 0.1        # s, [0, 0.5]; foot placement gain on the velocity error (Raibert)
   height_gain: 5.0         # 1/s, [0, 50]; base height error -> vertical velocity target

@@ -9,6 +9,7 @@ add_library(stride_datagen
   src/robot_model.cc
   src/leg_kinematics.cc
   src/robot_simulation.cc
+  src/terrain_perception.cc
   src/trot_controller.cc
   src/rollout.cc
   src/acceptance.cc

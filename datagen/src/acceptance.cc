@@ -30,6 +30,12 @@ std::string Fixed(double v, int digits = 2) {
   return s.str();
 }
 
+// 0 below 0, 1 above 1, smooth in between.
+double SmoothBlend(double s) {
+  s = std::clamp(s, 0.0, 1.0);
+  return s * s * (3.0 - 2.0 * s);
+}
+
 }  // namespace
 
 terrain::HeightMap FlatTestMap() { return terrain::HeightMap(kRows, kCols, kResolution, kOrigin); }
@@ -64,9 +70,89 @@ terrain::HeightMap RoughTestMap() {
   return map;
 }
 
-std::vector<AcceptanceCase> AcceptanceCases() {
+terrain::HeightMap RampTestMap(double degrees, double edge) {
+  terrain::HeightMap map = FlatTestMap();
+  const double grade = std::tan(degrees * M_PI / 180.0);
+  for (int i = 0; i < map.rows(); ++i)
+    for (int j = 0; j < map.cols(); ++j)
+      map.elevation()(i, j) =
+          static_cast<float>(grade * std::max(0.0, map.CellCenter({i, j}).x() - edge));
+  return map;
+}
+
+terrain::HeightMap StairsTestMap(double rise, double tread, int steps, double edge) {
+  terrain::HeightMap map = FlatTestMap();
+  for (int i = 0; i < map.rows(); ++i)
+    for (int j = 0; j < map.cols(); ++j) {
+      const double x = map.CellCenter({i, j}).x();
+      const int n = x < edge ? 0 : std::min(steps, 1 + static_cast<int>((x - edge) / tread));
+      map.elevation()(i, j) = static_cast<float>(rise * n);
+    }
+  return map;
+}
+
+terrain::HeightMap GapTestMap(double width, double depth, double edge) {
+  terrain::HeightMap map = FlatTestMap();
+  for (int i = 0; i < map.rows(); ++i)
+    for (int j = 0; j < map.cols(); ++j) {
+      const double x = map.CellCenter({i, j}).x();
+      if (x > edge && x < edge + width) map.elevation()(i, j) = static_cast<float>(-depth);
+    }
+  return map;
+}
+
+terrain::HeightMap BumpsTestMap(double height, double edge) {
+  terrain::HeightMap map = FlatTestMap();
+  for (int i = 0; i < map.rows(); ++i)
+    for (int j = 0; j < map.cols(); ++j) {
+      const Eigen::Vector2d p = map.CellCenter({i, j});
+      // Crest to trough `height`: a product of two waves (0.8 m and 1.0 m
+      // long), blended in over the 0.2 m before the edge.
+      const double bumps = 0.5 * height * std::sin(2.0 * M_PI * p.x() / 0.8 + 0.5) *
+                           std::sin(2.0 * M_PI * p.y() / 1.0 + 0.3);
+      map.elevation()(i, j) = static_cast<float>(SmoothBlend((p.x() - edge + 0.2) / 0.2) * bumps);
+    }
+  return map;
+}
+
+const char* AcceptanceSuiteName(AcceptanceSuite suite) {
+  return suite == AcceptanceSuite::kTerrain ? "terrain" : "trials";
+}
+
+AcceptanceSuite ParseAcceptanceSuite(const std::string& name) {
+  if (name == "trials") return AcceptanceSuite::kTrialRules;
+  if (name == "terrain") return AcceptanceSuite::kTerrain;
+  STRIDE_THROW_INPUT("acceptance suite: expected 'trials' or 'terrain', got '" << name << "'");
+}
+
+std::vector<AcceptanceCase> AcceptanceCases(AcceptanceSuite suite) {
   std::vector<AcceptanceCase> cases;
   const Pose2 origin{0.0, 0.0, 0.0};
+  if (suite == AcceptanceSuite::kTerrain) {
+    // The feature starts at x = 0.8, about 0.4 m ahead of the front feet
+    // (the base would overhang a 0.45 m step 0.4 m ahead of its centre);
+    // the goal is the base centre 0.6 m past the feature's end.
+    const double edge = 0.8;
+    const auto add = [&](std::string name, terrain::HeightMap map, double feature_length) {
+      AcceptanceCase c{std::move(name), std::move(map), origin,
+                       {edge + feature_length + 0.6, 0.0, 0.0}, 0.0, false};
+      c.lateral_jitter = 0.3;
+      c.yaw_jitter = 0.15;
+      cases.push_back(std::move(c));
+    };
+    add("step_up_0.15", StepTestMap(0.15, edge), 0.0);
+    add("step_up_0.25", StepTestMap(0.25, edge), 0.0);
+    add("step_down_0.25", StepTestMap(-0.25, edge), 0.0);
+    add("stairs_up", StairsTestMap(0.17, 0.29, 3, edge), 2 * 0.29);
+    add("stairs_down", StairsTestMap(-0.17, 0.29, 3, edge), 2 * 0.29);
+    add("gap_0.25", GapTestMap(0.25, 1.0, edge), 0.25);
+    add("slope_25_up", RampTestMap(25.0, edge), 0.0);
+    add("slope_25_down", RampTestMap(-25.0, edge), 0.0);
+    add("bumps_0.08", BumpsTestMap(0.08, edge), 0.0);
+    add("step_up_0.45", StepTestMap(0.45, edge), 0.0);
+    add("slope_45_up", RampTestMap(45.0, edge), 0.0);
+    return cases;
+  }
   const auto add = [&](std::string name, terrain::HeightMap map, Pose2 goal, double random_edge,
                        bool pushes) {
     cases.push_back({std::move(name), std::move(map), origin, goal, random_edge, pushes});
@@ -93,6 +179,18 @@ Pose2 AcceptanceGoal(const AcceptanceCase& c, RandomStream rng) {
           c.start.y + c.random_edge * std::sin(direction), WrapAngle(c.start.yaw + turn)};
 }
 
+std::pair<Pose2, Pose2> AcceptanceTrial(const AcceptanceCase& c, const RandomStream& rng) {
+  Pose2 start = c.start, goal = AcceptanceGoal(c, rng.Fork(1));
+  if (c.lateral_jitter > 0.0 || c.yaw_jitter > 0.0) {
+    RandomStream jitter = rng.Fork(2);
+    const double dy = jitter.Uniform(-c.lateral_jitter, c.lateral_jitter);
+    start.y += dy;
+    goal.y += dy;
+    start.yaw = WrapAngle(start.yaw + jitter.Uniform(-c.yaw_jitter, c.yaw_jitter));
+  }
+  return {start, goal};
+}
+
 namespace {
 
 AcceptanceRow RunCase(const AcceptanceCase& c, std::size_t index, const RobotDescription& robot,
@@ -106,8 +204,8 @@ AcceptanceRow RunCase(const AcceptanceCase& c, std::size_t index, const RobotDes
   for (int k = 0; k < trials; ++k) {
     // Trial k's goal and its trial stream both come from (seed, {case, k}).
     const RandomStream stream(seed, {index, static_cast<std::uint64_t>(k)});
-    const Pose2 goal = AcceptanceGoal(c, stream.Fork(1));
-    RolloutResult r = runner.Run(c.start, goal, 1, stream);
+    const auto [start, goal] = AcceptanceTrial(c, stream);
+    RolloutResult r = runner.Run(start, goal, 1, stream);
     row.sim_time += r.sim_time;
     row.wall_time += r.wall_time;
     if (r.invalid_spawn) {
@@ -115,6 +213,7 @@ AcceptanceRow RunCase(const AcceptanceCase& c, std::size_t index, const RobotDes
       continue;
     }
     TrialResult& t = r.trials.front();
+    ++row.outcomes[static_cast<int>(t.outcome)];
     if (t.outcome == TrialOutcome::kSuccess) {
       row.success_times.push_back(t.time);
       row.success_ends.push_back(t.end);
@@ -135,10 +234,10 @@ std::vector<AcceptanceRow> RunAcceptance(const RobotDescription& robot,
                                          const RolloutOptions& options, int trials,
                                          std::uint64_t seed,
                                          const std::function<void(const AcceptanceRow&)>& progress,
-                                         int threads) {
+                                         int threads, AcceptanceSuite suite) {
   if (trials < 1) STRIDE_THROW_INPUT("trials: expected at least 1, got " << trials);
   if (threads < 1) STRIDE_THROW_INPUT("threads: expected at least 1, got " << threads);
-  const std::vector<AcceptanceCase> cases = AcceptanceCases();
+  const std::vector<AcceptanceCase> cases = AcceptanceCases(suite);
   std::vector<AcceptanceRow> rows(cases.size());
   std::atomic<std::size_t> next{0};
   std::mutex mutex;  // guards progress and error
@@ -176,7 +275,8 @@ double Median(std::vector<double> values) {
 }
 
 std::vector<AcceptanceCheck> CheckAcceptance(const std::vector<AcceptanceRow>& rows,
-                                             const RolloutOptions& options) {
+                                             const RolloutOptions& options,
+                                             AcceptanceSuite suite) {
   std::map<std::string, const AcceptanceRow*> by_name;
   for (const AcceptanceRow& r : rows) by_name[r.name] = &r;
   const auto row = [&](const std::string& name) -> const AcceptanceRow& {
@@ -196,6 +296,28 @@ std::vector<AcceptanceCheck> CheckAcceptance(const std::vector<AcceptanceRow>& r
              << r.valid_trials() << " valid; " << r.invalid_spawns << " invalid spawns)";
     add(requirement, measured.str(), r.valid_trials() > 0 && r.success_rate >= required - 1e-12);
   };
+  if (suite == AcceptanceSuite::kTerrain) {
+    const auto at_most = [&](const std::string& requirement, const std::string& name,
+                             double bound) {
+      const AcceptanceRow& r = row(name);
+      std::ostringstream measured;
+      measured << Fixed(100 * r.success_rate, 1) << "% (" << r.labels.n_success << " of "
+               << r.valid_trials() << " valid; " << r.invalid_spawns << " invalid spawns)";
+      add(requirement, measured.str(), r.valid_trials() > 0 && r.success_rate <= bound + 1e-12);
+    };
+    success("step up 0.15 m: success >= 90%", "step_up_0.15", 0.90);
+    success("step up 0.25 m: success >= 60%", "step_up_0.25", 0.60);
+    success("step down 0.25 m: success >= 90%", "step_down_0.25", 0.90);
+    success("stairs 0.17 m / 0.29 m, three steps, up: success >= 80%", "stairs_up", 0.80);
+    success("stairs 0.17 m / 0.29 m, three steps, down: success >= 80%", "stairs_down", 0.80);
+    success("gap 0.25 m wide, 1 m deep: success >= 85%", "gap_0.25", 0.85);
+    success("slope 25 deg up: success >= 90%", "slope_25_up", 0.90);
+    success("slope 25 deg down: success >= 90%", "slope_25_down", 0.90);
+    success("smooth rough ground, 8 cm bumps: success >= 90%", "bumps_0.08", 0.90);
+    at_most("step up 0.45 m: success <= 10%", "step_up_0.45", 0.10);
+    at_most("slope 45 deg up: success <= 20%", "slope_45_up", 0.20);
+    return checks;
+  }
   success(
       "flat, default pushes, 0.6 m edge in a random direction with a random yaw change: "
       "success >= 95%",

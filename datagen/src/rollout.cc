@@ -192,7 +192,10 @@ RolloutRunner::RolloutRunner(const terrain::HeightMap& map, const RobotDescripti
       legs_{LegKinematics(robot, model_, 0), LegKinematics(robot, model_, 1),
             LegKinematics(robot, model_, 2), LegKinematics(robot, model_, 3)},
       simulation_(map, robot, model_, options.simulation),
-      controller_(robot, model_, options.controller) {}
+      perception_(map),
+      controller_(robot, model_, options.controller) {
+  controller_.SetTerrain(&perception_);
+}
 
 void RolloutRunner::CheckPoses(const Pose2& start, const Pose2& goal) const {
   const auto check_on_map = [&](const Pose2& p, const char* what) {
@@ -275,7 +278,8 @@ double RolloutRunner::Tilt(const RobotState& state) const {
   const Eigen::Vector3d plane =
       TerrainPlane(state.position.head<2>(), std::atan2(r(1, 0), r(0, 0)));
   const Eigen::Vector3d normal = Eigen::Vector3d(-plane[1], -plane[2], 1.0).normalized();
-  return std::acos(std::clamp(normal.dot(r.col(2)), -1.0, 1.0));
+  return std::min(std::acos(std::clamp(normal.dot(r.col(2)), -1.0, 1.0)),
+                  std::acos(std::clamp(r(2, 2), -1.0, 1.0)));
 }
 
 void RolloutRunner::SpawnPose(const Pose2& start, Eigen::Vector3d* position,
@@ -396,6 +400,7 @@ TrialResult RolloutRunner::RunTrial(const Pose2& start, const Pose2& goal, Rando
     }
   }
   controller_.Reset(simulation_.state());
+  controller_.set_record_steps(record_path);
 
   // The stuck rule's trailing window of the progress measure.
   const int window = std::max(1, static_cast<int>(std::lround(to.stuck_time / kProgressSample)));
@@ -484,7 +489,11 @@ TrialResult RolloutRunner::RunTrial(const Pose2& start, const Pose2& goal, Rando
     if (inside && now.speed < 0.5 * to.arrival_speed) standing = true;
     if (!at_goal || now.speed > to.arrival_speed) standing = false;
     const BodyCommand command = standing ? BodyCommand{} : BodyCommand{v.x(), v.y(), w};
+    const auto controller_begin = std::chrono::steady_clock::now();
     const JointVector tau = controller_.Compute(s, command, dt, !standing);
+    result.controller_time += std::chrono::duration<double>(std::chrono::steady_clock::now() -
+                                                            controller_begin)
+                                  .count();
 
     // Pushes at their drawn times, one at a time.
     if (next_push < pushes.size() && t >= pushes[next_push].time && t >= push_end) {
@@ -509,6 +518,8 @@ TrialResult RolloutRunner::RunTrial(const Pose2& start, const Pose2& goal, Rando
   }
   result.time = t;
   result.steps = simulation_.steps() - steps_before;
+  if (record_path) result.footsteps = controller_.steps();
+  controller_.set_record_steps(false);
   return result;
 }
 

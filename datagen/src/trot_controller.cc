@@ -5,8 +5,11 @@
 #include <Eigen/LU>
 #include <algorithm>
 #include <cmath>
+#include <limits>
+#include <vector>
 
 #include "plane_fit.h"
+#include "stride/core/angle.h"
 #include "stride/core/config.h"
 #include "stride/core/error.h"
 
@@ -35,6 +38,25 @@ constexpr double kFrictionMargin = 0.4;
 constexpr double kLateralFraction = 0.6;
 // Largest distance of the stance reference position from the base, m.
 constexpr double kMaxReferenceLag = 0.05;
+// Largest distance of the yaw reference from the heading, rad.
+constexpr double kMaxYawLag = 0.1;
+// Perceptive posture: the base's z axis follows the footholds' plane normal,
+// tilted at most this far (rad), with this time constant (s).
+constexpr double kMaxPostureTilt = 0.6;
+constexpr double kPostureTime = 0.25;
+// Perceptive base height: the time constant of its ground estimate, s.
+constexpr double kGroundTime = 0.25;
+// Perceptive swing: the farthest a chosen foothold may lie from the hip's
+// nominal spot (m), and the swing phase from which a foothold the terrain
+// moved off the nominal spot is kept.
+constexpr double kMaxFootholdOffset = 0.26;
+constexpr double kFootholdCommit = 0.6;
+// Hardness (TerrainPerception::Hardness) up to which ground counts as even.
+constexpr double kEvenGround = 0.1;
+constexpr double kSwingLead = 0.06;
+// The gait's top speed, as a fraction of the robot's, while a leg finds no
+// acceptable foothold within reach.
+constexpr double kBlockedSpeedFraction = 0.15;
 
 double SmoothStep(double s) {
   s = std::clamp(s, 0.0, 1.0);
@@ -57,6 +79,9 @@ void TrotController::Options::Read(const Config& c) {
   c.Read("raibert_gain", &raibert_gain, 0.0, 0.5);
   c.Read("height_gain", &height_gain, 0.0, 50.0);
   c.Read("attitude_gain", &attitude_gain, 0.0, 50.0);
+  c.Read("perception", &perception);
+  c.Read("swing_clearance", &swing_clearance, 0.0, 0.3);
+  c.Read("hard_speed_fraction", &hard_speed_fraction, 0.1, 1.0);
   c.RejectUnknownKeys();
 }
 
@@ -68,6 +93,8 @@ void TrotController::Options::Validate() const {
   CheckRange("raibert_gain", raibert_gain, 0.0, 0.5);
   CheckRange("height_gain", height_gain, 0.0, 50.0);
   CheckRange("attitude_gain", attitude_gain, 0.0, 50.0);
+  CheckRange("swing_clearance", swing_clearance, 0.0, 0.3);
+  CheckRange("hard_speed_fraction", hard_speed_fraction, 0.1, 1.0);
 }
 
 TrotController::TrotController(const RobotDescription& robot, const RobotModel& model,
@@ -96,6 +123,91 @@ TrotController::TrotController(const RobotDescription& robot, const RobotModel& 
   stance_.fill(true);
 }
 
+void TrotController::PerceptiveSwing(int leg, double s, const Eigen::Vector2d& nominal,
+                                     const Eigen::Vector2d& hip_spot, Eigen::Vector2d* target,
+                                     double* z_end, double* z_apex, double* h_begin,
+                                     double* h_end) {
+  const double radius = foot_radius_[leg];
+  const double ground = liftoff_[leg].z() - radius;
+  // On even ground the foothold follows the nominal (Raibert) spot all
+  // through the swing (late corrections catch a push). On hard ground, or
+  // once the terrain moved it off the nominal spot, it is kept from
+  // kFootholdCommit on: a foot does not switch sides of a trench, or chase
+  // the body down a slope, late in its swing.
+  const bool committed = foothold_[leg] && s >= kFootholdCommit &&
+                         (displaced_[leg] || hardness_ > kEvenGround);
+  if (!committed) {
+    const TerrainPerception::Foothold f = terrain_->SelectFoothold(
+        nominal, ground, hip_spot, kMaxFootholdOffset, rule_, foothold_[leg]);
+    displaced_[leg] = (f.xy - nominal).norm() > 1e-9;
+    if (f.acceptable) {
+      foothold_[leg] = f.xy;
+      foothold_ground_[leg] = f.z;
+      foothold_ok_[leg] = true;
+    } else if (!foothold_[leg] || !foothold_ok_[leg]) {
+      // Nothing acceptable within reach: shorten the step to nothing (the
+      // foot sets down where it lifted off) and slow down (Compute).
+      foothold_[leg] = liftoff_[leg].head<2>();
+      foothold_ground_[leg] = ground;
+      foothold_ok_[leg] = false;
+    }
+  }
+  *target = *foothold_[leg];
+  *z_end = foothold_ground_[leg] + radius - 0.5 * options_.touchdown_depth;
+  SwingShape& shape = shape_[leg];
+  const Eigen::Vector3d key(target->x(), target->y(), *z_end);
+  if ((key - shape.target).norm() > 0.01) {
+    shape.target = key;
+    // The terrain's profile under the straight path, widened by the foot's
+    // radius and a margin; the apex clears it by swing_clearance.
+    const Eigen::Vector2d from = liftoff_[leg].head<2>();
+    const double length = (*target - from).norm();
+    const double res = terrain_->map().resolution();
+    const int n = 1 + static_cast<int>(std::ceil(length / (0.5 * res)));
+    // The profile also looks kSwingLead ahead of the foot: the shin above
+    // it meets an edge first.
+    const Eigen::Vector2d lead =
+        length > 1e-6 ? Eigen::Vector2d((*target - from) * (kSwingLead / length))
+                      : Eigen::Vector2d::Zero();
+    std::vector<double> profile(n + 1);
+    double highest = -std::numeric_limits<double>::infinity();
+    for (int k = 0; k <= n; ++k) {
+      const Eigen::Vector2d p = from + (*target - from) * (double(k) / n);
+      double h = terrain_->MaxHeight(p, radius + 0.02);
+      if (k < n) h = std::max(h, terrain_->MaxHeight(p + lead, radius + 0.02));
+      profile[k] = std::isnan(h) ? -std::numeric_limits<double>::infinity() : h;
+      highest = std::max(highest, profile[k]);
+    }
+    shape.apex = std::max(liftoff_[leg].z(), *z_end) + options_.swing_height;
+    if (std::isfinite(highest))
+      shape.apex = std::max(shape.apex, highest + radius + options_.swing_clearance);
+    // Move across only once high enough, set down only once past: the
+    // horizontal window shrinks until the path clears the profile (the
+    // terrain under the foot's centre plus its radius) all along.
+    // Something higher than the lift-off ground ahead: lift before moving.
+    shape.begin = highest > liftoff_[leg].z() - radius + 0.03 ? 0.2 : 0.05;
+    shape.end = 0.9;
+    for (int iteration = 0; iteration < 8; ++iteration) {
+      bool early = false, late = false;
+      for (int k = 1; k < 20; ++k) {
+        const double u = k / 20.0;
+        const double s_h = SmoothStep((u - shape.begin) / (shape.end - shape.begin));
+        const double z = u < 0.5 ? liftoff_[leg].z() +
+                                       (shape.apex - liftoff_[leg].z()) * SmoothStep(u / 0.3)
+                                 : *z_end + (shape.apex - *z_end) * SmoothStep((1.0 - u) / 0.3);
+        const double floor = profile[std::clamp(static_cast<int>(std::lround(s_h * n)), 0, n)];
+        if (z < floor + radius + 0.03) (u < 0.5 ? early : late) = true;
+      }
+      if (!early && !late) break;
+      if (early) shape.begin = std::min(0.3, shape.begin + 0.05);
+      if (late) shape.end = std::max(0.7, shape.end - 0.05);
+    }
+  }
+  *z_apex = shape.apex;
+  *h_begin = shape.begin;
+  *h_end = shape.end;
+}
+
 JointVector TrotController::StandingPose() const noexcept {
   JointVector q;
   for (int leg = 0; leg < kLegs; ++leg) {
@@ -113,14 +225,26 @@ void TrotController::Reset(const RobotState& state) noexcept {
   clock_ = 0.0;
   stance_.fill(true);
   late_.fill(0.0);
+  for (auto& f : foothold_) f.reset();
+  foothold_ok_.fill(true);
+  shape_.fill(SwingShape{});
+  speed_scale_ = 1.0;
+  hardness_ = 0.0;
+  hardness_countdown_ = 0;
+  steps_.clear();
   reference_ = state.position.head<2>();
   const Eigen::Matrix3d r = state.orientation.toRotationMatrix();
+  yaw_reference_ = std::atan2(r(1, 0), r(0, 0));
   up_reference_ = r.col(2);
   for (int leg = 0; leg < kLegs; ++leg) {
     const Eigen::Vector3d foot =
         state.position + r * legs_[leg].Forward(state.q.segment<3>(3 * leg));
     liftoff_[leg] = touchdown_[leg] = foot;
   }
+  last_ground_ = 0.0;
+  for (int leg = 0; leg < kLegs; ++leg)
+    last_ground_ += (touchdown_[leg].z() - foot_radius_[leg]) / kLegs;
+  ground_filtered_ = last_ground_;
 }
 
 JointVector TrotController::Compute(const RobotState& state, const BodyCommand& command_in,
@@ -130,41 +254,57 @@ JointVector TrotController::Compute(const RobotState& state, const BodyCommand& 
   // top speed both are scaled down together (the gait's speed limit, not the
   // command's).
   BodyCommand command = command_in;
+  const bool perceptive = this->perceptive();
+  const Eigen::Matrix3d r = state.orientation.toRotationMatrix();
+  const double yaw = std::atan2(r(1, 0), r(0, 0));
+  // Perceptive: slower on hard ground. The hardness of the ground ahead (in
+  // the direction of travel) sets the gait's top speed, 20 times a second.
+  if (perceptive && walk && --hardness_countdown_ <= 0) {
+    hardness_countdown_ = std::max(1, static_cast<int>(std::lround(0.05 / dt)));
+    const double direction =
+        yaw + (std::hypot(command.forward, command.lateral) > 1e-3
+                   ? std::atan2(command.lateral, command.forward)
+                   : 0.0);
+    const double hard =
+        terrain_->Hardness(state.position.head<2>(), direction, last_ground_, 0.7, 0.3);
+    hardness_ = hard;
+    speed_scale_ = 1.0 - (1.0 - options_.hard_speed_fraction) * hard;
+  }
+  // A leg without an acceptable foothold within reach nearly stops the gait.
+  bool blocked = false;
+  for (int leg = 0; leg < kLegs; ++leg) blocked |= perceptive && !foothold_ok_[leg];
+  const double max_speed =
+      robot_.max_speed * (perceptive ? (blocked ? kBlockedSpeedFraction : speed_scale_) : 1.0);
   {
     // Side steps are slower than forward ones (legs swing inwards): the
     // velocity stays inside an ellipse of max_speed forward and
     // kLateralFraction of it sideways.
-    const double ellipse = std::hypot(command.forward / robot_.max_speed,
-                                      command.lateral / (kLateralFraction * robot_.max_speed));
+    const double ellipse = std::hypot(command.forward / max_speed,
+                                      command.lateral / (kLateralFraction * max_speed));
     if (ellipse > 1.0) {
       command.forward /= ellipse;
       command.lateral /= ellipse;
     }
     const double foot_speed =
         std::hypot(command.forward, command.lateral) + std::abs(command.yaw_rate) * foot_reach_;
-    if (foot_speed > robot_.max_speed) {
-      const double scale = robot_.max_speed / foot_speed;
+    if (foot_speed > max_speed) {
+      const double scale = max_speed / foot_speed;
       command.forward *= scale;
       command.lateral *= scale;
       command.yaw_rate *= scale;
     }
   }
-  const Eigen::Matrix3d r = state.orientation.toRotationMatrix();
-  const double yaw = std::atan2(r(1, 0), r(0, 0));
   const Eigen::Matrix3d heading =
       Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ()).toRotationMatrix();
-  // The desired base orientation: its z axis the one held since Reset (a
-  // direction in the world, so turning on a slope keeps square to it), its
-  // x axis the current heading. rot_err: the rotation (world, small-angle)
-  // that takes the base's z axis there.
-  Eigen::Matrix3d r_des;
-  {
-    const Eigen::Vector3d& z = up_reference_;
-    const Eigen::Vector3d x = (heading.col(0) - heading.col(0).dot(z) * z).normalized();
-    r_des << x, z.cross(x), z;
+  // The yaw reference runs at the commanded rate and stays within
+  // kMaxYawLag of the heading: standing still (or on a slope, where the
+  // weight twists the base) the heading is held, not only its rate damped.
+  yaw_reference_ = WrapAngle(yaw_reference_ + dt * command.yaw_rate);
+  double yaw_lag = WrapAngle(yaw_reference_ - yaw);
+  if (std::abs(yaw_lag) > kMaxYawLag) {
+    yaw_lag = std::copysign(kMaxYawLag, yaw_lag);
+    yaw_reference_ = WrapAngle(yaw + yaw_lag);
   }
-  const Eigen::Vector3d rot_err = r.col(2).cross(up_reference_);
-
   std::array<Eigen::Vector3d, kLegs> foot;
   for (int leg = 0; leg < kLegs; ++leg)
     foot[leg] = state.position + r * legs_[leg].Forward(state.q.segment<3>(3 * leg));
@@ -179,6 +319,8 @@ JointVector TrotController::Compute(const RobotState& state, const BodyCommand& 
   bool airborne = false;
   for (bool st : stance_) airborne |= !st;
   const bool clock_runs = walk || airborne;
+  std::array<bool, kLegs> was_swinging;
+  for (int leg = 0; leg < kLegs; ++leg) was_swinging[leg] = !stance_[leg];
   for (int leg = 0; leg < kLegs; ++leg) {
     bool scheduled_stance = true;
     if (clock_runs) {
@@ -204,30 +346,80 @@ JointVector TrotController::Compute(const RobotState& state, const BodyCommand& 
       stance_[leg] = false;
       late_[leg] = 0.0;
       liftoff_[leg] = foot[leg];
+      foothold_[leg].reset();
+      shape_[leg] = SwingShape{};
     } else if (!stance_[leg] && swing_phase[leg] >= 0.5 && state.foot_contact[leg]) {
-      stance_[leg] = true;  // early touchdown
+      // Early touchdown. Perceptive: only near the planned foothold's height
+      // (a toe stubbed on an edge on the way keeps swinging) or late in the swing.
+      const bool near_target = foot[leg].z() <= shape_[leg].target.z() + 0.05;
+      if (!perceptive || !foothold_[leg] || near_target || swing_phase[leg] >= 0.85)
+        stance_[leg] = true;
     }
-    if (stance_[leg]) touchdown_[leg] = foot[leg];
+    if (stance_[leg]) {
+      if (was_swinging[leg] && record_steps_)
+        steps_.push_back({leg, liftoff_[leg], foot[leg],
+                          !perceptive || !foothold_[leg] || foothold_ok_[leg]});
+      touchdown_[leg] = foot[leg];
+    }
   }
   if (clock_runs) clock_ += dt;
 
   int stance_count = 0;
-  double ground_feet = 0.0;  // mean foot-centre height of the last footholds
+  // Each leg's ground: where it stands, or (perceptive) where its swing
+  // will land, so that the posture anticipates a step.
+  std::array<Eigen::Vector3d, kLegs> ground_point;
+  double ground_feet = 0.0;  // mean ground height under them
   for (int leg = 0; leg < kLegs; ++leg) {
     stance_count += stance_[leg] ? 1 : 0;
-    ground_feet += (touchdown_[leg].z() - foot_radius_[leg]) / kLegs;
+    ground_point[leg] = touchdown_[leg] - Eigen::Vector3d(0.0, 0.0, foot_radius_[leg]);
+    if (perceptive && !stance_[leg] && foothold_[leg] && foothold_ok_[leg])
+      ground_point[leg] << *foothold_[leg], foothold_ground_[leg];
+    ground_feet += ground_point[leg].z() / kLegs;
   }
-  // The ground as the plane through the last footholds (what a blind robot
-  // knows of the terrain): z = plane[0] + plane[1] x + plane[2] y.
+  last_ground_ = ground_feet;
+  // The ground as the plane through the footholds (all a blind robot knows
+  // of the terrain): z = plane[0] + plane[1] x + plane[2] y.
   PlaneFit footholds;
   for (int leg = 0; leg < kLegs; ++leg)
-    footholds.Add(touchdown_[leg].head<2>(), touchdown_[leg].z() - foot_radius_[leg]);
+    footholds.Add(ground_point[leg].head<2>(), ground_point[leg].z());
   const Eigen::Vector3d plane = footholds.Solve({ground_feet, 0.0, 0.0});
+  if (perceptive && plane.allFinite()) {
+    // Posture along the footholds' plane (at most kMaxPostureTilt), reached
+    // with a time constant of kPostureTime: pitch up stairs and slopes.
+    Eigen::Vector3d n = Eigen::Vector3d(-plane[1], -plane[2], 1.0).normalized();
+    const double tilt = std::acos(std::clamp(n.z(), -1.0, 1.0));
+    if (tilt > kMaxPostureTilt) {
+      const Eigen::Vector3d axis = Eigen::Vector3d::UnitZ().cross(n).normalized();
+      n = Eigen::AngleAxisd(kMaxPostureTilt, axis) * Eigen::Vector3d::UnitZ();
+    }
+    up_reference_ =
+        (up_reference_ + std::min(1.0, dt / kPostureTime) * (n - up_reference_)).normalized();
+  }
   const auto ground_at = [&](const Eigen::Vector2d& xy) {
     return plane[0] + plane[1] * xy.x() + plane[2] * xy.y();
   };
+  // The desired base orientation: its z axis the one held since Reset (a
+  // direction in the world, so turning on a slope keeps square to it), its
+  // x axis the current heading. rot_err: the rotation (world, small-angle)
+  // that takes the base's z axis there.
+  Eigen::Matrix3d r_des;
+  {
+    const Eigen::Vector3d& z = up_reference_;
+    const Eigen::Vector3d forward(std::cos(yaw_reference_), std::sin(yaw_reference_), 0.0);
+    const Eigen::Vector3d x = (forward - forward.dot(z) * z).normalized();
+    r_des << x, z.cross(x), z;
+  }
+  const Eigen::Vector3d rot_err =
+      r.col(2).cross(up_reference_) + Eigen::Vector3d(0.0, 0.0, yaw_lag);
   // ground_feet: mean ground height under the last footholds; the base
   // stands at standing height above it, legs vertical.
+  // Perceptive: the ground under the planned footholds changes at once when
+  // a step down is chosen; the base follows it smoothly (a jump of the
+  // target would pull the stance feet off the ground).
+  if (perceptive) {
+    ground_filtered_ += std::min(1.0, dt / kGroundTime) * (ground_feet - ground_filtered_);
+    ground_feet = ground_filtered_;
+  }
   const double base_z_des = ground_feet + robot_.standing_height;
 
   // Desired base motion in the world frame.
@@ -284,10 +476,19 @@ JointVector TrotController::Compute(const RobotState& state, const BodyCommand& 
     for (int leg = 0; leg < kLegs; ++leg) {
       if (!stance_[leg]) continue;
       Eigen::Vector3d fi = f.segment<3>(3 * c++);
-      fi.z() = std::max(fi.z(), 0.0);
-      const double tangential = fi.head<2>().norm(), cap = kFrictionMargin * fi.z();
-      if (tangential > cap) fi.head<2>() *= cap / tangential;
-      f_foot[leg] = fi;
+      // The friction cone about the ground's normal under the foot
+      // (perceptive; blind: the vertical), wide enough for the slope's own
+      // share of the weight.
+      Eigen::Vector3d n = Eigen::Vector3d::UnitZ();
+      if (perceptive && terrain_->Clearance(foot[leg].head<2>()) >= rule_.min_clearance)
+        n = terrain_->Normal(foot[leg].head<2>());
+      const double slope_ratio = std::sqrt(std::max(0.0, 1.0 - n.z() * n.z())) / n.z();
+      const double mu = std::max(kFrictionMargin, std::min(0.9, slope_ratio + 0.1));
+      const double fn = std::max(fi.dot(n), 0.0);
+      Eigen::Vector3d ft = fi - fi.dot(n) * n;
+      const double tangential = ft.norm(), cap = mu * fn;
+      if (tangential > cap) ft *= cap / tangential;
+      f_foot[leg] = fn * n + ft;
     }
   }
 
@@ -330,17 +531,23 @@ JointVector TrotController::Compute(const RobotState& state, const BodyCommand& 
       // centre of mass stays over the middle of the support on a slope.
       const Eigen::Vector3d nominal_3d(nominal.x(), nominal.y(), 0.0);
       const Eigen::Vector2d posture_shift = ((r_des - heading) * nominal_3d).head<2>();
-      const Eigen::Vector2d target_xy = state.position.head<2>() + posture_shift +
-                                        (heading.topLeftCorner<2, 2>() * (nominal + offset));
+      const Eigen::Vector2d hip_spot = state.position.head<2>() + posture_shift +
+                                       heading.topLeftCorner<2, 2>() * nominal;
+      Eigen::Vector2d target_xy = hip_spot + heading.topLeftCorner<2, 2>() * offset;
       // Lift first, move across high, set down last: a foot crossing an edge
       // does so near the apex. Vertically: rise to liftoff + swing height in
       // the first 30 %, hold, descend to touchdown in the last 30 %.
-      // Aim a little below the mean foothold: a step up is found early
+      // Blind: aim a little below the mean foothold: a step up is found early
       // (contact), a small step down is still reached.
-      const double z_end = ground_at(target_xy) + foot_radius_[leg] - options_.touchdown_depth;
-      const double z_apex = std::max(liftoff_[leg].z(), z_end) + options_.swing_height;
+      double z_end = ground_at(target_xy) + foot_radius_[leg] - options_.touchdown_depth;
+      double z_apex = std::max(liftoff_[leg].z(), z_end) + options_.swing_height;
+      double h_begin = 0.05, h_end = 0.9;
+      if (perceptive) {
+        PerceptiveSwing(leg, s, target_xy, hip_spot, &target_xy, &z_end, &z_apex, &h_begin,
+                        &h_end);
+      }
       const auto path = [&](double u) {
-        const double s_h = SmoothStep((u - 0.05) / 0.85);
+        const double s_h = SmoothStep((u - h_begin) / (h_end - h_begin));
         Eigen::Vector3d p;
         p.head<2>() = (1.0 - s_h) * liftoff_[leg].head<2>() + s_h * target_xy;
         p.z() = u < 0.5 ? liftoff_[leg].z() + (z_apex - liftoff_[leg].z()) * SmoothStep(u / 0.3)

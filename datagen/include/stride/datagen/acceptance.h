@@ -1,8 +1,14 @@
 #pragma once
 
-// The acceptance cases of the physics rollouts (issue 12, "Done when"): simple
-// maps built in code (flat, planar slope), the motions to try on them, and the
-// checks on their labels. `stride bench rollout --acceptance` runs them with K
+// The acceptance cases of the physics rollouts: simple maps built in code, the
+// motions to try on them, and the checks on their labels. Two suites:
+//  - trial rules (issue 12, "Done when"): flat ground and planar slopes, with
+//    and without pushes;
+//  - terrain (issue 13, "Done when"): steps, stairs, a gap, ramps and rough
+//    ground, no pushes, the feature 0.4 m ahead of the front feet (x = 0.8)
+//    and the goal (base centre) 0.6 m past its end; each trial starts at its own lateral offset (+-0.3 m) and yaw
+//    (+-0.15 rad), so the K trials meet the feature at different feet.
+// `stride bench rollout --acceptance [--suite terrain]` runs one with K
 // trials each and prints the table.
 //
 // Every trial k of a case runs as its own one-trial Run from the stream
@@ -12,10 +18,12 @@
 // whose spawn fails (TrialResult::invalid_spawn) is counted apart: neither a
 // success nor a failure.
 
+#include <array>
 #include <cstdint>
 #include <functional>
 #include <limits>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "stride/datagen/rollout.h"
@@ -33,6 +41,23 @@ terrain::HeightMap StepTestMap(double height, double edge = 0.45);
 /// Mild rough ground: smooth bumps of about +-4 cm plus +-1 cm cell noise
 /// (seeded, the same every call).
 terrain::HeightMap RoughTestMap();
+/// Flat up to x = `edge`, then a planar ramp of `degrees` (down for negative).
+terrain::HeightMap RampTestMap(double degrees, double edge = 0.4);
+/// `steps` steps of `rise` m (down for negative) and `tread` m, the first
+/// riser at x = `edge`; the last step's level goes on.
+terrain::HeightMap StairsTestMap(double rise, double tread, int steps, double edge = 0.4);
+/// A trench across the map, `width` m wide and `depth` m deep, from x = `edge`.
+terrain::HeightMap GapTestMap(double width, double depth, double edge = 0.4);
+/// Smooth bumps of `height` m from crest to trough (no cell noise) for
+/// x > `edge`, blending in over 0.2 m before it.
+terrain::HeightMap BumpsTestMap(double height, double edge = 0.4);
+
+/// Which table: issue 12's trial rules or issue 13's terrain features.
+enum class AcceptanceSuite { kTrialRules, kTerrain };
+/// "trials", "terrain".
+const char* AcceptanceSuiteName(AcceptanceSuite suite);
+/// @throws InputError for another name.
+AcceptanceSuite ParseAcceptanceSuite(const std::string& name);
 
 struct AcceptanceCase {
   std::string name;  ///< e.g. "turn_180_pushes"
@@ -44,14 +69,22 @@ struct AcceptanceCase {
   /// in a direction uniform in [-pi, pi), with a yaw change uniform in (-pi, pi].
   double random_edge{0.0};
   bool pushes{false};
+  /// > 0: each trial shifts start and goal sideways (along y) by a uniform
+  /// offset in [-lateral_jitter, lateral_jitter] m and turns the start by a
+  /// uniform yaw in [-yaw_jitter, yaw_jitter] rad.
+  double lateral_jitter{0.0};
+  double yaw_jitter{0.0};
 };
 
-/// Every case the checks need, in table order.
-std::vector<AcceptanceCase> AcceptanceCases();
+/// Every case of `suite` the checks need, in table order.
+std::vector<AcceptanceCase> AcceptanceCases(AcceptanceSuite suite = AcceptanceSuite::kTrialRules);
 
 /// The goal of one trial of `c`: c.goal, or for a random-edge case a goal
 /// drawn from `rng`.
 Pose2 AcceptanceGoal(const AcceptanceCase& c, RandomStream rng);
+/// Start and goal of one trial of `c`: the goal as AcceptanceGoal, both
+/// jittered as the case says (from another fork of `rng`).
+std::pair<Pose2, Pose2> AcceptanceTrial(const AcceptanceCase& c, const RandomStream& rng);
 
 struct AcceptanceRow {
   std::string name;
@@ -65,6 +98,8 @@ struct AcceptanceRow {
   /// Each success's time (s) and end state, in trial order.
   std::vector<double> success_times;
   std::vector<EndState> success_ends;
+  /// Valid trials by outcome, indexed by TrialOutcome (success, fall, timeout, stuck).
+  std::array<int, 4> outcomes{};
   double sim_time{0.0};   ///< s simulated, settling included
   double wall_time{0.0};  ///< s
 
@@ -84,7 +119,8 @@ struct AcceptanceCheck {
 /// @throws InputError on trials < 1 or threads < 1.
 std::vector<AcceptanceRow> RunAcceptance(
     const RobotDescription& robot, const RolloutOptions& options, int trials, std::uint64_t seed,
-    const std::function<void(const AcceptanceRow&)>& progress = {}, int threads = 1);
+    const std::function<void(const AcceptanceRow&)>& progress = {}, int threads = 1,
+    AcceptanceSuite suite = AcceptanceSuite::kTrialRules);
 
 /// The median of `values` (the mean of the middle two for an even count);
 /// NaN for none.
@@ -93,7 +129,8 @@ double Median(std::vector<double> values);
 /// Judges the rows against the issue's table; the settled-arrival rule is
 /// options.trial's (arrival_tilt, arrival_speed, arrival_feet).
 /// @throws InternalError if a row the checks need is missing.
-std::vector<AcceptanceCheck> CheckAcceptance(const std::vector<AcceptanceRow>& rows,
-                                             const RolloutOptions& options);
+std::vector<AcceptanceCheck> CheckAcceptance(
+    const std::vector<AcceptanceRow>& rows, const RolloutOptions& options,
+    AcceptanceSuite suite = AcceptanceSuite::kTrialRules);
 
 }  // namespace stride::datagen

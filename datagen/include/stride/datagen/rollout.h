@@ -123,7 +123,7 @@ struct RolloutOptions {
 
 /// The robot's state when a trial ended (what the settled-arrival rule judged).
 struct EndState {
-  double tilt{0.0};   ///< rad, base z axis from the terrain plane's normal (RolloutRunner::Tilt)
+  double tilt{0.0};   ///< rad, base z axis from the vertical or the terrain plane's normal (RolloutRunner::Tilt)
   double speed{0.0};  ///< m/s, horizontal base speed
   int feet_in_contact{0};
 };
@@ -142,8 +142,11 @@ struct TrialResult {
   double max_joint_speed{0.0};  ///< rad/s, the fastest any joint turned
   double settle_slide{0.0};     ///< m, horizontal base motion while settling
   std::int64_t steps{0};        ///< physics steps, settling included
+  double controller_time{0.0};  ///< s of wall time the controller took over the walk
   /// Base x, y, yaw every 0.05 s (only when recording paths).
   std::vector<std::array<float, 3>> path;
+  /// Every swing of the walk: lift-off and touchdown (only when recording paths).
+  std::vector<TrotController::Step> footsteps;
 };
 
 struct Labels {
@@ -199,9 +202,11 @@ class RolloutRunner {
   /// The ground plane z = c0 + c1 (x - cx) + c2 (y - cy) fitted to the map
   /// under the base centre (cx, cy) and the four nominal feet at heading `yaw`.
   Eigen::Vector3d TerrainPlane(const Eigen::Vector2d& centre, double yaw) const;
-  /// rad, the angle between the base's z axis and the normal of the terrain
-  /// plane under it: what the fall and settled-arrival rules judge, so that
-  /// standing square on a 37 deg slope is upright.
+  /// rad, the smaller of the base z axis's angles to the vertical and to the
+  /// normal of the terrain plane under it: what the fall and settled-arrival
+  /// rules judge, so that standing square on a 37 deg slope is upright, and
+  /// so is standing level over a trench or a step (where the plane through
+  /// the ground under the nominal feet leans into the hole).
   double Tilt(const RobotState& state) const;
   /// The standing pose at `start`: base frame on the plane fitted under the
   /// footprint, at standing height along its normal, feet on the surface.
@@ -218,6 +223,7 @@ class RolloutRunner {
   RobotModel model_;
   std::array<LegKinematics, RobotDescription::kLegs> legs_;
   RobotSimulation simulation_;
+  TerrainPerception perception_;  // what a perceptive controller reads of map_
   TrotController controller_;
 };
 

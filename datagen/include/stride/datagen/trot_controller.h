@@ -1,8 +1,9 @@
 #pragma once
 
 // A model-based trot that follows a body velocity and yaw-rate command
-// (issue 3, "Locomotion controller"). Deliberately the same naive, blind
-// controller on every terrain: the cost network learns what it costs.
+// (issue 3, "Locomotion controller"), blind or perceptive (issue 13): the
+// same controller on every terrain, so the cost network learns what it
+// costs; ArtPlanner ships costs for both kinds.
 //
 //  - Gait: diagonal pairs alternate with a fixed period; a lift-off waits
 //    until the other pair is down. Asked to stand, legs in the air finish
@@ -24,13 +25,34 @@
 //    limit gets no torque that would speed it up further.
 //  - Posture: the base z axis at Reset is held as a world direction (level on
 //    flat ground, the terrain's normal where the robot was placed on a
-//    slope); legs stand vertically under the hips.
+//    slope); legs stand vertically under the hips. The heading is held by a
+//    yaw reference that runs at the commanded rate.
+//
+// Perceptive (options.perception and SetTerrain), reading the map as a
+// perceptive policy reads its height samples (TerrainPerception):
+//  - Footholds: an acceptable Raibert spot is kept as it is; otherwise the
+//    cheapest acceptable cell nearby (away from edges, not too steep, not a
+//    hole or a wall, within the leg's reach). On hard ground, or once moved
+//    off the nominal spot, the foothold is kept late in the swing. No
+//    acceptable cell: the step shrinks to nothing and the gait nearly stops.
+//  - Swing: the apex clears the terrain profile under the path (and a little
+//    ahead of the foot, for the shin) by swing_clearance; the foot moves
+//    across only once high enough and sets down only once past; touchdown
+//    aims at the map's height there; an early contact counts only near that
+//    height (a stubbed toe keeps swinging).
+//  - Posture: the base z axis follows the plane of the footholds (stance and
+//    planned), the base height their mean ground, both smoothly; friction
+//    cones lie along the ground's normal under each foot.
+//  - Speed: the gait's top speed falls with the hardness of the ground ahead
+//    (down to hard_speed_fraction of the robot's).
 
 #include <array>
+#include <optional>
 
 #include "stride/core/robot.h"
 #include "stride/datagen/leg_kinematics.h"
 #include "stride/datagen/robot_simulation.h"
+#include "stride/datagen/terrain_perception.h"
 
 namespace stride {
 class Config;
@@ -67,6 +89,19 @@ class TrotController {
     double height_gain{5.0};
     /// 1/s, same for roll and pitch. Range [0, 50].
     double attitude_gain{5.0};
+    /// Perceptive (true) or blind (false). Perceptive, given the terrain
+    /// (SetTerrain): footholds chosen on the map, swings over its profile,
+    /// posture along the footholds' plane, friction cones along the ground's
+    /// normal, slower on hard ground. Blind: the Raibert foothold, a fixed
+    /// swing height, the posture held from Reset.
+    bool perception{true};
+    /// m, perceptive swing: the foot's lowest point clears the terrain
+    /// profile between lift-off and touchdown by this. Range [0, 0.3].
+    double swing_clearance{0.06};
+    /// Perceptive speed: on the hardest ground ahead the gait's top speed
+    /// falls to this fraction of the robot's (linearly with hardness; the
+    /// naive command is unchanged). Range [0.1, 1].
+    double hard_speed_fraction{0.5};
     /// Reads the keys of `config` over the defaults, rejects unknown ones.
     /// @throws InputError naming the key.
     void Read(const Config& config);
@@ -78,13 +113,29 @@ class TrotController {
   TrotController(const RobotDescription& robot, const RobotModel& model, const Options& options);
 
   /// Starts a new gait at phase 0 from the current state (all feet stance);
-  /// the base's current roll and pitch become the posture it holds. The
-  /// trot is blind: it never looks at the terrain ahead.
+  /// the base's current roll and pitch become the posture it holds (blind;
+  /// the perceptive trot moves it along the footholds' plane from there).
   void Reset(const RobotState& state) noexcept;
   /// Joint torques for the next step. With `walk` false all four feet stay
   /// in stance (standing, settling) and the gait clock does not run.
   JointVector Compute(const RobotState& state, const BodyCommand& command, double dt,
                       bool walk) noexcept;
+
+  /// The terrain a perceptive controller reads (nullptr: blind whatever
+  /// options.perception says). Must outlive the controller's use of it.
+  void SetTerrain(const TerrainPerception* terrain) noexcept { terrain_ = terrain; }
+  bool perceptive() const { return terrain_ != nullptr && options_.perception; }
+
+  /// One swing, from lift-off to touchdown (for pictures).
+  struct Step {
+    int leg{0};
+    Eigen::Vector3d liftoff{Eigen::Vector3d::Zero()};    ///< world foot centre at lift-off
+    Eigen::Vector3d touchdown{Eigen::Vector3d::Zero()};  ///< world foot centre at touchdown
+    bool acceptable{true};  ///< perceptive: an acceptable foothold was found for it
+  };
+  /// Swings ended since Reset, when recording (set_record_steps).
+  const std::vector<Step>& steps() const { return steps_; }
+  void set_record_steps(bool record) noexcept { record_steps_ = record; }
 
   /// Joint angles that put every foot under its hip at standing height.
   JointVector StandingPose() const noexcept;
@@ -95,6 +146,14 @@ class TrotController {
 
  private:
   static constexpr int kLegs = RobotDescription::kLegs;
+
+  // Perceptive swing of `leg` at swing phase `s`: the foothold near
+  // `nominal` within reach of `hip_spot` (kept once the swing is late), the
+  // touchdown height, and an apex and horizontal window (the swing phases
+  // the foot moves across in) that clear the terrain's profile.
+  void PerceptiveSwing(int leg, double s, const Eigen::Vector2d& nominal,
+                       const Eigen::Vector2d& hip_spot, Eigen::Vector2d* target, double* z_end,
+                       double* z_apex, double* h_begin, double* h_end);
 
   RobotDescription robot_;
   Options options_;
@@ -108,6 +167,7 @@ class TrotController {
 
   double clock_{0.0};                                   // s since Reset, gait time
   Eigen::Vector2d reference_{Eigen::Vector2d::Zero()};  // stance reference base position, world
+  double yaw_reference_{0.0};                            // rad, stance reference heading
   // The base's z axis (world) held since Reset: up on flat ground, the
   // terrain's normal where the robot was placed on a slope.
   Eigen::Vector3d up_reference_{Eigen::Vector3d::UnitZ()};
@@ -115,6 +175,28 @@ class TrotController {
   std::array<Eigen::Vector3d, kLegs> liftoff_{};    // world foot centre at lift-off
   std::array<Eigen::Vector3d, kLegs> touchdown_{};  // world foot centre at last touchdown
   std::array<double, kLegs> late_{};                // s a swing foot has reached past its end
+
+  // Perception.
+  const TerrainPerception* terrain_{nullptr};
+  TerrainPerception::FootholdRule rule_;
+  std::array<std::optional<Eigen::Vector2d>, kLegs> foothold_{};  // the swing's chosen foothold
+  std::array<bool, kLegs> foothold_ok_{};
+  std::array<bool, kLegs> displaced_{};  // the foothold is not the nominal spot
+  std::array<double, kLegs> foothold_ground_{};  // m, the ground height there
+  // The swing path's cached shape: apex height and the horizontal motion's
+  // window, for the target it was computed for.
+  struct SwingShape {
+    Eigen::Vector3d target{Eigen::Vector3d::Constant(1e9)};
+    double apex{0.0}, begin{0.05}, end{0.9};
+  };
+  std::array<SwingShape, kLegs> shape_{};
+  double hardness_{0.0};      // of the ground ahead, TerrainPerception::Hardness
+  double speed_scale_{1.0};   // gait top speed / robot's, from the hardness ahead
+  double last_ground_{0.0};   // m, mean foothold ground of the last step
+  double ground_filtered_{0.0};  // m, its low-passed value the base height follows
+  int hardness_countdown_{0};
+  bool record_steps_{false};
+  std::vector<Step> steps_;
 };
 
 }  // namespace stride::datagen
