@@ -30,8 +30,9 @@ namespace stride::datagen {
 /// labels: a resume into a directory made with another version is refused, so
 /// one dataset never mixes labels of two physics. 1 is what datasets written
 /// before the field existed hold (they do not record it); 2: a spawn that does
-/// not settle is redrawn, not labelled (RolloutResult::invalid_spawn).
-inline constexpr int kPhysicsVersion = 2;
+/// not settle is redrawn, not labelled (RolloutResult::invalid_spawn); 3: the
+/// perceptive trot, the held heading, tilt from the vertical or the terrain.
+inline constexpr int kPhysicsVersion = 3;
 
 struct DatagenOptions {
   std::uint64_t seed{1};     ///< every random draw comes from (seed, index)
