@@ -128,6 +128,10 @@ bool TerrainPerception::Acceptable(const Eigen::Vector2d& xy, double ground,
   const double clearance = clearance_(i, j);
   if (clearance < rule.min_clearance || slope_(i, j) > rule.max_slope) return false;
   if (z > ground + rule.max_rise || z < ground - rule.max_drop) return false;
+  if (rule.shin.squaredNorm() > 0.0) {
+    const double shin = MaxHeight(xy + rule.shin, 0.5 * map_.resolution());
+    if (shin > z + rule.shin_rise) return false;
+  }
   if (cost) {
     const double near_edge =
         std::max(0.0, (rule.good_clearance - clearance) /

@@ -51,9 +51,10 @@ constexpr double kGroundTime = 0.25;
 // moved off the nominal spot is kept.
 constexpr double kMaxFootholdOffset = 0.26;
 constexpr double kFootholdCommit = 0.6;
+// m, the farthest the swing's profile looks to the shin's side of the foot.
+constexpr double kShin = 0.08;
 // Hardness (TerrainPerception::Hardness) up to which ground counts as even.
 constexpr double kEvenGround = 0.1;
-constexpr double kSwingLead = 0.06;
 // The gait's top speed, as a fraction of the robot's, while a leg finds no
 // acceptable foothold within reach.
 constexpr double kBlockedSpeedFraction = 0.15;
@@ -117,6 +118,16 @@ TrotController::TrotController(const RobotDescription& robot, const RobotModel& 
       upper_[3 * leg + j] = j == 2 ? legs_[leg].knee_max() : d.upper - kLimitMargin;
     }
   }
+  // The shin's side of each foot: the knee's offset along the base x axis
+  // from the foot at the standing posture (the second difference of the
+  // foot in the knee angle points from the foot to the knee), at most kShin.
+  for (int leg = 0; leg < kLegs; ++leg) {
+    const LegKinematics& k = legs_[leg];
+    const Eigen::Vector3d q = k.stand_joints(), dq(0.0, 0.0, 0.1);
+    const Eigen::Vector3d to_knee =
+        (k.Forward(q + dq) + k.Forward(q - dq) - 2.0 * k.Forward(q)) / (dq.z() * dq.z());
+    shin_lead_[leg] = std::clamp(to_knee.x(), -kShin, kShin);
+  }
   mass_ = model.TotalMass();
   for (const LegKinematics& k : legs_) foot_reach_ = std::max(foot_reach_, k.nominal_foot().norm());
   attitude_inertia_ = mass_ * foot_reach_ * foot_reach_;
@@ -137,8 +148,10 @@ void TrotController::PerceptiveSwing(int leg, double s, const Eigen::Vector2d& n
   const bool committed = foothold_[leg] && s >= kFootholdCommit &&
                          (displaced_[leg] || hardness_ > kEvenGround);
   if (!committed) {
+    TerrainPerception::FootholdRule rule = rule_;
+    rule.shin = shin_lead_[leg] * Eigen::Vector2d(std::cos(yaw_), std::sin(yaw_));
     const TerrainPerception::Foothold f = terrain_->SelectFoothold(
-        nominal, ground, hip_spot, kMaxFootholdOffset, rule_, foothold_[leg]);
+        nominal, ground, hip_spot, kMaxFootholdOffset, rule, foothold_[leg]);
     displaced_[leg] = (f.xy - nominal).norm() > 1e-9;
     if (f.acceptable) {
       foothold_[leg] = f.xy;
@@ -164,17 +177,19 @@ void TrotController::PerceptiveSwing(int leg, double s, const Eigen::Vector2d& n
     const double length = (*target - from).norm();
     const double res = terrain_->map().resolution();
     const int n = 1 + static_cast<int>(std::ceil(length / (0.5 * res)));
-    // The profile also looks kSwingLead ahead of the foot: the shin above
-    // it meets an edge first.
-    const Eigen::Vector2d lead =
-        length > 1e-6 ? Eigen::Vector2d((*target - from) * (kSwingLead / length))
-                      : Eigen::Vector2d::Zero();
+    // The profile also covers the shin's side of the foot (ahead of it for
+    // a knee that points forward, behind for one that points back, along
+    // the heading): the shin low above the foot meets an edge first.
+    const Eigen::Vector2d lead = shin_lead_[leg] * Eigen::Vector2d(std::cos(yaw_), std::sin(yaw_));
     std::vector<double> profile(n + 1);
     double highest = -std::numeric_limits<double>::infinity();
+    bool edge = false;  // an edge under the path: lift before moving across
     for (int k = 0; k <= n; ++k) {
       const Eigen::Vector2d p = from + (*target - from) * (double(k) / n);
-      double h = terrain_->MaxHeight(p, radius + 0.02);
-      if (k < n) h = std::max(h, terrain_->MaxHeight(p + lead, radius + 0.02));
+      const double h =
+          std::max(terrain_->MaxHeight(p, radius + 0.02), terrain_->MaxHeight(p + lead, radius));
+      edge |= terrain_->Clearance(p) < rule_.good_clearance ||
+              terrain_->Clearance(p + lead) < rule_.good_clearance;
       profile[k] = std::isnan(h) ? -std::numeric_limits<double>::infinity() : h;
       highest = std::max(highest, profile[k]);
     }
@@ -184,8 +199,8 @@ void TrotController::PerceptiveSwing(int leg, double s, const Eigen::Vector2d& n
     // Move across only once high enough, set down only once past: the
     // horizontal window shrinks until the path clears the profile (the
     // terrain under the foot's centre plus its radius) all along.
-    // Something higher than the lift-off ground ahead: lift before moving.
-    shape.begin = highest > liftoff_[leg].z() - radius + 0.03 ? 0.2 : 0.05;
+    // An edge higher than the lift-off ground on the way: lift before moving.
+    shape.begin = edge && highest > liftoff_[leg].z() - radius + 0.03 ? 0.2 : 0.05;
     shape.end = 0.9;
     for (int iteration = 0; iteration < 8; ++iteration) {
       bool early = false, late = false;
@@ -294,6 +309,7 @@ JointVector TrotController::Compute(const RobotState& state, const BodyCommand& 
       command.yaw_rate *= scale;
     }
   }
+  yaw_ = yaw;
   const Eigen::Matrix3d heading =
       Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ()).toRotationMatrix();
   // The yaw reference runs at the commanded rate and stays within

@@ -56,6 +56,11 @@ class TerrainPerception {
     double max_rise{0.32};       ///< m above the lift-off ground a foothold may lie
     double max_drop{0.35};       ///< m below it (deeper is a hole: a trench floor)
     double distance_scale{0.08};  ///< m; cost (distance / this)^2 from the nominal spot
+    /// The leg's shin side: the ground at foothold + shin (world, m) may lie
+    /// at most shin_rise above the foothold (a knee that points forward
+    /// stands clear of a step's face). Zero: no such check.
+    Eigen::Vector2d shin{Eigen::Vector2d::Zero()};
+    double shin_rise{0.08};
   };
   struct Foothold {
     Eigen::Vector2d xy{Eigen::Vector2d::Zero()};

@@ -183,6 +183,8 @@ class TrotController {
   std::array<bool, kLegs> foothold_ok_{};
   std::array<bool, kLegs> displaced_{};  // the foothold is not the nominal spot
   std::array<double, kLegs> foothold_ground_{};  // m, the ground height there
+  std::array<double, kLegs> shin_lead_{};  // m along base x from the foot to its knee (clamped)
+  double yaw_{0.0};                        // rad, the heading of this step
   // The swing path's cached shape: apex height and the horizontal motion's
   // window, for the target it was computed for.
   struct SwingShape {
