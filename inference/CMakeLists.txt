@@ -12,6 +12,9 @@ add_library(stride_inference
   src/arch.cc
   src/kernels_generic.cc
   src/kernel_dispatch.cc
+  src/graph_compiler.cc
+  src/fft_conv.cc
+  src/executor.cc
   src/cost_model.cc
 )
 add_library(stride::inference ALIAS stride_inference)

@@ -1,0 +1,211 @@
+#include "executor.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+
+#include "fft_conv.h"
+#include "stride/core/error.h"
+#include "thread_pool.h"
+
+namespace stride::inference {
+
+using arch::Op;
+using kernels::kBlock;
+using kernels::kSlack;
+
+Image Allocate(Workspace::Impl& ws, int id, int c, int h, int w, std::int64_t rs,
+               std::int64_t npix) {
+  Image im;
+  im.c = c, im.h = h, im.w = w, im.rs = rs;
+  im.ps = RoundUp(npix + kSlack, 16);
+  im.data = ws.Buffer(id, RoundUp(c, kBlock) * im.ps + kSlack);
+  return im;
+}
+
+namespace {
+
+void RunConv(const Step& st, const Image& src_in, Image& out, Workspace::Impl& ws, int id,
+             const kernels::KernelTable& k, int threads) {
+  Image src = src_in;
+  if (st.ph > 0 || st.pw > 0) {  // zero padding: a padded copy
+    const int h = src.h + 2 * st.ph, w = src.w + 2 * st.pw;
+    if (static_cast<std::int64_t>(ws.scratch.size()) <
+        st.cin * RoundUp(h * w + kSlack, 16) + kSlack)
+      ws.scratch.assign(st.cin * RoundUp(h * w + kSlack, 16) + kSlack, 0.0f);
+    Image p;
+    p.c = st.cin, p.h = h, p.w = w, p.rs = w, p.ps = RoundUp(h * w + kSlack, 16);
+    p.data = ws.scratch.data();
+    std::fill(ws.scratch.begin(), ws.scratch.end(), 0.0f);
+    for (int c = 0; c < st.cin; ++c)
+      for (int y = 0; y < src.h; ++y)
+        std::memcpy(p.data + c * p.ps + (y + st.ph) * p.rs + st.pw,
+                    src.data + c * src.ps + y * src.rs, sizeof(float) * src.w);
+    src = p;
+  }
+  const int oh = src.h - (st.kh - 1) * st.dh, ow = src.w - (st.kw - 1) * st.dw;
+  ws.taps.clear();
+  for (int y = 0; y < st.kh; ++y)
+    for (int x = 0; x < st.kw; ++x) ws.taps.push_back(y * st.dh * src.rs + x * st.dw);
+  const std::int64_t npix = (oh - 1) * src.rs + ow;
+  const bool strided = st.sh > 1 || st.sw > 1;
+  Image full;
+  if (strided) {
+    full.c = st.cout, full.h = oh, full.w = ow, full.rs = src.rs,
+    full.ps = RoundUp(npix + kSlack, 16);
+    const std::int64_t need = RoundUp(st.cout, kBlock) * full.ps + kSlack;
+    if (static_cast<std::int64_t>(ws.scratch2.size()) < need) ws.scratch2.assign(need, 0.0f);
+    full.data = ws.scratch2.data();
+  } else {
+    out = Allocate(ws, id, st.cout, oh, ow, src.rs, npix);
+    full = out;
+  }
+  kernels::ConvArgs a;
+  a.in = src.data, a.in_plane = src.ps, a.in_channels = st.cin;
+  a.taps = ws.taps.data(), a.num_taps = static_cast<int>(ws.taps.size());
+  a.weights = st.packed.data(), a.bias = st.packed_bias.data(), a.blocks = st.blocks;
+  a.out = full.data, a.out_plane = full.ps, a.epilogue = st.epilogue, a.slope = st.alpha;
+  ParallelFor(threads, npix, k.pixel_block,
+              [&](std::int64_t b, std::int64_t e) { k.conv(a, b, e); });
+  if (strided) {
+    const int sh = (oh - 1) / st.sh + 1, sw = (ow - 1) / st.sw + 1;
+    out = Allocate(ws, id, st.cout, sh, sw, sw, static_cast<std::int64_t>(sh) * sw);
+    for (int c = 0; c < st.cout; ++c)
+      for (int y = 0; y < sh; ++y)
+        for (int x = 0; x < sw; ++x)
+          out.data[c * out.ps + y * out.rs + x] = full.At(c, y * st.sh, x * st.sw);
+  }
+}
+
+void RunPool(const Step& st, const Image& in, Image& out, Workspace::Impl& ws, int id,
+             int threads) {
+  const int oh = (in.h - st.kh) / st.sh + 1, ow = (in.w - st.kw) / st.sw + 1;
+  out = Allocate(ws, id, in.c, oh, ow, ow, static_cast<std::int64_t>(oh) * ow);
+  const float inv = 1.0f / static_cast<float>(st.kh * st.kw);
+  ParallelFor(threads, in.c, 1, [&](std::int64_t c0, std::int64_t c1) {
+    for (std::int64_t c = c0; c < c1; ++c) {
+      for (int y = 0; y < oh; ++y) {
+        float* dst = out.data + c * out.ps + y * out.rs;
+        const float* row0 = in.data + c * in.ps + static_cast<std::int64_t>(y) * st.sh * in.rs;
+        if (st.max_pool) {
+          for (int x = 0; x < ow; ++x) dst[x] = row0[x * st.sw];
+          for (int ky = 0; ky < st.kh; ++ky)
+            for (int kx = 0; kx < st.kw; ++kx) {
+              const float* r = row0 + ky * in.rs + kx;
+              for (int x = 0; x < ow; ++x) dst[x] = std::max(dst[x], r[x * st.sw]);
+            }
+        } else {
+          for (int x = 0; x < ow; ++x) dst[x] = 0.0f;
+          for (int ky = 0; ky < st.kh; ++ky)
+            for (int kx = 0; kx < st.kw; ++kx) {
+              const float* r = row0 + ky * in.rs + kx;
+              for (int x = 0; x < ow; ++x) dst[x] += r[x * st.sw];
+            }
+          for (int x = 0; x < ow; ++x) dst[x] *= inv;
+        }
+      }
+    }
+  });
+}
+
+}  // namespace
+
+float Activate(Op op, float x, float alpha) {
+  switch (op) {
+    case Op::kRelu:
+      return x > 0.0f ? x : 0.0f;
+    case Op::kLeakyRelu:
+      return x > 0.0f ? x : alpha * x;
+    case Op::kElu:
+      return x > 0.0f ? x : alpha * std::expm1(x);
+    case Op::kSigmoid:
+      return 1.0f / (1.0f + std::exp(-x));
+    case Op::kSoftplus:
+      return x > 20.0f ? x : std::log1p(std::exp(x));  // PyTorch's threshold
+    case Op::kTanh:
+      return std::tanh(x);
+    default:
+      return x;
+  }
+}
+
+// Runs one section on prepared input images.
+void RunSection(const Section& s, Workspace::Impl& ws, const kernels::KernelTable& k, int threads,
+                const float* edges, std::int64_t num_edges, int edges_value) {
+  static const bool profile = std::getenv("STRIDE_INFERENCE_PROFILE") != nullptr;
+  for (const Step& st : s.steps) {
+    const auto started =
+        profile ? std::chrono::steady_clock::now() : std::chrono::steady_clock::time_point{};
+    struct Report {  // per-step wall time on stderr when STRIDE_INFERENCE_PROFILE is set
+      const Step& st;
+      bool on;
+      std::chrono::steady_clock::time_point t0;
+      ~Report() {
+        if (on)
+          std::fprintf(
+              stderr, "[profile] %-12s %8.3f ms\n", st.name.c_str(),
+              1e3 * std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+      }
+    } report{st, profile, started};
+    const Image& in = ws.images[st.in[0]];
+    Image& out = ws.images[st.out];
+    switch (st.kind) {
+      case Kind::kConv:
+        if (st.fft) {
+          RunFftConv(st, in, out, ws, st.out, k, threads);
+        } else {
+          RunConv(st, in, out, ws, st.out, k, threads);
+        }
+        break;
+      case Kind::kPool:
+        RunPool(st, in, out, ws, st.out, threads);
+        break;
+      case Kind::kAffine:
+      case Kind::kActivation: {
+        const std::int64_t npix = (in.h - 1) * in.rs + in.w;
+        out = Allocate(ws, st.out, in.c, in.h, in.w, in.rs, npix);
+        for (int c = 0; c < in.c; ++c) {
+          const float* src = in.data + c * in.ps;
+          float* dst = out.data + c * out.ps;
+          if (st.kind == Kind::kAffine) {
+            for (std::int64_t p = 0; p < npix; ++p) dst[p] = src[p] * st.scale[c] + st.shift[c];
+          } else {
+            for (std::int64_t p = 0; p < npix; ++p) dst[p] = Activate(st.op, src[p], st.alpha);
+          }
+        }
+        break;
+      }
+      case Kind::kConcat: {
+        int total = 0;
+        for (int v : st.in) total += ws.images[v].c;
+        out = Allocate(ws, st.out, total, in.h, in.w, in.w, static_cast<std::int64_t>(in.h) * in.w);
+        int c0 = 0;
+        for (int v : st.in) {
+          const Image& part = ws.images[v];
+          if (part.h != in.h || part.w != in.w)
+            STRIDE_THROW_INPUT("concat '" << st.name << "': inputs have different sizes");
+          for (int c = 0; c < part.c; ++c, ++c0)
+            for (int y = 0; y < part.h; ++y)
+              std::memcpy(out.data + c0 * out.ps + y * out.rs,
+                          part.data + c * part.ps + y * part.rs, sizeof(float) * part.w);
+        }
+        break;
+      }
+      case Kind::kMotion: {
+        (void)edges_value;
+        out = Allocate(ws, st.out, 10, 1, static_cast<int>(num_edges), num_edges, num_edges);
+        double f[10];
+        for (std::int64_t b = 0; b < num_edges; ++b) {
+          MotionFeatures(edges + 6 * b, f);
+          for (int c = 0; c < 10; ++c) out.data[c * out.ps + b] = static_cast<float>(f[c]);
+        }
+        break;
+      }
+    }
+  }
+}
+
+}  // namespace stride::inference

@@ -1,0 +1,25 @@
+#pragma once
+
+// Runs a compiled section (graph.h) over the images of a workspace.
+
+#include <cstdint>
+
+#include "graph.h"
+#include "kernels.h"
+
+namespace stride::inference {
+
+/// Image of `c` channels, h x w at row stride `rs` spanning `npix` floats per
+/// plane, in buffer `id` of `ws` (grown as needed).
+Image Allocate(Workspace::Impl& ws, int id, int c, int h, int w, std::int64_t rs,
+               std::int64_t npix);
+
+/// Scalar activation `op`: the reference the vector epilogues are tested against.
+float Activate(arch::Op op, float x, float alpha);
+
+/// Runs section `s`; its input images are set in ws.images. `edges` feeds a
+/// motion_features step (edge head only).
+void RunSection(const Section& s, Workspace::Impl& ws, const kernels::KernelTable& k, int threads,
+                const float* edges, std::int64_t num_edges, int edges_value);
+
+}  // namespace stride::inference

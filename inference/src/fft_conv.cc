@@ -1,0 +1,321 @@
+// A large stride-1 kernel (ArtPlanner's 15 x 15 layer, 82% of its FLOPs) runs
+// as overlap-save FFT convolution on 32 x 32 tiles (18 x 18 outputs per tile
+// for k = 15): ~9x fewer operations than the direct form. Every stage is a
+// matrix product done by the same vector kernel as the convolutions:
+//   A  row DFT (32 real -> 17 complex) of every tile row,
+//   B  column DFT (32-point complex) -> spectra X[bin][ci][tile],
+//   C  per bin: Y[tile][co] = sum_ci conj(W[co][ci]) X[ci][tile] (a real
+//      128 x 128 matrix per bin, precomputed at load),
+//   D  inverse column DFT (only the 18 valid rows),
+//   E  inverse real row DFT (only the 18 valid columns), then bias,
+//      activation and scatter into the output.
+
+#include "fft_conv.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <complex>
+#include <cstdio>
+#include <cstdlib>
+#include <map>
+#include <memory>
+#include <mutex>
+
+#include "executor.h"
+#include "thread_pool.h"
+
+namespace stride::inference {
+
+using kernels::kBlock;
+using kernels::kSlack;
+
+namespace {
+
+constexpr double kTwoPi = 6.283185307179586476925286766559;
+
+// A row-major [rows][cols] matrix packed as the kernels' weights [block][col][8].
+std::vector<float> PackMatrix(const std::vector<double>& a, int rows, int cols) {
+  const int blocks = static_cast<int>(RoundUp(rows, kBlock) / kBlock);
+  std::vector<float> p(static_cast<std::size_t>(blocks) * cols * kBlock, 0.0f);
+  for (int r = 0; r < rows; ++r)
+    for (int c = 0; c < cols; ++c)
+      p[(static_cast<std::size_t>(r / kBlock) * cols + c) * kBlock + r % kBlock] =
+          static_cast<float>(a[r * cols + c]);
+  return p;
+}
+
+struct DftMatrices {
+  int t{0};                                 // valid outputs per tile side
+  std::vector<float> row, col, icol, irow;  // packed
+  int row_blocks, col_blocks, icol_blocks, irow_blocks;
+};
+
+// DFT matrices for output tile side t (depends on the kernel size only).
+const DftMatrices& Dft(int t) {
+  static std::mutex mutex;
+  static std::map<int, std::unique_ptr<DftMatrices>> cache;
+  std::lock_guard<std::mutex> lock(mutex);
+  auto& slot = cache[t];
+  if (slot) return *slot;
+  auto d = std::make_unique<DftMatrices>();
+  d->t = t;
+  const int n = kFftN;
+  std::vector<double> row(2 * kFftBinsJ * n), col(2 * n * 2 * n), icol(2 * t * 2 * n),
+      irow(t * 2 * kFftBinsJ);
+  for (int j = 0; j < kFftBinsJ; ++j)
+    for (int c = 0; c < n; ++c) {
+      row[(2 * j) * n + c] = std::cos(kTwoPi * j * c / n);
+      row[(2 * j + 1) * n + c] = -std::sin(kTwoPi * j * c / n);
+    }
+  // Forward complex DFT on [re(32); im(32)]: multiply by exp(-i theta).
+  for (int k = 0; k < n; ++k)
+    for (int r = 0; r < n; ++r) {
+      const double c = std::cos(kTwoPi * k * r / n), s = std::sin(kTwoPi * k * r / n);
+      col[k * 2 * n + r] = c;
+      col[k * 2 * n + n + r] = s;
+      col[(n + k) * 2 * n + r] = -s;
+      col[(n + k) * 2 * n + n + r] = c;
+    }
+  // Inverse on [re; im] over k, rows r < t only: multiply by exp(+i theta).
+  for (int r = 0; r < t; ++r)
+    for (int k = 0; k < n; ++k) {
+      const double c = std::cos(kTwoPi * k * r / n), s = std::sin(kTwoPi * k * r / n);
+      icol[r * 2 * n + k] = c;
+      icol[r * 2 * n + n + k] = -s;
+      icol[(t + r) * 2 * n + k] = s;
+      icol[(t + r) * 2 * n + n + k] = c;
+    }
+  // Inverse real row DFT from the 17 Hermitian bins, columns c < t, with 1/N^2.
+  for (int c = 0; c < t; ++c)
+    for (int j = 0; j < kFftBinsJ; ++j) {
+      const double w = (j == 0 || j == n / 2 ? 1.0 : 2.0) / (double(n) * n);
+      irow[c * 2 * kFftBinsJ + 2 * j] = w * std::cos(kTwoPi * j * c / n);
+      irow[c * 2 * kFftBinsJ + 2 * j + 1] = -w * std::sin(kTwoPi * j * c / n);
+    }
+  d->row = PackMatrix(row, 2 * kFftBinsJ, n);
+  d->col = PackMatrix(col, 2 * n, 2 * n);
+  d->icol = PackMatrix(icol, 2 * t, 2 * n);
+  d->irow = PackMatrix(irow, t, 2 * kFftBinsJ);
+  d->row_blocks = static_cast<int>(RoundUp(2 * kFftBinsJ, kBlock) / kBlock);
+  d->col_blocks = 2 * n / kBlock;
+  d->icol_blocks = static_cast<int>(RoundUp(2 * t, kBlock) / kBlock);
+  d->irow_blocks = static_cast<int>(RoundUp(t, kBlock) / kBlock);
+  slot = std::move(d);
+  return *slot;
+}
+
+// Plane stride of the per-bin product's B operand and output ([2*cin] x [2*cout]).
+// The weights' planes are packed tightly (reads past a plane's end land in the
+// next plane or the bin's slack and only feed ignored outputs); the outputs'
+// planes have room for a whole last pixel block.
+std::int64_t FftWeightStride(const Step& st) { return RoundUp(2 * st.cout, 16); }
+std::int64_t FftWeightBin(const Step& st) { return 2 * st.cin * FftWeightStride(st) + 64; }
+std::int64_t FftProductStride(const Step& st) { return RoundUp(2 * st.cout + 64, 16); }
+
+}  // namespace
+
+bool UseFft(const Step& st, bool allowed) {
+  return allowed && st.kind == Kind::kConv && st.kh == st.kw && st.kh >= 9 && st.kh <= kFftN - 8 &&
+         st.sh == 1 && st.sw == 1 && st.dh == 1 && st.dw == 1 && st.ph == 0 && st.pw == 0 &&
+         st.cin % 4 == 0;
+}
+
+// Per-bin real matrices [bin][k = (part, ci)][p = (part, co)] of conj(W).
+void PrepareFft(Step& st) {
+  const int n = kFftN, k = st.kh, cin = st.cin, cout = st.cout;
+  const std::int64_t ps = FftWeightStride(st), bin_stride = FftWeightBin(st);
+  st.fft_weights.assign(kFftBins * bin_stride + kSlack, 0.0f);
+  std::vector<std::complex<double>> rows(k * kFftBinsJ), twiddle(n);
+  for (int i = 0; i < n; ++i) twiddle[i] = std::polar(1.0, -kTwoPi * i / n);  // exp(-2 pi i i / n)
+  for (int co = 0; co < cout; ++co)
+    for (int ci = 0; ci < cin; ++ci) {
+      const float* w = &st.weights[(static_cast<std::size_t>(co) * cin + ci) * k * k];
+      for (int a = 0; a < k; ++a)
+        for (int j = 0; j < kFftBinsJ; ++j) {
+          std::complex<double> acc = 0.0;
+          for (int b = 0; b < k; ++b) acc += double(w[a * k + b]) * twiddle[(j * b) % n];
+          rows[a * kFftBinsJ + j] = acc;
+        }
+      for (int kr = 0; kr < n; ++kr)
+        for (int j = 0; j < kFftBinsJ; ++j) {
+          std::complex<double> acc = 0.0;
+          for (int a = 0; a < k; ++a) acc += rows[a * kFftBinsJ + j] * twiddle[(kr * a) % n];
+          float* m = &st.fft_weights[(kr * kFftBinsJ + j) * bin_stride];
+          const float wr = static_cast<float>(acc.real()), wi = static_cast<float>(acc.imag());
+          // Y = conj(W) X: re = Wr Xr + Wi Xi, im = Wr Xi - Wi Xr.
+          m[ci * ps + co] = wr;
+          m[ci * ps + cout + co] = -wi;
+          m[(cin + ci) * ps + co] = wi;
+          m[(cin + ci) * ps + cout + co] = wr;
+        }
+    }
+}
+
+// C[rows][P] = A (packed, `blocks`) x B[K][P]; planes of B and C at the given strides.
+void Gemm(const kernels::KernelTable& kt, const float* packed, int blocks, int K, const float* b,
+          std::int64_t bs, float* c, std::int64_t cs, std::int64_t P, int threads) {
+  static const std::int64_t kTap0[1] = {0};
+  static const std::vector<float> kZeros(64 * kBlock, 0.0f);
+  kernels::ConvArgs a;
+  a.in = b, a.in_plane = bs, a.in_channels = K, a.taps = kTap0, a.num_taps = 1;
+  a.weights = packed, a.bias = kZeros.data(), a.blocks = blocks, a.out = c, a.out_plane = cs;
+  ParallelFor(threads, P, kt.pixel_block,
+              [&](std::int64_t p0, std::int64_t p1) { kt.conv(a, p0, p1); });
+}
+
+float* Scratch(std::vector<float>& v, std::int64_t floats) {
+  if (static_cast<std::int64_t>(v.size()) < floats) v.assign(floats, 0.0f);
+  return v.data();
+}
+
+void RunFftConv(const Step& st, const Image& x, Image& out, Workspace::Impl& ws, int id,
+                const kernels::KernelTable& kt, int threads) {
+  const int n = kFftN, k = st.kh, t = n - k + 1, cin = st.cin, cout = st.cout;
+  const int oh = x.h - k + 1, ow = x.w - k + 1;
+  const int nty = (oh + t - 1) / t, ntx = (ow + t - 1) / t, tiles = nty * ntx;
+  const DftMatrices& d = Dft(t);
+  static const bool profile = std::getenv("STRIDE_INFERENCE_PROFILE") != nullptr;
+  auto last = std::chrono::steady_clock::now();
+  auto lap = [&](const char* what) {
+    if (!profile) return;
+    const auto now = std::chrono::steady_clock::now();
+    std::fprintf(stderr, "[profile]   fft %-10s %8.3f ms\n", what,
+                 1e3 * std::chrono::duration<double>(now - last).count());
+    last = now;
+  };
+  // A: tile rows -> row spectra. Input planes: column c; P = (ci, tile, r).
+  const std::int64_t pa = static_cast<std::int64_t>(cin) * tiles * n, sa = RoundUp(pa + 64, 16);
+  float* a_in = Scratch(ws.fa, n * sa + kSlack);
+  ParallelFor(threads, cin, 1, [&](std::int64_t lo_, std::int64_t hi_) {
+    for (int ci = static_cast<int>(lo_); ci < hi_; ++ci)
+      for (int ty = 0; ty < nty; ++ty)
+        for (int tx = 0; tx < ntx; ++tx) {
+          const std::int64_t base = (static_cast<std::int64_t>(ci) * tiles + ty * ntx + tx) * n;
+          for (int r = 0; r < n; ++r) {
+            const int row = ty * t + r;
+            const float* src = x.data + ci * x.ps + static_cast<std::int64_t>(row) * x.rs + tx * t;
+            const int valid = row < x.h ? std::clamp(x.w - tx * t, 0, n) : 0;
+            for (int c = 0; c < valid; ++c) a_in[c * sa + base + r] = src[c];
+            for (int c = valid; c < n; ++c) a_in[c * sa + base + r] = 0.0f;
+          }
+        }
+  });
+  lap("gather");
+  float* a_out = Scratch(ws.fb, d.row_blocks * kBlock * sa + kSlack);
+  Gemm(kt, d.row.data(), d.row_blocks, n, a_in, sa, a_out, sa, pa, threads);
+  lap("row dft");
+  // B: column DFT. Planes (part, r); P = (j, ci, tile).
+  const std::int64_t pb = static_cast<std::int64_t>(kFftBinsJ) * cin * tiles,
+                     sb = RoundUp(pb + 64, 16);
+  float* b_in = Scratch(ws.fa, 2 * n * sb + kSlack);
+  ParallelFor(threads, kFftBinsJ, 1, [&](std::int64_t lo_, std::int64_t hi_) {
+    for (int j = static_cast<int>(lo_); j < hi_; ++j)
+      for (int part = 0; part < 2; ++part) {
+        const float* src = a_out + (2 * j + part) * sa;
+        for (int ci = 0; ci < cin; ++ci)
+          for (int tile = 0; tile < tiles; ++tile) {
+            const float* s = src + (static_cast<std::int64_t>(ci) * tiles + tile) * n;
+            const std::int64_t dst = (static_cast<std::int64_t>(j) * cin + ci) * tiles + tile;
+            for (int r = 0; r < n; ++r) b_in[(part * n + r) * sb + dst] = s[r];
+          }
+      }
+  });
+  lap("relayout B");
+  float* b_out = Scratch(ws.fb, 2 * n * sb + kSlack);
+  Gemm(kt, d.col.data(), d.col_blocks, 2 * n, b_in, sb, b_out, sb, pb, threads);
+  lap("col dft");
+  // C: per bin, [tile] x [(part, ci)] times conj(W) [(part, ci)] x [(part, co)].
+  const int tile_blocks = static_cast<int>(RoundUp(tiles, kBlock) / kBlock);
+  const std::int64_t ps = FftProductStride(st), ybin = tile_blocks * kBlock * ps;
+  const std::int64_t wps = FftWeightStride(st), wbin = FftWeightBin(st);
+  float* yhat = Scratch(ws.fc, kFftBins * ybin + kSlack);
+  const int kdim = 2 * cin;
+  ws.fft_pack.resize(threads);
+  for (auto& v : ws.fft_pack) Scratch(v, static_cast<std::int64_t>(tile_blocks) * kdim * kBlock);
+  static const std::int64_t kTap0[1] = {0};
+  static const std::vector<float> kZeros(64 * kBlock, 0.0f);
+  ParallelForIndexed(threads, kFftBins, 1, [&](std::int64_t f0, std::int64_t f1, int slot) {
+    float* packed = ws.fft_pack[slot].data();
+    for (std::int64_t f = f0; f < f1; ++f) {
+      const int kr = static_cast<int>(f / kFftBinsJ), j = static_cast<int>(f % kFftBinsJ);
+      for (int part = 0; part < 2; ++part)
+        for (int ci = 0; ci < cin; ++ci) {
+          const float* src =
+              b_out + (part * n + kr) * sb + (static_cast<std::int64_t>(j) * cin + ci) * tiles;
+          const int kk = part * cin + ci;
+          for (int tile = 0; tile < tiles; ++tile)
+            packed[(static_cast<std::int64_t>(tile / kBlock) * kdim + kk) * kBlock +
+                   tile % kBlock] = src[tile];
+        }
+      kernels::ConvArgs a;
+      a.in = st.fft_weights.data() + f * wbin, a.in_plane = wps, a.in_channels = kdim,
+      a.taps = kTap0, a.num_taps = 1;
+      a.weights = packed, a.bias = kZeros.data(), a.blocks = tile_blocks, a.out = yhat + f * ybin,
+      a.out_plane = ps;
+      kt.conv(a, 0, 2 * cout);
+    }
+  });
+  lap("product");
+  // D: inverse column DFT, rows r < t. Planes (part, kr); P = (j, co, tile).
+  const std::int64_t pd = static_cast<std::int64_t>(kFftBinsJ) * cout * tiles,
+                     sd = RoundUp(pd + 64, 16);
+  float* d_in = Scratch(ws.fa, 2 * n * sd + kSlack);
+  ParallelFor(threads, n, 1, [&](std::int64_t lo_, std::int64_t hi_) {
+    for (int kr = static_cast<int>(lo_); kr < hi_; ++kr)
+      for (int j = 0; j < kFftBinsJ; ++j) {
+        const float* y = yhat + (kr * kFftBinsJ + j) * ybin;
+        for (int tile = 0; tile < tiles; ++tile)
+          for (int part = 0; part < 2; ++part) {
+            const float* s = y + tile * ps + part * cout;
+            float* dst =
+                d_in + (part * n + kr) * sd + static_cast<std::int64_t>(j) * cout * tiles + tile;
+            for (int co = 0; co < cout; ++co) dst[co * tiles] = s[co];
+          }
+      }
+  });
+  lap("relayout D");
+  float* d_out = Scratch(ws.fb, d.icol_blocks * kBlock * sd + kSlack);
+  Gemm(kt, d.icol.data(), d.icol_blocks, 2 * n, d_in, sd, d_out, sd, pd, threads);
+  lap("inv col");
+  // E: inverse real row DFT, columns c < t. Planes (j, part); P = (co, tile, r).
+  const std::int64_t pe = static_cast<std::int64_t>(cout) * tiles * t, se = RoundUp(pe + 64, 16);
+  float* e_in = Scratch(ws.fa, 2 * kFftBinsJ * se + kSlack);
+  for (int part = 0; part < 2; ++part)
+    for (int r = 0; r < t; ++r)
+      for (int j = 0; j < kFftBinsJ; ++j) {
+        const float* s = d_out + (part * t + r) * sd + static_cast<std::int64_t>(j) * cout * tiles;
+        float* dst = e_in + (2 * j + part) * se + r;
+        for (std::int64_t q = 0; q < static_cast<std::int64_t>(cout) * tiles; ++q)
+          dst[q * t] = s[q];
+      }
+  lap("relayout E");
+  float* e_out = Scratch(ws.fb, d.irow_blocks * kBlock * se + kSlack);
+  Gemm(kt, d.irow.data(), d.irow_blocks, 2 * kFftBinsJ, e_in, se, e_out, se, pe, threads);
+  lap("inv row");
+  // Scatter the valid outputs, with bias and activation.
+  out = Allocate(ws, id, cout, oh, ow, ow, static_cast<std::int64_t>(oh) * ow);
+  ParallelFor(threads, cout, 1, [&](std::int64_t lo_, std::int64_t hi_) {
+    for (int co = static_cast<int>(lo_); co < hi_; ++co) {
+      const float bias = st.packed_bias[co];
+      for (int ty = 0; ty < nty; ++ty)
+        for (int tx = 0; tx < ntx; ++tx) {
+          const std::int64_t q = (static_cast<std::int64_t>(co) * tiles + ty * ntx + tx) * t;
+          for (int r = 0; r < t && ty * t + r < oh; ++r) {
+            float* dst =
+                out.data + co * out.ps + static_cast<std::int64_t>(ty * t + r) * out.rs + tx * t;
+            const int cols = std::min(t, ow - tx * t);
+            for (int c = 0; c < cols; ++c) {
+              float v = e_out[c * se + q + r] + bias;
+              if (st.epilogue == kernels::Epilogue::kRelu) v = v > 0.0f ? v : 0.0f;
+              if (st.epilogue == kernels::Epilogue::kLeakyRelu) v = v > 0.0f ? v : v * st.alpha;
+              dst[c] = v;
+            }
+          }
+        }
+    }
+  });
+  lap("scatter");
+}
+
+}  // namespace stride::inference

@@ -1,0 +1,32 @@
+#pragma once
+
+// Large stride-1 convolutions (9x9 and up) as overlap-save FFT convolution on
+// 32 x 32 tiles; see fft_conv.cc.
+
+#include <cstdint>
+
+#include "graph.h"
+#include "kernels.h"
+
+namespace stride::inference {
+
+inline constexpr int kFftN = 32;                 ///< tile side
+inline constexpr int kFftBinsJ = kFftN / 2 + 1;  ///< 17 column bins (real input)
+inline constexpr int kFftBins = kFftN * kFftBinsJ;
+
+/// Whether `st` runs as an FFT convolution (when `allowed`).
+bool UseFft(const Step& st, bool allowed);
+/// Per-bin weight matrices of `st` (from st.weights, before packing).
+void PrepareFft(Step& st);
+/// The convolution of `x` by FFT into value `id` of `ws`.
+void RunFftConv(const Step& st, const Image& x, Image& out, Workspace::Impl& ws, int id,
+                const kernels::KernelTable& kt, int threads);
+
+/// C[rows][P] = A (packed, `blocks`) x B[K][P]; planes of B and C at the given strides.
+void Gemm(const kernels::KernelTable& kt, const float* packed, int blocks, int K, const float* b,
+          std::int64_t bs, float* c, std::int64_t cs, std::int64_t P, int threads);
+
+/// `v` grown to at least `floats` floats.
+float* Scratch(std::vector<float>& v, std::int64_t floats);
+
+}  // namespace stride::inference

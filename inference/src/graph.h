@@ -1,0 +1,87 @@
+#pragma once
+
+// The compiled layer graph, shared by the graph compiler (graph_compiler.cc),
+// the executor (executor.cc), the FFT convolution (fft_conv.cc) and the public
+// API (cost_model.cc): executable steps after BatchNorm folding and activation
+// fusion, the images they read and write, and the scratch memory of a caller.
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "arch.h"
+#include "kernels.h"
+#include "stride/inference/cost_model.h"
+
+namespace stride::inference {
+
+inline std::int64_t RoundUp(std::int64_t x, std::int64_t m) { return (x + m - 1) / m * m; }
+
+/// An image in the wide layout of kernels.h; data lives in a Workspace buffer.
+struct Image {
+  int c{0}, h{0}, w{0};
+  std::int64_t rs{0}, ps{0};
+  float* data{nullptr};
+  float At(int ch, int y, int x) const { return data[ch * ps + y * rs + x]; }
+};
+
+enum class Kind { kConv, kAffine, kActivation, kPool, kConcat, kMotion };
+
+/// One executable step, after BatchNorm folding and activation fusion.
+struct Step {
+  Kind kind{Kind::kConv};
+  std::string name;
+  std::vector<int> in;  ///< value ids
+  int out{0};
+  // conv
+  int cin{0}, cout{0}, blocks{0};
+  int kh{1}, kw{1}, sh{1}, sw{1}, ph{0}, pw{0}, dh{1}, dw{1};
+  std::vector<float> weights;  ///< [cout][cin][kh][kw] until packed
+  std::vector<float> bias;     ///< [cout]
+  std::vector<float> packed;
+  std::vector<float> packed_bias;
+  kernels::Epilogue epilogue{kernels::Epilogue::kNone};
+  // activation / affine / pool
+  arch::Op op{arch::Op::kRelu};
+  float alpha{0.0f};  ///< leaky_relu slope or elu alpha, of `op` or of the epilogue
+  std::vector<float> scale, shift;
+  bool max_pool{true};
+  // FFT path (large stride-1 kernels): per-bin weight matrices, see fft_conv.h.
+  bool fft{false};
+  std::vector<float> fft_weights;
+};
+
+struct Section {
+  std::vector<Step> steps;
+  int num_values{0};
+  std::vector<int> channels;  ///< per value
+};
+
+struct Workspace::Impl {
+  std::vector<std::vector<float>> buffers;
+  std::vector<Image> images;
+  std::vector<std::int64_t> taps;
+  std::vector<float> scratch, scratch2;
+  std::vector<float> fa, fb, fc;  ///< FFT convolution stages
+  std::vector<std::vector<float>> fft_pack;
+  std::vector<Impl> threads;  ///< per-thread spaces of a multi-threaded edge query
+
+  float* Buffer(int id, std::int64_t floats) {
+    if (static_cast<int>(buffers.size()) <= id) buffers.resize(id + 1);
+    if (static_cast<std::int64_t>(buffers[id].size()) < floats) buffers[id].assign(floats, 0.0f);
+    return buffers[id].data();
+  }
+};
+
+struct CostModel::Impl {
+  ModelInfo info;
+  Section map;
+  int map_input{0}, map_output{0};
+  Section head;
+  int head_feature{-1}, head_edges{-1};
+  int out_time{0}, out_energy{0}, out_risk{0};
+  bool risk_is_success{false};
+  int rf{1}, stride{1}, offset{0};
+};
+
+}  // namespace stride::inference
