@@ -12,6 +12,7 @@ add_library(stride_inference
   src/arch.cc
   src/kernels_generic.cc
   src/kernel_dispatch.cc
+  src/thread_pool.cc
   src/graph_compiler.cc
   src/fft_conv.cc
   src/executor.cc

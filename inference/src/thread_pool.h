@@ -1,18 +1,68 @@
 #pragma once
 
-// Parallel loops of the engine: [0, n) split into contiguous ranges.
+// A persistent pool of worker threads for the engine's parallel loops.
+//
+// Starting threads for every parallel region cost ~20-60 us each, dozens of
+// times per map pass; the pool's workers live for the process, spin briefly
+// on a generation counter after a job (so back-to-back regions start in
+// well under a microsecond) and then sleep on a condition variable.
+//
+// One caller at a time owns the pool: a second thread that calls Run while
+// another's job is in flight, or a call from inside a job, runs its tasks on
+// its own thread. Results never depend on which thread runs a task.
 
 #include <algorithm>
+#include <atomic>
+#include <condition_variable>
 #include <cstdint>
+#include <mutex>
 #include <thread>
 #include <utility>
 #include <vector>
 
 namespace stride::inference {
 
-// Runs fn(begin, end) over [0, n) split into `threads` contiguous ranges whose
-// boundaries are multiples of `grain`.
-// fn(begin, end, k) runs on thread k of at most `threads`.
+class ThreadPool {
+ public:
+  /// The process's pool; workers are started on first need.
+  static ThreadPool& Shared();
+
+  ThreadPool() = default;
+  ~ThreadPool();
+  ThreadPool(const ThreadPool&) = delete;
+  ThreadPool& operator=(const ThreadPool&) = delete;
+
+  /// Runs task(context, k) for every k in [0, tasks) on up to `threads`
+  /// threads, the caller's included; returns when all have finished.
+  /// Tasks must not throw.
+  void Run(int threads, int tasks, void (*task)(void* context, int k), void* context);
+
+ private:
+  void Work();
+  void Grow(int workers);
+  // Claims a task of job `generation`; -1 when none is left (or the job is over).
+  int Claim(std::uint32_t generation, int tasks);
+
+  std::mutex mutex_;  // guards the job's fields below and the sleep
+  std::condition_variable wake_;
+  std::vector<std::thread> workers_;
+  bool stop_{false};
+  int sleeping_{0};
+  void (*task_)(void*, int){nullptr};
+  void* context_{nullptr};
+  int tasks_{0};
+  // (generation << 32) | next task index: a claim names its job, so a worker
+  // late for one job can never take a task of the next.
+  std::atomic<std::uint64_t> ticket_{0};
+  std::atomic<std::uint32_t> generation_{0};
+  std::atomic<int> remaining_{0};  // tasks of the current job not yet finished
+  std::atomic<int> seats_{0};      // workers that may still join the current job
+  std::mutex owner_;               // held by the caller whose job is in flight
+};
+
+/// fn(begin, end, k) over [0, n) split into `threads` contiguous ranges whose
+/// boundaries are multiples of `grain`; range k is given to exactly one call,
+/// so k may index per-thread scratch.
 template <typename Fn>
 void ParallelForIndexed(int threads, std::int64_t n, std::int64_t grain, const Fn& fn) {
   const std::int64_t chunks = (n + grain - 1) / grain;
@@ -21,25 +71,41 @@ void ParallelForIndexed(int threads, std::int64_t n, std::int64_t grain, const F
     if (n > 0) fn(std::int64_t{0}, n, 0);
     return;
   }
-  std::vector<std::thread> pool;
-  pool.reserve(t - 1);
-  auto range = [&](int k) {
-    const std::int64_t b = chunks * k / t * grain;
-    const std::int64_t e = std::min(n, chunks * (k + 1) / t * grain);
-    return std::pair<std::int64_t, std::int64_t>{b, e};
-  };
-  for (int k = 1; k < t; ++k) {
-    const std::pair<std::int64_t, std::int64_t> r = range(k);
-    pool.emplace_back([&fn, r, k] { fn(r.first, r.second, k); });
-  }
-  const auto [b0, e0] = range(0);
-  fn(b0, e0, 0);
-  for (std::thread& th : pool) th.join();
+  struct Context {
+    const Fn* fn;
+    std::int64_t n, grain, chunks;
+    int t;
+  } context{&fn, n, grain, chunks, t};
+  ThreadPool::Shared().Run(t, t, [](void* p, int k) {
+    const Context& c = *static_cast<const Context*>(p);
+    const std::int64_t b = c.chunks * k / c.t * c.grain;
+    const std::int64_t e = std::min(c.n, c.chunks * (k + 1) / c.t * c.grain);
+    (*c.fn)(b, e, k);
+  }, &context);
 }
 
+/// fn(begin, end) over [0, n) in ranges whose boundaries are multiples of
+/// `grain`, on up to `threads` threads. Split into a few ranges per thread, so
+/// a thread that another process slows down does not hold the others up.
 template <typename Fn>
 void ParallelFor(int threads, std::int64_t n, std::int64_t grain, const Fn& fn) {
-  ParallelForIndexed(threads, n, grain, [&fn](std::int64_t b, std::int64_t e, int) { fn(b, e); });
+  const std::int64_t chunks = (n + grain - 1) / grain;
+  if (threads <= 1 || chunks <= 1) {
+    if (n > 0) fn(std::int64_t{0}, n);
+    return;
+  }
+  const int tasks = static_cast<int>(std::min<std::int64_t>(4 * threads, chunks));
+  struct Context {
+    const Fn* fn;
+    std::int64_t n, grain, chunks;
+    int tasks;
+  } context{&fn, n, grain, chunks, tasks};
+  ThreadPool::Shared().Run(threads, tasks, [](void* p, int k) {
+    const Context& c = *static_cast<const Context*>(p);
+    const std::int64_t b = c.chunks * k / c.tasks * c.grain;
+    const std::int64_t e = std::min(c.n, c.chunks * (k + 1) / c.tasks * c.grain);
+    (*c.fn)(b, e);
+  }, &context);
 }
 
 }  // namespace stride::inference

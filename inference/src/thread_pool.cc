@@ -1,0 +1,134 @@
+#include "thread_pool.h"
+
+#include <chrono>
+
+#if defined(__x86_64__) || defined(__i386__)
+#include <immintrin.h>
+#endif
+
+namespace stride::inference {
+namespace {
+
+// Set on pool workers and on a caller while its job runs: a parallel loop
+// inside a task runs inline.
+thread_local bool in_pool = false;
+
+inline void Pause() {
+#if defined(__x86_64__) || defined(__i386__)
+  _mm_pause();
+#elif defined(__aarch64__)
+  asm volatile("yield");
+#endif
+}
+
+// How long a worker spins for the next job before it sleeps: the gaps between
+// the parallel regions of one map pass are a few microseconds; between map
+// passes the worker sleeps and costs nothing.
+constexpr auto kSpin = std::chrono::microseconds(200);
+
+}  // namespace
+
+ThreadPool& ThreadPool::Shared() {
+  // Never destroyed: workers may still be parked at exit.
+  static ThreadPool* pool = new ThreadPool;
+  return *pool;
+}
+
+ThreadPool::~ThreadPool() {
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    stop_ = true;
+    generation_.fetch_add(1, std::memory_order_release);
+  }
+  wake_.notify_all();
+  for (std::thread& w : workers_) w.join();
+}
+
+void ThreadPool::Grow(int workers) {
+  while (static_cast<int>(workers_.size()) < workers) workers_.emplace_back([this] { Work(); });
+}
+
+int ThreadPool::Claim(std::uint32_t generation, int tasks) {
+  std::uint64_t t = ticket_.load(std::memory_order_acquire);
+  while (static_cast<std::uint32_t>(t >> 32) == generation &&
+         static_cast<int>(t & 0xffffffffu) < tasks) {
+    if (ticket_.compare_exchange_weak(t, t + 1, std::memory_order_acq_rel))
+      return static_cast<int>(t & 0xffffffffu);
+  }
+  return -1;
+}
+
+void ThreadPool::Work() {
+  in_pool = true;
+  std::uint32_t seen = generation_.load(std::memory_order_acquire);
+  for (;;) {
+    // Spin, then sleep, until a new job is published.
+    const auto spin_until = std::chrono::steady_clock::now() + kSpin;
+    int polls = 0;
+    while (generation_.load(std::memory_order_acquire) == seen) {
+      Pause();
+      if (++polls % 64 == 0 && std::chrono::steady_clock::now() > spin_until) {
+        std::unique_lock<std::mutex> lock(mutex_);
+        ++sleeping_;
+        wake_.wait(lock, [&] { return generation_.load(std::memory_order_relaxed) != seen; });
+        --sleeping_;
+        break;
+      }
+    }
+    std::uint32_t generation;
+    void (*task)(void*, int);
+    void* context;
+    int tasks;
+    {
+      std::lock_guard<std::mutex> lock(mutex_);
+      if (stop_) return;
+      generation = generation_.load(std::memory_order_relaxed);
+      task = task_, context = context_, tasks = tasks_;
+    }
+    seen = generation;
+    // Only as many threads as the caller asked for take part.
+    if (seats_.fetch_sub(1, std::memory_order_acq_rel) <= 0) continue;
+    for (int k; (k = Claim(generation, tasks)) >= 0;) {
+      task(context, k);
+      remaining_.fetch_sub(1, std::memory_order_acq_rel);
+    }
+  }
+}
+
+void ThreadPool::Run(int threads, int tasks, void (*task)(void*, int), void* context) {
+  std::unique_lock<std::mutex> owner(owner_, std::defer_lock);
+  if (threads <= 1 || tasks <= 1 || in_pool || !owner.try_lock()) {
+    for (int k = 0; k < tasks; ++k) task(context, k);
+    return;
+  }
+  Grow(threads - 1);
+  std::uint32_t generation;
+  bool notify;
+  {
+    std::lock_guard<std::mutex> lock(mutex_);
+    generation = generation_.load(std::memory_order_relaxed) + 1;
+    task_ = task, context_ = context, tasks_ = tasks;
+    remaining_.store(tasks, std::memory_order_relaxed);
+    seats_.store(threads - 1, std::memory_order_relaxed);
+    ticket_.store(static_cast<std::uint64_t>(generation) << 32, std::memory_order_release);
+    generation_.store(generation, std::memory_order_release);
+    notify = sleeping_ > 0;
+  }
+  if (notify) wake_.notify_all();
+  in_pool = true;
+  // The caller works too: on a busy machine it may finish the job alone.
+  for (int k; (k = Claim(generation, tasks)) >= 0;) {
+    task(context, k);
+    remaining_.fetch_sub(1, std::memory_order_acq_rel);
+  }
+  for (int polls = 0; remaining_.load(std::memory_order_acquire) > 0; ++polls) {
+    if (polls < 4096) {
+      Pause();
+    } else {
+      std::this_thread::yield();
+    }
+  }
+  in_pool = false;
+}
+
+}  // namespace stride::inference
