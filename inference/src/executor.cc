@@ -67,7 +67,7 @@ void RunConv(const Step& st, const Image& src_in, Image& out, Workspace::Impl& w
   a.in = src.data, a.in_plane = src.ps, a.in_channels = st.cin;
   a.taps = ws.taps.data(), a.num_taps = static_cast<int>(ws.taps.size());
   a.weights = st.packed.data(), a.bias = st.packed_bias.data(), a.blocks = st.blocks;
-  a.out = full.data, a.out_plane = full.ps, a.epilogue = st.epilogue, a.slope = st.alpha;
+  a.out = full.data, a.out_plane = full.ps, a.epilogue = st.epilogue, a.alpha = st.alpha;
   ParallelFor(threads, npix, k.pixel_block,
               [&](std::int64_t b, std::int64_t e) { k.conv(a, b, e); });
   if (strided) {
@@ -111,26 +111,22 @@ void RunPool(const Step& st, const Image& in, Image& out, Workspace::Impl& ws, i
   });
 }
 
-}  // namespace
-
-float Activate(Op op, float x, float alpha) {
-  switch (op) {
-    case Op::kRelu:
-      return x > 0.0f ? x : 0.0f;
-    case Op::kLeakyRelu:
-      return x > 0.0f ? x : alpha * x;
-    case Op::kElu:
-      return x > 0.0f ? x : alpha * std::expm1(x);
-    case Op::kSigmoid:
-      return 1.0f / (1.0f + std::exp(-x));
-    case Op::kSoftplus:
-      return x > 20.0f ? x : std::log1p(std::exp(x));  // PyTorch's threshold
-    case Op::kTanh:
-      return std::tanh(x);
-    default:
-      return x;
-  }
+// fn(c, p0, p1) over pixels [p0, p1) of channels c in [0, channels), in
+// pieces of about kPiece pixels spread over the threads.
+template <typename Fn>
+void ParallelPlanes(int threads, int channels, std::int64_t npix, const Fn& fn) {
+  constexpr std::int64_t kPiece = 8192;
+  const std::int64_t per = std::max<std::int64_t>(1, (npix + kPiece - 1) / kPiece);
+  const std::int64_t step = RoundUp((npix + per - 1) / per, 16);
+  ParallelFor(threads, channels * per, 1, [&](std::int64_t b, std::int64_t e) {
+    for (std::int64_t i = b; i < e; ++i) {
+      const std::int64_t p0 = (i % per) * step;
+      fn(static_cast<int>(i / per), p0, std::min(npix, p0 + step));
+    }
+  });
 }
+
+}  // namespace
 
 // Runs one section on prepared input images.
 void RunSection(const Section& s, Workspace::Impl& ws, const kernels::KernelTable& k, int threads,
@@ -167,31 +163,41 @@ void RunSection(const Section& s, Workspace::Impl& ws, const kernels::KernelTabl
       case Kind::kActivation: {
         const std::int64_t npix = (in.h - 1) * in.rs + in.w;
         out = Allocate(ws, st.out, in.c, in.h, in.w, in.rs, npix);
-        for (int c = 0; c < in.c; ++c) {
+        ParallelPlanes(threads, in.c, npix, [&](int c, std::int64_t p0, std::int64_t p1) {
           const float* src = in.data + c * in.ps;
           float* dst = out.data + c * out.ps;
           if (st.kind == Kind::kAffine) {
-            for (std::int64_t p = 0; p < npix; ++p) dst[p] = src[p] * st.scale[c] + st.shift[c];
+            const float scale = st.scale[c], shift = st.shift[c];
+            for (std::int64_t p = p0; p < p1; ++p) dst[p] = src[p] * scale + shift;
           } else {
-            for (std::int64_t p = 0; p < npix; ++p) dst[p] = Activate(st.op, src[p], st.alpha);
+            k.activate(st.activation, st.alpha, src + p0, dst + p0, p1 - p0);
           }
-        }
+        });
         break;
       }
       case Kind::kConcat: {
         int total = 0;
-        for (int v : st.in) total += ws.images[v].c;
-        out = Allocate(ws, st.out, total, in.h, in.w, in.w, static_cast<std::int64_t>(in.h) * in.w);
-        int c0 = 0;
         for (int v : st.in) {
-          const Image& part = ws.images[v];
-          if (part.h != in.h || part.w != in.w)
+          total += ws.images[v].c;
+          if (ws.images[v].h != in.h || ws.images[v].w != in.w)
             STRIDE_THROW_INPUT("concat '" << st.name << "': inputs have different sizes");
-          for (int c = 0; c < part.c; ++c, ++c0)
-            for (int y = 0; y < part.h; ++y)
-              std::memcpy(out.data + c0 * out.ps + y * out.rs,
-                          part.data + c * part.ps + y * part.rs, sizeof(float) * part.w);
         }
+        out = Allocate(ws, st.out, total, in.h, in.w, in.w, static_cast<std::int64_t>(in.h) * in.w);
+        // Output channel c0 comes from channel c of input part v.
+        ParallelFor(threads, total, 1, [&](std::int64_t c_begin, std::int64_t c_end) {
+          std::int64_t first = 0;
+          for (int v : st.in) {
+            const Image& part = ws.images[v];
+            for (int c = 0; c < part.c; ++c) {
+              const std::int64_t c0 = first + c;
+              if (c0 < c_begin || c0 >= c_end) continue;
+              for (int y = 0; y < part.h; ++y)
+                std::memcpy(out.data + c0 * out.ps + y * out.rs,
+                            part.data + c * part.ps + y * part.rs, sizeof(float) * part.w);
+            }
+            first += part.c;
+          }
+        });
         break;
       }
       case Kind::kMotion: {

@@ -305,14 +305,12 @@ void RunFftConv(const Step& st, const Image& x, Image& out, Workspace::Impl& ws,
             float* dst =
                 out.data + co * out.ps + static_cast<std::int64_t>(ty * t + r) * out.rs + tx * t;
             const int cols = std::min(t, ow - tx * t);
-            for (int c = 0; c < cols; ++c) {
-              float v = e_out[c * se + q + r] + bias;
-              if (st.epilogue == kernels::Epilogue::kRelu) v = v > 0.0f ? v : 0.0f;
-              if (st.epilogue == kernels::Epilogue::kLeakyRelu) v = v > 0.0f ? v : v * st.alpha;
-              dst[c] = v;
-            }
+            for (int c = 0; c < cols; ++c) dst[c] = e_out[c * se + q + r] + bias;
           }
         }
+      // The fused activation over the whole plane at once.
+      float* plane = out.data + co * out.ps;
+      kt.activate(st.epilogue, st.alpha, plane, plane, static_cast<std::int64_t>(oh) * ow);
     }
   });
   lap("scatter");

@@ -25,6 +25,26 @@ struct Image {
   float At(int ch, int y, int x) const { return data[ch * ps + y * rs + x]; }
 };
 
+/// The epilogue that computes activation `op` (kNone for other ops).
+inline kernels::Epilogue EpilogueFor(arch::Op op) {
+  switch (op) {
+    case arch::Op::kRelu:
+      return kernels::Epilogue::kRelu;
+    case arch::Op::kLeakyRelu:
+      return kernels::Epilogue::kLeakyRelu;
+    case arch::Op::kElu:
+      return kernels::Epilogue::kElu;
+    case arch::Op::kSigmoid:
+      return kernels::Epilogue::kSigmoid;
+    case arch::Op::kSoftplus:
+      return kernels::Epilogue::kSoftplus;
+    case arch::Op::kTanh:
+      return kernels::Epilogue::kTanh;
+    default:
+      return kernels::Epilogue::kNone;
+  }
+}
+
 enum class Kind { kConv, kAffine, kActivation, kPool, kConcat, kMotion };
 
 /// One executable step, after BatchNorm folding and activation fusion.
@@ -42,8 +62,8 @@ struct Step {
   std::vector<float> packed_bias;
   kernels::Epilogue epilogue{kernels::Epilogue::kNone};
   // activation / affine / pool
-  arch::Op op{arch::Op::kRelu};
-  float alpha{0.0f};  ///< leaky_relu slope or elu alpha, of `op` or of the epilogue
+  kernels::Epilogue activation{kernels::Epilogue::kNone};  ///< of an activation step
+  float alpha{0.0f};  ///< leaky_relu slope or elu alpha, of the activation or the epilogue
   std::vector<float> scale, shift;
   bool max_pool{true};
   // FFT path (large stride-1 kernels): per-bin weight matrices, see fft_conv.h.

@@ -187,22 +187,21 @@ void GraphCompiler::Compile(const std::vector<arch::Node>& nodes, Section& s, st
         continue;
       case Op::kRelu:
       case Op::kLeakyRelu:
+      case Op::kElu:
+      case Op::kSigmoid:
+      case Op::kSoftplus:
+      case Op::kTanh:
+        // Fused into the producing convolution's epilogue when it alone reads it.
         if (Step* p = fusable(Kind::kConv);
             p != nullptr && p->epilogue == kernels::Epilogue::kNone) {
-          p->epilogue =
-              n.op == Op::kRelu ? kernels::Epilogue::kRelu : kernels::Epilogue::kLeakyRelu;
+          p->epilogue = EpilogueFor(n.op);
           p->alpha = n.alpha;
           values[n.name] = p->out;
           readers[p->out] = consumers[n.name];
           continue;
         }
-        [[fallthrough]];
-      case Op::kElu:
-      case Op::kSigmoid:
-      case Op::kSoftplus:
-      case Op::kTanh:
         step.kind = Kind::kActivation;
-        step.op = n.op;
+        step.activation = EpilogueFor(n.op);
         step.alpha = n.alpha;
         step.out = new_value(c_in);
         if (geometry) (*geometry)[step.out] = (*geometry)[in[0]];

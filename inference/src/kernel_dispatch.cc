@@ -1,3 +1,4 @@
+#include <cmath>
 #include <cstdlib>
 #include <string>
 
@@ -5,6 +6,26 @@
 #include "stride/core/error.h"
 
 namespace stride::inference::kernels {
+
+float ActivateScalar(Epilogue epilogue, float alpha, float x) noexcept {
+  switch (epilogue) {
+    case Epilogue::kNone:
+      return x;
+    case Epilogue::kRelu:
+      return x > 0.0f ? x : 0.0f;
+    case Epilogue::kLeakyRelu:
+      return x > 0.0f ? x : alpha * x;
+    case Epilogue::kElu:
+      return x > 0.0f ? x : alpha * std::expm1(x);
+    case Epilogue::kSigmoid:
+      return 1.0f / (1.0f + std::exp(-x));
+    case Epilogue::kSoftplus:
+      return x > 20.0f ? x : std::log1p(std::exp(x));  // PyTorch's threshold
+    case Epilogue::kTanh:
+      return std::tanh(x);
+  }
+  return x;
+}
 
 const KernelTable& SelectKernels(const std::string& isa) {
   const char* forced = std::getenv("STRIDE_INFERENCE_ISA");

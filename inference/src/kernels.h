@@ -23,7 +23,18 @@ inline constexpr int kBlock = 8;
 /// Floats of slack every buffer keeps after its last element.
 inline constexpr std::int64_t kSlack = 128;
 
-enum class Epilogue : int { kNone = 0, kRelu = 1, kLeakyRelu = 2 };
+/// The activation applied to a conv's output as it is stored (or by
+/// KernelTable::activate on its own). `alpha` is LeakyReLU's negative slope
+/// or ELU's alpha. Softplus follows PyTorch (beta 1, threshold 20).
+enum class Epilogue : int {
+  kNone = 0,
+  kRelu = 1,
+  kLeakyRelu = 2,
+  kElu = 3,
+  kSigmoid = 4,
+  kSoftplus = 5,
+  kTanh = 6
+};
 
 struct ConvArgs {
   const float* in{nullptr};
@@ -37,7 +48,7 @@ struct ConvArgs {
   float* out{nullptr};
   std::int64_t out_plane{0};
   Epilogue epilogue{Epilogue::kNone};
-  float slope{0.0f};  ///< negative slope of kLeakyRelu
+  float alpha{0.0f};  ///< negative slope of kLeakyRelu, alpha of kElu
 };
 
 struct KernelTable {
@@ -46,6 +57,9 @@ struct KernelTable {
   void (*conv)(const ConvArgs& args, std::int64_t p_begin, std::int64_t p_end) noexcept;
   /// Pixels per conv block (p ranges should be multiples of it, except the last).
   int pixel_block;
+  /// out[i] = epilogue(in[i]) for i in [0, n); in == out is allowed.
+  void (*activate)(Epilogue epilogue, float alpha, const float* in, float* out,
+                   std::int64_t n) noexcept;
 };
 
 const KernelTable& GenericKernels();
@@ -53,6 +67,10 @@ const KernelTable& GenericKernels();
 const KernelTable& Avx2Kernels();
 const KernelTable& Avx512Kernels();
 #endif
+
+/// Scalar reference of every epilogue (float, libm): what the vector
+/// epilogues are tested against and what PyTorch computes.
+float ActivateScalar(Epilogue epilogue, float alpha, float x) noexcept;
 
 /// The kernels named `isa` (generic|avx2|avx512); an empty name means the
 /// environment variable STRIDE_INFERENCE_ISA if set, else the widest this CPU

@@ -20,6 +20,117 @@ inline void Store(float* p, Vec v) { *reinterpret_cast<Vec*>(p) = v; }
 // x - 0 is x for every x (-0 and NaN included), so this folds to a broadcast.
 inline Vec Splat(float x) { return x - Vec{}; }
 
+// ---- Activations ----------------------------------------------------------
+//
+// exp by Cody-Waite range reduction, x = n ln2 + r with |r| <= ln2/2, and a
+// degree-7 Taylor polynomial for expm1(r) (truncation < 2e-8 relative), so
+// exp(x) = 2^n (1 + p) and expm1(x) = 2^n p + (2^n - 1): for n = 0 that is p
+// itself, accurate for tiny x, where exp(x) - 1 would cancel. Inputs are
+// clamped to [-87, 88] (2^n stays a normal float); every activation below
+// saturates long before that.
+
+typedef int IVec __attribute__((vector_size(STRIDE_VECTOR_BYTES), aligned(4), may_alias));
+
+inline Vec Min(Vec a, Vec b) { return a < b ? a : b; }
+inline Vec Max(Vec a, Vec b) { return a > b ? a : b; }
+
+struct ExpParts {
+  Vec scale;  // 2^n
+  Vec p;      // expm1(r)
+};
+
+inline ExpParts SplitExp(Vec x) {
+  x = Min(Max(x, Splat(-87.0f)), Splat(88.0f));
+  // Round x / ln2 to an integer by adding 1.5 * 2^23: the integer lands in
+  // the low mantissa bits.
+  const Vec shifter = Splat(12582912.0f);
+  const Vec t = x * Splat(1.44269504088896341f) + shifter;
+  const Vec n = t - shifter;
+  const Vec r = (x - n * Splat(0.693359375f)) - n * Splat(-2.12194440e-4f);
+  Vec q = Splat(1.0f / 5040.0f);
+  q = q * r + Splat(1.0f / 720.0f);
+  q = q * r + Splat(1.0f / 120.0f);
+  q = q * r + Splat(1.0f / 24.0f);
+  q = q * r + Splat(1.0f / 6.0f);
+  q = q * r + Splat(0.5f);
+  ExpParts e;
+  e.p = (q * r) * r + r;
+  const IVec bits = (reinterpret_cast<const IVec&>(t) - 0x4B400000 + 127) << 23;
+  e.scale = reinterpret_cast<const Vec&>(bits);
+  return e;
+}
+
+inline Vec Exp(Vec x) {
+  const ExpParts e = SplitExp(x);
+  return e.scale * e.p + e.scale;
+}
+
+inline Vec Expm1(Vec x) {
+  const ExpParts e = SplitExp(x);
+  return e.scale * e.p + (e.scale - Splat(1.0f));
+}
+
+// log1p(t) for t in [0, 1]: 2 atanh(s), s = t / (2 + t) in [0, 1/3], by its
+// series to s^15 (truncation < 2e-9 relative); no cancellation for small t.
+inline Vec Log1pUnit(Vec t) {
+  const Vec s = t / (Splat(2.0f) + t);
+  const Vec z = s * s;
+  Vec q = Splat(1.0f / 15.0f);
+  q = q * z + Splat(1.0f / 13.0f);
+  q = q * z + Splat(1.0f / 11.0f);
+  q = q * z + Splat(1.0f / 9.0f);
+  q = q * z + Splat(1.0f / 7.0f);
+  q = q * z + Splat(1.0f / 5.0f);
+  q = q * z + Splat(1.0f / 3.0f);
+  return Splat(2.0f) * s + (Splat(2.0f) * s) * (q * z);
+}
+
+inline Vec Abs(Vec x) { return x < Vec{} ? -x : x; }
+
+inline Vec Activate(Epilogue e, Vec v, Vec alpha) {
+  const Vec zero{};
+  switch (e) {
+    case Epilogue::kNone:
+      return v;
+    case Epilogue::kRelu:
+      return v > zero ? v : zero;
+    case Epilogue::kLeakyRelu:
+      return v > zero ? v : v * alpha;
+    case Epilogue::kElu:
+      return v > zero ? v : alpha * Expm1(v);
+    case Epilogue::kSigmoid: {
+      // e = exp(-|x|) <= 1: no overflow, and small outputs stay accurate.
+      const Vec ex = Exp(-Abs(v));
+      const Vec inv = Splat(1.0f) / (Splat(1.0f) + ex);
+      return v < zero ? ex * inv : inv;
+    }
+    case Epilogue::kSoftplus: {
+      // log(1 + e^x) = max(x, 0) + log1p(e^-|x|); PyTorch returns x above 20.
+      const Vec y = Max(v, zero) + Log1pUnit(Exp(-Abs(v)));
+      return v > Splat(20.0f) ? v : y;
+    }
+    case Epilogue::kTanh: {
+      // tanh|x| = expm1(2|x|) / (expm1(2|x|) + 2); 1 in float beyond 9.
+      const Vec m = Expm1(Splat(2.0f) * Min(Abs(v), Splat(9.0f)));
+      const Vec y = m / (m + Splat(2.0f));
+      return v < zero ? -y : y;
+    }
+  }
+  return v;
+}
+
+void ActivateArray(Epilogue e, float alpha, const float* in, float* out, std::int64_t n) noexcept {
+  const Vec a = Splat(alpha);
+  std::int64_t i = 0;
+  for (; i + kLanes <= n; i += kLanes) Store(out + i, Activate(e, Load(in + i), a));
+  if (i < n) {  // the tail through a full vector
+    float tail[kLanes] = {};
+    for (std::int64_t j = i; j < n; ++j) tail[j - i] = in[j];
+    Store(tail, Activate(e, Load(tail), a));
+    for (std::int64_t j = i; j < n; ++j) out[j] = tail[j - i];
+  }
+}
+
 // NC output channels (a slice of one packed block starting at channel c0)
 // times NP vectors of pixels, accumulated in registers.
 template <int NC, int NP>
@@ -42,19 +153,10 @@ inline void ConvTile(const ConvArgs& a, int block, int c0, std::int64_t p) noexc
     }
   }
   float* dst = a.out + static_cast<std::int64_t>(block * kBlock + c0) * a.out_plane + p;
-  const Vec zero{};
-  const Vec slope = Splat(a.slope);
-  for (int c = 0; c < NC; ++c) {
-    for (int j = 0; j < NP; ++j) {
-      Vec v = acc[c][j];
-      if (a.epilogue == Epilogue::kRelu) {
-        v = v > zero ? v : zero;
-      } else if (a.epilogue == Epilogue::kLeakyRelu) {
-        v = v > zero ? v : v * slope;
-      }
-      Store(dst + c * a.out_plane + j * kLanes, v);
-    }
-  }
+  const Vec alpha = Splat(a.alpha);
+  for (int c = 0; c < NC; ++c)
+    for (int j = 0; j < NP; ++j)
+      Store(dst + c * a.out_plane + j * kLanes, Activate(a.epilogue, acc[c][j], alpha));
 }
 
 void Conv(const ConvArgs& a, std::int64_t p_begin, std::int64_t p_end) noexcept {
@@ -75,7 +177,7 @@ void Conv(const ConvArgs& a, std::int64_t p_begin, std::int64_t p_end) noexcept 
 }  // namespace
 
 const KernelTable& Table() {
-  static const KernelTable table{STRIDE_KERNEL_NAME, &Conv, STRIDE_NP * kLanes};
+  static const KernelTable table{STRIDE_KERNEL_NAME, &Conv, STRIDE_NP * kLanes, &ActivateArray};
   return table;
 }
 

@@ -19,6 +19,7 @@
 #include <random>
 #include <thread>
 
+#include "kernels.h"
 #include "stride/core/error.h"
 #include "stride/terrain/feature_window.h"
 #include "stride/terrain/height_map.h"
@@ -41,7 +42,8 @@ fs::file_time_type PythonTime() {
   fs::file_time_type t = fs::file_time_type::min();
   for (const char* f : {"weights/export.py", "weights/stride_weights/archs.py",
                         "weights/stride_weights/graph_net.py", "weights/stride_weights/model_io.py",
-                        "weights/stride_weights/safetensors_io.py", "tests/inference/make_case.py"})
+                        "weights/stride_weights/safetensors_io.py", "tests/inference/make_case.py",
+                        "tests/inference/make_activations.py"})
     t = std::max(t, fs::last_write_time(fs::path(kSource) / f));
   return t;
 }
@@ -323,6 +325,36 @@ TEST(CostModelParityTest, MatchesPyTorchOnOddMapsForEveryArchitectureAndIsa) {
     for (const std::string& isa : Isas())
       ExpectParity(arch + " 61x77 " + isa, CheckCase(CostModel::Load(w, WithIsa(isa)), c));
   }
+}
+
+TEST(CostModelParityTest, VectorActivationsMatchPyTorchOnEveryIsa) {
+  const SafetensorsFile a = ReadSafetensors(
+      Generate("activations.safetensors", kSource + "/tests/inference/make_activations.py"));
+  const std::vector<float>& x = a.tensors.at("x").values;
+  using kernels::Epilogue;
+  const std::tuple<const char*, Epilogue, float> cases[] = {
+      {"relu", Epilogue::kRelu, 0.0f},       {"leaky_relu_0.1", Epilogue::kLeakyRelu, 0.1f},
+      {"elu_1", Epilogue::kElu, 1.0f},       {"elu_0.7", Epilogue::kElu, 0.7f},
+      {"sigmoid", Epilogue::kSigmoid, 0.0f}, {"softplus", Epilogue::kSoftplus, 0.0f},
+      {"tanh", Epilogue::kTanh, 0.0f}};
+  for (const std::string& isa : Isas())
+    for (const auto& [name, epilogue, alpha] : cases) {
+      const std::vector<float>& want = a.tensors.at(name).values;
+      std::vector<float> got(x.size());
+      kernels::SelectKernels(isa).activate(epilogue, alpha, x.data(), got.data(),
+                                           static_cast<std::int64_t>(x.size()));
+      // Relative to max(|y|, 1), as the engine's parity is judged: PyTorch's
+      // ELU is exp(x) - 1 in float (0 for |x| < 3e-8), where the engine's
+      // expm1 is exact to an ulp; tiny values are checked against float64 in
+      // KernelsTest.
+      double worst = 0.0;
+      for (std::size_t i = 0; i < x.size(); ++i)
+        worst = std::max(worst, std::abs(double(got[i]) - want[i]) /
+                                    std::max(std::abs(double(want[i])), 1.0));
+      std::cout << "[activation] " << isa << " " << name << " vs PyTorch: max relative error "
+                << worst << "\n";
+      EXPECT_LT(worst, 1e-6) << isa << " " << name;
+    }
 }
 
 TEST(CostModelParityTest, MatchesPyTorchOn200x200MapWithTwoThreads) {

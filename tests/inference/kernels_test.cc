@@ -1,0 +1,113 @@
+// The vector epilogues (every activation of the graph language) on every ISA
+// this CPU has, against a float64 reference and the scalar float reference.
+
+#include "kernels.h"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <random>
+#include <string>
+#include <vector>
+
+namespace stride::inference::kernels {
+namespace {
+
+std::vector<const KernelTable*> Tables() {
+  std::vector<const KernelTable*> t{&SelectKernels("generic")};
+#if defined(__x86_64__)
+  __builtin_cpu_init();
+  if (__builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma"))
+    t.push_back(&SelectKernels("avx2"));
+  if (__builtin_cpu_supports("avx512f")) t.push_back(&SelectKernels("avx512"));
+#endif
+  return t;
+}
+
+double Reference(Epilogue e, double alpha, double x) {
+  switch (e) {
+    case Epilogue::kNone:
+      return x;
+    case Epilogue::kRelu:
+      return x > 0 ? x : 0;
+    case Epilogue::kLeakyRelu:
+      return x > 0 ? x : alpha * x;
+    case Epilogue::kElu:
+      return x > 0 ? x : alpha * std::expm1(x);
+    case Epilogue::kSigmoid:
+      return 1 / (1 + std::exp(-x));
+    case Epilogue::kSoftplus:
+      return x > 20 ? x : std::log1p(std::exp(x));
+    case Epilogue::kTanh:
+      return std::tanh(x);
+  }
+  return x;
+}
+
+// Inputs: a dense grid over the range where the activations bend, tiny and
+// huge magnitudes, signed zeros, and an odd count so every tail path runs.
+std::vector<float> Inputs() {
+  std::vector<float> x;
+  for (int i = -40000; i <= 40000; ++i) x.push_back(static_cast<float>(i) * 5e-4f);
+  for (float m = 1e-30f; m < 1e4f; m *= 1.7f) x.insert(x.end(), {m, -m});
+  x.insert(x.end(), {0.0f, -0.0f, 19.99f, 20.0f, 20.01f, 87.5f, -87.5f, 88.5f, -88.5f, 200.0f,
+                     -200.0f, 3e38f, -3e38f});
+  std::mt19937 rng(11);
+  std::normal_distribution<float> g(0.0f, 3.0f);
+  for (int i = 0; i < 10001; ++i) x.push_back(g(rng));
+  return x;
+}
+
+struct Case {
+  Epilogue e;
+  float alpha;
+  const char* name;
+};
+const Case kCases[] = {{Epilogue::kRelu, 0.0f, "relu"},        {Epilogue::kLeakyRelu, 0.1f, "leaky"},
+                       {Epilogue::kElu, 1.0f, "elu"},          {Epilogue::kElu, 0.7f, "elu0.7"},
+                       {Epilogue::kSigmoid, 0.0f, "sigmoid"},  {Epilogue::kSoftplus, 0.0f, "softplus"},
+                       {Epilogue::kTanh, 0.0f, "tanh"}};
+
+TEST(KernelsTest, VectorActivationsMatchAFloat64ReferenceOnEveryIsa) {
+  const std::vector<float> x = Inputs();
+  for (const KernelTable* k : Tables()) {
+    for (const Case& c : kCases) {
+      std::vector<float> y(x.size());
+      k->activate(c.e, c.alpha, x.data(), y.data(), static_cast<std::int64_t>(x.size()));
+      double worst = 0.0, worst_scalar = 0.0;
+      float worst_x = 0.0f;
+      for (std::size_t i = 0; i < x.size(); ++i) {
+        const double ref = Reference(c.e, c.alpha, x[i]);
+        // Relative error, with an absolute floor far below anything a network
+        // output can resolve (sigmoid(-200) is 1e-87 in double).
+        const double err = std::abs(y[i] - ref) / std::max(std::abs(ref), 1e-30);
+        const float s = ActivateScalar(c.e, c.alpha, x[i]);
+        const double err_s = std::abs(double(s) - ref) / std::max(std::abs(ref), 1e-30);
+        ASSERT_FALSE(std::isnan(y[i])) << k->name << " " << c.name << " x=" << x[i];
+        if (err > worst) worst = err, worst_x = x[i];
+        worst_scalar = std::max(worst_scalar, err_s);
+      }
+      std::cout << "[activation] " << k->name << " " << c.name << ": max relative error " << worst
+                << " at x=" << worst_x << " (scalar libm: " << worst_scalar << ")\n";
+      // A few float ulps (6e-8 each): far inside the 1e-4 parity with PyTorch.
+      EXPECT_LT(worst, 5e-7) << k->name << " " << c.name << " at x=" << worst_x;
+    }
+  }
+}
+
+TEST(KernelsTest, InPlaceAndEveryLengthAgree) {
+  std::vector<float> x;
+  for (int i = 0; i < 100; ++i) x.push_back(0.37f * static_cast<float>(i) - 18.0f);
+  for (const KernelTable* k : Tables())
+    for (const Case& c : kCases)
+      for (std::int64_t n = 0; n <= 37; ++n) {
+        std::vector<float> out(x.size(), -7.0f), in_place(x);
+        k->activate(c.e, c.alpha, x.data(), out.data(), n);
+        k->activate(c.e, c.alpha, in_place.data(), in_place.data(), n);
+        for (std::int64_t i = 0; i < n; ++i) ASSERT_EQ(out[i], in_place[i]);
+        for (std::size_t i = n; i < x.size(); ++i) ASSERT_EQ(out[i], -7.0f) << "wrote past n";
+      }
+}
+
+}  // namespace
+}  // namespace stride::inference::kernels
