@@ -27,24 +27,46 @@ float ActivateScalar(Epilogue epilogue, float alpha, float x) noexcept {
   return x;
 }
 
+namespace {
+
+struct CpuFeatures {
+  bool avx2{false};
+  bool avx512{false};
+};
+
+// Asked of the CPU once per process.
+const CpuFeatures& Cpu() {
+  static const CpuFeatures cpu = [] {
+    CpuFeatures c;
+#if defined(STRIDE_INFERENCE_X86)
+    __builtin_cpu_init();
+    c.avx2 = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
+    c.avx512 = c.avx2 && __builtin_cpu_supports("avx512f");
+#endif
+    return c;
+  }();
+  return cpu;
+}
+
+}  // namespace
+
 const KernelTable& SelectKernels(const std::string& isa) {
   const char* forced = std::getenv("STRIDE_INFERENCE_ISA");
   const std::string want = !isa.empty() ? isa : forced != nullptr ? forced : "";
 #if defined(STRIDE_INFERENCE_X86)
-  __builtin_cpu_init();
-  const bool has_avx2 = __builtin_cpu_supports("avx2") && __builtin_cpu_supports("fma");
-  const bool has_avx512 = has_avx2 && __builtin_cpu_supports("avx512f");
+  const CpuFeatures& cpu = Cpu();
   if (want.empty())
-    return has_avx512 ? Avx512Kernels() : has_avx2 ? Avx2Kernels() : GenericKernels();
+    return cpu.avx512 ? Avx512Kernels() : cpu.avx2 ? Avx2Kernels() : GenericKernels();
   if (want == "avx512") {
-    if (!has_avx512) STRIDE_THROW_INPUT("STRIDE_INFERENCE_ISA=avx512: this CPU has no AVX-512F");
+    if (!cpu.avx512) STRIDE_THROW_INPUT("STRIDE_INFERENCE_ISA=avx512: this CPU has no AVX-512F");
     return Avx512Kernels();
   }
   if (want == "avx2") {
-    if (!has_avx2) STRIDE_THROW_INPUT("STRIDE_INFERENCE_ISA=avx2: this CPU has no AVX2+FMA");
+    if (!cpu.avx2) STRIDE_THROW_INPUT("STRIDE_INFERENCE_ISA=avx2: this CPU has no AVX2+FMA");
     return Avx2Kernels();
   }
 #else
+  (void)Cpu();
   if (want.empty()) return GenericKernels();
 #endif
   if (want == "generic") return GenericKernels();

@@ -74,7 +74,9 @@ float ActivateScalar(Epilogue epilogue, float alpha, float x) noexcept;
 
 /// The kernels named `isa` (generic|avx2|avx512); an empty name means the
 /// environment variable STRIDE_INFERENCE_ISA if set, else the widest this CPU
-/// has. @throws InputError if the name is unknown or the CPU lacks it.
+/// has. The CPU is asked once per process; a CostModel calls this once, when
+/// it is made, never per query. @throws InputError if the name is unknown or
+/// the CPU lacks it.
 const KernelTable& SelectKernels(const std::string& isa);
 
 }  // namespace stride::inference::kernels
