@@ -205,6 +205,23 @@ void RunBench(const BenchArgs& a) {
     total_t.push_back(std::chrono::duration<double>(t2 - t0).count());
   }
 
+  // Single-edge latency after the map pass: one edge per call, as a planner
+  // asks while it expands the graph, with no workspace (the engine keeps one
+  // per thread). Median over 5 rounds of per-query time.
+  std::vector<double> single_t;
+  {
+    const int per_round = std::min(a.edges, 2000);
+    float one[3];
+    for (int round = 0; round < 6; ++round) {
+      const auto t0 = std::chrono::steady_clock::now();
+      for (int b = 0; b < per_round; ++b)
+        model.QueryEdges(f, edges.data() + 6 * static_cast<std::size_t>(b), 1, one, true);
+      const auto t1 = std::chrono::steady_clock::now();
+      if (round > 0) single_t.push_back(std::chrono::duration<double>(t1 - t0).count() / per_round);
+    }
+  }
+  const double single_s = Median(single_t);
+
   // PyTorch, same inputs and thread count; its outputs are compared too.
   std::ostringstream cmd;
   cmd << Python() << " " << src << "/bench/bench_infer_torch.py --weights " << weights
@@ -239,6 +256,7 @@ void RunBench(const BenchArgs& a) {
     result["isa"] = model.info().isa;
     result["max_output_error"] = max_err;
     result["p999_output_error"] = p999_err;
+    result["single_edge_s"] = single_s;
     PrintJson(result);
     return;
   }
@@ -251,6 +269,7 @@ void RunBench(const BenchArgs& a) {
     std::printf("  %-9s %12.2f %12.2f %7.2fx\n", name, 1e3 * result[name]["stride_s"].get<double>(),
                 1e3 * result[name]["torch_s"].get<double>(), result[name]["ratio"].get<double>());
   }
+  std::printf("  single edge after the map pass: %.2f us per query (stride)\n", 1e6 * single_s);
   std::printf("  outputs vs PyTorch: relative error %.2g (99.9th percentile), %.2g (max)\n",
               p999_err, max_err);
 }

@@ -89,7 +89,8 @@ void CostModel::Options::Validate() const {
 CostModel::CostModel(std::shared_ptr<const Impl> impl, Options options)
     : impl_(std::move(impl)), options_(std::move(options)), info_(impl_->info) {
   options_.Validate();
-  info_.isa = kernels::SelectKernels(options_.isa).name;
+  kernels_ = &kernels::SelectKernels(options_.isa);
+  info_.isa = kernels_->name;
 }
 
 const ModelInfo& CostModel::info() const { return info_; }
@@ -262,7 +263,7 @@ void CostModel::ComputeFeatures(const MapView& map, FeatureMap* features,
   Image& in = ws.images[0];
   in = Allocate(ws, 0, 1, map.rows, map.cols, map.cols, n);
   std::memcpy(in.data, map.heights, sizeof(float) * n);
-  const kernels::KernelTable& k = kernels::SelectKernels(options_.isa);
+  const kernels::KernelTable& k = *kernels_;
   RunSection(m.map, ws, k, options_.num_threads, nullptr, 0, -1);
   const Image& out = ws.images[m.map_output];
   if (out.h < 1 || out.w < 1) STRIDE_THROW_INPUT("map pass: the map is too small for this network");
@@ -309,7 +310,7 @@ void CostModel::QueryEdges(const FeatureMap& f, const float* edges, std::int64_t
     if (!std::isfinite(edges[i]))
       STRIDE_THROW_INPUT("edge query: edge " << i / 6 << " has a non-finite value in column "
                                              << i % 6);
-  const kernels::KernelTable& k = kernels::SelectKernels(options_.isa);
+  const kernels::KernelTable& k = *kernels_;
   constexpr std::int64_t kChunk = 1024;  // edges per pass: keeps the head's buffers in L2
   const double tmax = normalized ? 1.0 : m.info.time_max,
                emax = normalized ? 1.0 : m.info.energy_max;
@@ -342,15 +343,16 @@ void CostModel::QueryEdges(const FeatureMap& f, const float* edges, std::int64_t
   };
   const int threads =
       static_cast<int>(std::min<std::int64_t>(options_.num_threads, (count + kChunk - 1) / kChunk));
+  // Without a caller's workspace, this thread's own: a planner asking for one
+  // edge at a time allocates nothing after its first query.
+  thread_local Workspace::Impl own;
+  Workspace::Impl& ws = workspace != nullptr ? workspace->impl() : own;
   if (threads <= 1) {
-    Workspace local;
-    run(0, count, workspace != nullptr ? workspace->impl() : local.impl());
+    run(0, count, ws);
     return;
   }
-  // One scratch space per thread, kept in the caller's workspace when given.
-  std::vector<Workspace::Impl> local_spaces;
-  std::vector<Workspace::Impl>& spaces =
-      workspace != nullptr ? workspace->impl().threads : local_spaces;
+  // One scratch space per thread.
+  std::vector<Workspace::Impl>& spaces = ws.threads;
   if (static_cast<int>(spaces.size()) < threads) spaces.resize(threads);
   ParallelForIndexed(threads, count, kChunk,
                      [&](std::int64_t b, std::int64_t e, int slot) { run(b, e, spaces[slot]); });

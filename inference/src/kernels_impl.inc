@@ -159,8 +159,34 @@ inline void ConvTile(const ConvArgs& a, int block, int c0, std::int64_t p) noexc
       Store(dst + c * a.out_plane + j * kLanes, Activate(a.epilogue, acc[c][j], alpha));
 }
 
+// One output pixel p of every channel of `block`, the 8 channels in one
+// vector: for a handful of pixels (a single-edge query) this does 1/48 of the
+// work of a full tile. Same operations in the same order as ConvTile, so the
+// same bits.
+typedef float Vec8 __attribute__((vector_size(kBlock * 4), aligned(4), may_alias));
+
+inline void ConvPixel(const ConvArgs& a, int block, std::int64_t p) noexcept {
+  Vec8 acc = *reinterpret_cast<const Vec8*>(a.bias + block * kBlock);
+  const float* w = a.weights + static_cast<std::int64_t>(block) * a.in_channels * a.num_taps * kBlock;
+  for (int ci = 0; ci < a.in_channels; ++ci) {
+    const float* src = a.in + ci * a.in_plane + p;
+    for (int t = 0; t < a.num_taps; ++t, w += kBlock)
+      acc += src[a.taps[t]] * *reinterpret_cast<const Vec8*>(w);
+  }
+  float v[kLanes > kBlock ? kLanes : kBlock] = {};
+  *reinterpret_cast<Vec8*>(v) = acc;
+  for (int i = 0; i < kBlock; i += kLanes) Store(v + i, Activate(a.epilogue, Load(v + i), Splat(a.alpha)));
+  float* dst = a.out + static_cast<std::int64_t>(block * kBlock) * a.out_plane + p;
+  for (int c = 0; c < kBlock; ++c) dst[c * a.out_plane] = v[c];
+}
+
 void Conv(const ConvArgs& a, std::int64_t p_begin, std::int64_t p_end) noexcept {
   constexpr int kPix = STRIDE_NP * kLanes;
+  if (p_end - p_begin < kPix / 2) {  // a few pixels: per pixel, channels in the vector
+    for (int block = 0; block < a.blocks; ++block)
+      for (std::int64_t p = p_begin; p < p_end; ++p) ConvPixel(a, block, p);
+    return;
+  }
   // Pixel chunks outside, channel blocks inside: a chunk of every input plane
   // stays in L2 while all output channels are computed from it.
   constexpr std::int64_t kChunk = kPix * 32;

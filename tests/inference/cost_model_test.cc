@@ -461,6 +461,28 @@ TEST(CostModelTest, ThreadsAndConcurrentQueriesGiveTheSameCosts) {
   EXPECT_EQ(e1[2], n[2]);
 }
 
+TEST(CostModelTest, SingleEdgeQueriesGiveTheBatchedCosts) {
+  // One edge per call runs the per-pixel kernel path and the thread's own
+  // workspace; the costs must be the batched ones, bit for bit.
+  for (const std::string arch : {"stride_net", "artplanner_light", "stride_small"}) {
+    const std::string w = Weights(arch, 1);
+    const SafetensorsFile c = Case(w, 61, 77, 300, 5);
+    for (const std::string& isa : Isas()) {
+      const CostModel m = CostModel::Load(w, WithIsa(isa));
+      const FeatureMap f = m.ComputeFeatures(ViewOf(c));
+      const std::vector<float>& edges = c.tensors.at("edges").values;
+      const std::vector<float> batched = m.QueryEdges(f, edges);
+      const std::int64_t n = static_cast<std::int64_t>(edges.size() / 6);
+      for (std::int64_t count : {1, 2, 5, 23}) {
+        std::vector<float> one(batched.size());
+        for (std::int64_t b = 0; b < n; b += count)
+          m.QueryEdges(f, edges.data() + 6 * b, std::min(count, n - b), one.data() + 3 * b);
+        EXPECT_EQ(one, batched) << arch << " " << isa << " " << count << " at a time";
+      }
+    }
+  }
+}
+
 TEST(CostModelTest, FeatureIndexIsTerrainsFeatureWindow) {
   // datagen stores terrain::FeatureWindowAt's window as a sample's patch; the
   // engine must read the feature of that same window.

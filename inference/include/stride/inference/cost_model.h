@@ -34,6 +34,10 @@
 
 namespace stride::inference {
 
+namespace kernels {
+struct KernelTable;  // the compute kernels chosen for this CPU (internal)
+}
+
 /// A height map as the map pass sees it: row-major float32, rows along +x,
 /// cell (i, j) centred at (origin_x + i * resolution, origin_y + j * resolution).
 struct MapView {
@@ -80,6 +84,8 @@ struct ModelInfo {
 
 /// Reusable scratch memory of one caller; with one per thread, repeated
 /// queries allocate nothing once it has grown to the largest map and batch.
+/// A call given no Workspace uses one kept per thread (so a loop of
+/// single-edge queries allocates nothing either).
 class Workspace {
  public:
   Workspace();
@@ -156,6 +162,7 @@ class CostModel {
   std::shared_ptr<const Impl> impl_;
   Options options_;
   ModelInfo info_;
+  const kernels::KernelTable* kernels_{nullptr};  ///< chosen once, at construction
 };
 
 /// The 10 motion features of ArtPlanner's network from one edge (map frame):
