@@ -81,32 +81,18 @@ void RunConv(const Step& st, const Image& src_in, Image& out, Workspace::Impl& w
 }
 
 void RunPool(const Step& st, const Image& in, Image& out, Workspace::Impl& ws, int id,
-             int threads) {
+             const kernels::KernelTable& k, int threads) {
   const int oh = (in.h - st.kh) / st.sh + 1, ow = (in.w - st.kw) / st.sw + 1;
   out = Allocate(ws, id, in.c, oh, ow, ow, static_cast<std::int64_t>(oh) * ow);
-  const float inv = 1.0f / static_cast<float>(st.kh * st.kw);
-  ParallelFor(threads, in.c, 1, [&](std::int64_t c0, std::int64_t c1) {
-    for (std::int64_t c = c0; c < c1; ++c) {
-      for (int y = 0; y < oh; ++y) {
-        float* dst = out.data + c * out.ps + y * out.rs;
-        const float* row0 = in.data + c * in.ps + static_cast<std::int64_t>(y) * st.sh * in.rs;
-        if (st.max_pool) {
-          for (int x = 0; x < ow; ++x) dst[x] = row0[x * st.sw];
-          for (int ky = 0; ky < st.kh; ++ky)
-            for (int kx = 0; kx < st.kw; ++kx) {
-              const float* r = row0 + ky * in.rs + kx;
-              for (int x = 0; x < ow; ++x) dst[x] = std::max(dst[x], r[x * st.sw]);
-            }
-        } else {
-          for (int x = 0; x < ow; ++x) dst[x] = 0.0f;
-          for (int ky = 0; ky < st.kh; ++ky)
-            for (int kx = 0; kx < st.kw; ++kx) {
-              const float* r = row0 + ky * in.rs + kx;
-              for (int x = 0; x < ow; ++x) dst[x] += r[x * st.sw];
-            }
-          for (int x = 0; x < ow; ++x) dst[x] *= inv;
-        }
-      }
+  ParallelFor(threads, static_cast<std::int64_t>(in.c) * oh, 1, [&](std::int64_t b, std::int64_t e) {
+    kernels::PoolArgs a;
+    a.in_rs = in.rs, a.ow = ow, a.k = st.kh, a.stride = st.sh, a.max = st.max_pool;
+    a.epilogue = st.epilogue, a.alpha = st.alpha;
+    for (std::int64_t i = b; i < e; ++i) {
+      const std::int64_t c = i / oh, y = i % oh;
+      a.in = in.data + c * in.ps + y * st.sh * in.rs;
+      a.out = out.data + c * out.ps + y * out.rs;
+      k.pool_row(a);
     }
   });
 }
@@ -157,7 +143,7 @@ void RunSection(const Section& s, Workspace::Impl& ws, const kernels::KernelTabl
         }
         break;
       case Kind::kPool:
-        RunPool(st, in, out, ws, st.out, threads);
+        RunPool(st, in, out, ws, st.out, k, threads);
         break;
       case Kind::kAffine:
       case Kind::kActivation: {

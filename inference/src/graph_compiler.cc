@@ -20,6 +20,18 @@ bool IsFloatDtype(const std::string& d) {
   return d == "F32" || d == "F16" || d == "BF16" || d == "F64";
 }
 
+bool IsNonDecreasing(kernels::Epilogue e, float alpha) {
+  switch (e) {
+    case kernels::Epilogue::kNone:
+      return false;  // nothing to move
+    case kernels::Epilogue::kLeakyRelu:
+    case kernels::Epilogue::kElu:
+      return alpha >= 0.0f;
+    default:
+      return true;
+  }
+}
+
 }  // namespace
 
 const StoredTensor& GraphCompiler::Tensor(const std::string& node, const std::string& param,
@@ -191,8 +203,9 @@ void GraphCompiler::Compile(const std::vector<arch::Node>& nodes, Section& s, st
       case Op::kSigmoid:
       case Op::kSoftplus:
       case Op::kTanh:
-        // Fused into the producing convolution's epilogue when it alone reads it.
-        if (Step* p = fusable(Kind::kConv);
+        // Fused into the producing convolution's (or pool's) epilogue when it
+        // alone reads it.
+        if (Step* p = fusable(Kind::kConv) ? fusable(Kind::kConv) : fusable(Kind::kPool);
             p != nullptr && p->epilogue == kernels::Epilogue::kNone) {
           p->epilogue = EpilogueFor(n.op);
           p->alpha = n.alpha;
@@ -215,6 +228,14 @@ void GraphCompiler::Compile(const std::vector<arch::Node>& nodes, Section& s, st
         step.sw = n.stride[1];
         if (step.kh != step.kw || step.sh != step.sw)
           STRIDE_THROW_INPUT(where << ": map-pass layers must be square (same rows and cols)");
+        // max(f(a), f(b)) = f(max(a, b)) for a non-decreasing activation f:
+        // a max pool after conv + f computes f after the pool instead, on
+        // k^2 / s^2 times fewer values (stride_net's ELU before its 2x2 pool).
+        if (Step* p = fusable(Kind::kConv);
+            p != nullptr && step.max_pool && IsNonDecreasing(p->epilogue, p->alpha)) {
+          step.epilogue = p->epilogue, step.alpha = p->alpha;
+          p->epilogue = kernels::Epilogue::kNone, p->alpha = 0.0f;
+        }
         step.out = new_value(c_in);
         const Geometry g = (*geometry)[in[0]];
         (*geometry)[step.out] = CheckedGeometry(

@@ -51,6 +51,19 @@ struct ConvArgs {
   float alpha{0.0f};  ///< negative slope of kLeakyRelu, alpha of kElu
 };
 
+/// One output row of a max or average pool (kernel k x k, stride s), with
+/// an epilogue applied to the pooled values.
+struct PoolArgs {
+  const float* in{nullptr};  ///< first input row of the window
+  std::int64_t in_rs{0};     ///< input row stride (floats)
+  float* out{nullptr};       ///< the output row
+  int ow{0};                 ///< output columns
+  int k{1}, stride{1};
+  bool max{true};  ///< else average
+  Epilogue epilogue{Epilogue::kNone};
+  float alpha{0.0f};
+};
+
 struct KernelTable {
   const char* name;
   /// Output pixels [p_begin, p_end) of every output channel block.
@@ -60,6 +73,9 @@ struct KernelTable {
   /// out[i] = epilogue(in[i]) for i in [0, n); in == out is allowed.
   void (*activate)(Epilogue epilogue, float alpha, const float* in, float* out,
                    std::int64_t n) noexcept;
+  /// One pooled output row; reads up to 2 vectors past the window's last
+  /// column (every buffer's slack covers it), writes exactly `ow` floats.
+  void (*pool_row)(const PoolArgs& args) noexcept;
 };
 
 const KernelTable& GenericKernels();

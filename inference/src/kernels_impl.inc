@@ -159,6 +159,56 @@ inline void ConvTile(const ConvArgs& a, int block, int c0, std::int64_t p) noexc
       Store(dst + c * a.out_plane + j * kLanes, Activate(a.epilogue, acc[c][j], alpha));
 }
 
+// ---- Pooling ------------------------------------------------------------------
+
+// Lanes 0, 2, 4, ... of the pair (a, b): the even columns of 2 kLanes inputs.
+inline Vec EvenLanes(Vec a, Vec b) {
+#if defined(__clang__)
+  Vec r;
+  for (int i = 0; i < kLanes; ++i) r[i] = 2 * i < kLanes ? a[2 * i] : b[2 * i - kLanes];
+  return r;
+#else
+  IVec m;
+  for (int i = 0; i < kLanes; ++i) m[i] = 2 * i;
+  return __builtin_shuffle(a, b, m);
+#endif
+}
+
+// Columns x0 + stride * (0 .. kLanes-1) + kx of row r; of the lanes >= n
+// (past the output row) only strides 1 and 2 read anything, at most 2
+// vectors past the window.
+inline Vec Columns(const float* r, int x0, int stride, int kx, int n) {
+  const float* p = r + static_cast<std::int64_t>(x0) * stride + kx;
+  if (stride == 1) return Load(p);
+  if (stride == 2) return EvenLanes(Load(p), Load(p + kLanes));
+  Vec v{};
+  for (int i = 0; i < kLanes && i < n; ++i) v[i] = p[static_cast<std::int64_t>(i) * stride];
+  return v;
+}
+
+void PoolRow(const PoolArgs& a) noexcept {
+  const Vec alpha = Splat(a.alpha);
+  const Vec inv = Splat(1.0f / static_cast<float>(a.k * a.k));
+  for (int x = 0; x < a.ow; x += kLanes) {
+    const int n = a.ow - x;
+    Vec acc = a.max ? Columns(a.in, x, a.stride, 0, n) : Vec{};
+    for (int ky = 0; ky < a.k; ++ky) {
+      const float* r = a.in + ky * a.in_rs;
+      for (int kx = 0; kx < a.k; ++kx) {
+        const Vec v = Columns(r, x, a.stride, kx, n);
+        acc = a.max ? Max(acc, v) : acc + v;
+      }
+    }
+    if (!a.max) acc *= inv;
+    acc = Activate(a.epilogue, acc, alpha);
+    if (x + kLanes <= a.ow) {
+      Store(a.out + x, acc);
+    } else {
+      for (int i = 0; x + i < a.ow; ++i) a.out[x + i] = acc[i];
+    }
+  }
+}
+
 // One output pixel p of every channel of `block`, the 8 channels in one
 // vector: for a handful of pixels (a single-edge query) this does 1/48 of the
 // work of a full tile. Same operations in the same order as ConvTile, so the
@@ -203,7 +253,7 @@ void Conv(const ConvArgs& a, std::int64_t p_begin, std::int64_t p_end) noexcept 
 }  // namespace
 
 const KernelTable& Table() {
-  static const KernelTable table{STRIDE_KERNEL_NAME, &Conv, STRIDE_NP * kLanes, &ActivateArray};
+  static const KernelTable table{STRIDE_KERNEL_NAME, &Conv, STRIDE_NP * kLanes, &ActivateArray, &PoolRow};
   return table;
 }
 

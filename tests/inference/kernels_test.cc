@@ -5,6 +5,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <random>
 #include <string>
@@ -107,6 +108,41 @@ TEST(KernelsTest, InPlaceAndEveryLengthAgree) {
         for (std::int64_t i = 0; i < n; ++i) ASSERT_EQ(out[i], in_place[i]);
         for (std::size_t i = n; i < x.size(); ++i) ASSERT_EQ(out[i], -7.0f) << "wrote past n";
       }
+}
+
+TEST(KernelsTest, PoolRowsMatchAScalarPoolForEveryKernelStrideAndWidth) {
+  // Rows of 300 floats with slack after the last: the kernels may read up to
+  // two vectors past a window.
+  constexpr int kRs = 300, kRows = 5;
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<float> u(-2.0f, 2.0f);
+  std::vector<float> in(kRs * kRows + kSlack);
+  for (float& v : in) v = u(rng);
+  for (const KernelTable* k : Tables())
+    for (bool max : {true, false})
+      for (int kernel : {1, 2, 3, 5})
+        for (int stride : {1, 2, 3})
+          for (int ow = 1; ow <= 40; ++ow) {
+            std::vector<float> out(ow + 64, 123.0f);
+            PoolArgs a;
+            a.in = in.data(), a.in_rs = kRs, a.out = out.data(), a.ow = ow, a.k = kernel;
+            a.stride = stride, a.max = max, a.epilogue = Epilogue::kElu, a.alpha = 1.0f;
+            k->pool_row(a);
+            for (int x = 0; x < ow; ++x) {
+              float m = max ? in[x * stride] : 0.0f;
+              for (int ky = 0; ky < kernel; ++ky)
+                for (int kx = 0; kx < kernel; ++kx) {
+                  const float v = in[ky * kRs + x * stride + kx];
+                  m = max ? std::max(m, v) : m + v;
+                }
+              if (!max) m *= 1.0f / static_cast<float>(kernel * kernel);
+              const float want = ActivateScalar(Epilogue::kElu, 1.0f, m);
+              ASSERT_NEAR(out[x], want, 1e-6f * std::max(1.0f, std::abs(want)))
+                  << k->name << (max ? " max" : " avg") << " k" << kernel << " s" << stride
+                  << " ow " << ow << " x " << x;
+            }
+            ASSERT_EQ(out[ow], 123.0f) << "wrote past the row";
+          }
 }
 
 }  // namespace
