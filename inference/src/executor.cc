@@ -189,11 +189,7 @@ void RunSection(const Section& s, Workspace::Impl& ws, const kernels::KernelTabl
       case Kind::kMotion: {
         (void)edges_value;
         out = Allocate(ws, st.out, 10, 1, static_cast<int>(num_edges), num_edges, num_edges);
-        double f[10];
-        for (std::int64_t b = 0; b < num_edges; ++b) {
-          MotionFeatures(edges + 6 * b, f);
-          for (int c = 0; c < 10; ++c) out.data[c * out.ps + b] = static_cast<float>(f[c]);
-        }
+        k.motion_features(edges, num_edges, out.data, out.ps);
         break;
       }
     }

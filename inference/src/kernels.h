@@ -76,6 +76,11 @@ struct KernelTable {
   /// One pooled output row; reads up to 2 vectors past the window's last
   /// column (every buffer's slack covers it), writes exactly `ow` floats.
   void (*pool_row)(const PoolArgs& args) noexcept;
+  /// The 10 motion features (see MotionFeatures in cost_model.h, computed in
+  /// double the same way to ~1e-15, then stored as float) of `n` edges
+  /// [n x 6] into out[f * plane + b].
+  void (*motion_features)(const float* edges, std::int64_t n, float* out,
+                          std::int64_t plane) noexcept;
 };
 
 const KernelTable& GenericKernels();

@@ -4,8 +4,10 @@
 // the unit's flags allow (SSE2/NEON, AVX2, AVX-512), so there is one body.
 
 #include <algorithm>
+#include <cmath>
 
 #include "kernels.h"
+#include "stride/inference/cost_model.h"
 
 namespace stride::inference::kernels::STRIDE_KERNEL_NS {
 namespace {
@@ -209,6 +211,119 @@ void PoolRow(const PoolArgs& a) noexcept {
   }
 }
 
+// ---- Motion features ----------------------------------------------------------
+//
+// MotionFeatures (cost_model.cc) over kDLanes edges at once in double: atan2
+// and sin/cos by range reduction and Taylor polynomials, each accurate to
+// ~1e-15, so the float features are libm's but for a rare last-bit tie.
+
+typedef double DVec __attribute__((vector_size(STRIDE_VECTOR_BYTES), aligned(8), may_alias));
+typedef long long LVec __attribute__((vector_size(STRIDE_VECTOR_BYTES), aligned(8), may_alias));
+constexpr int kDLanes = STRIDE_VECTOR_BYTES / 8;
+
+inline DVec DSplat(double x) { return x - DVec{}; }
+inline DVec DAbs(DVec x) { return x < DVec{} ? -x : x; }
+// Round to nearest (ties away; the exact tie never matters here) by the
+// 1.5 * 2^52 shift, valid for |x| < 2^51.
+inline DVec DRound(DVec x) {
+  const DVec shifter = DSplat(6755399441055744.0);
+  return (x + shifter) - shifter;
+}
+
+constexpr double kPi = 3.141592653589793238462643383279502884;
+
+// sin and cos of x, |x| <= 1e5 (callers check): x = q pi/2 + r, |r| <= pi/4,
+// pi/2 in three parts (fdlibm's) so r is exact to ~1e-16.
+inline void DSinCos(DVec x, DVec& s, DVec& c) {
+  const DVec q = DRound(x * DSplat(0.63661977236758134308));
+  const DVec r = ((x - q * DSplat(1.57079632673412561417e+00)) - q * DSplat(6.07710050630396597660e-11)) -
+                 q * DSplat(2.02226624879595063154e-21);
+  const DVec z = r * r;
+  // sin r = r (1 - z/3! + z^2/5! - ... - z^7/15!), cos r = 1 - z/2! + ... + z^8/16!
+  DVec ps = DSplat(-1.0 / 1307674368000.0);
+  ps = ps * z + DSplat(1.0 / 6227020800.0);
+  ps = ps * z + DSplat(-1.0 / 39916800.0);
+  ps = ps * z + DSplat(1.0 / 362880.0);
+  ps = ps * z + DSplat(-1.0 / 5040.0);
+  ps = ps * z + DSplat(1.0 / 120.0);
+  ps = ps * z + DSplat(-1.0 / 6.0);
+  const DVec sr = r + r * (ps * z);
+  DVec pc = DSplat(1.0 / 20922789888000.0);
+  pc = pc * z + DSplat(-1.0 / 87178291200.0);
+  pc = pc * z + DSplat(1.0 / 479001600.0);
+  pc = pc * z + DSplat(-1.0 / 3628800.0);
+  pc = pc * z + DSplat(1.0 / 40320.0);
+  pc = pc * z + DSplat(-1.0 / 720.0);
+  pc = pc * z + DSplat(1.0 / 24.0);
+  pc = pc * z + DSplat(-0.5);
+  const DVec cr = DSplat(1.0) + pc * z;
+  const LVec quadrant = __builtin_convertvector(q, LVec) & 3;
+  const LVec zero{};
+  const DVec s0 = (quadrant & 1) != zero ? cr : sr;  // sin: sr, cr, -sr, -cr
+  const DVec c0 = (quadrant & 1) != zero ? sr : cr;  // cos: cr, -sr, -cr, sr
+  s = (quadrant & 2) != zero ? -s0 : s0;
+  c = ((quadrant + 1) & 2) != zero ? -c0 : c0;
+}
+
+// atan2(y, x) with atan2(+-0, +0) = +-0 and atan2(+-0, x < 0) = +-pi, as libm.
+inline DVec DAtan2(DVec y, DVec x) {
+  const DVec ax = DAbs(x), ay = DAbs(y);
+  const DVec mx = ax > ay ? ax : ay, mn = ax > ay ? ay : ax;
+  const DVec a = mx > DVec{} ? mn / mx : DVec{};
+  // atan a = pi/4 + atan((a - 1) / (a + 1)) above tan(pi/8): |t| <= 0.4143.
+  const auto big = a > DSplat(0.41421356237309504880);
+  const DVec t = big ? (a - DSplat(1.0)) / (a + DSplat(1.0)) : a;
+  const DVec z = t * t;
+  DVec p = DSplat(-1.0 / 31.0);
+  for (int k = 14; k >= 1; --k) p = p * z + DSplat((k % 2 ? -1.0 : 1.0) / (2 * k + 1));
+  DVec r = (big ? DSplat(kPi / 4) : DVec{}) + (t + t * (p * z));
+  r = ay > ax ? DSplat(kPi / 2) - r : r;
+  r = x < DVec{} ? DSplat(kPi) - r : r;
+  // The sign of y, -0 included (y == 0 && 1/y < 0 is -0).
+  const LVec yb = reinterpret_cast<const LVec&>(y);
+  return yb < LVec{} ? -r : r;
+}
+
+void MotionFeaturesBatch(const float* edges, std::int64_t n, float* out,
+                         std::int64_t plane) noexcept {
+  for (std::int64_t b0 = 0; b0 < n; b0 += kDLanes) {
+    const int lanes = static_cast<int>(std::min<std::int64_t>(kDLanes, n - b0));
+    DVec e[6];
+    for (int c = 0; c < 6; ++c)
+      for (int i = 0; i < kDLanes; ++i)
+        e[c][i] = edges[6 * (b0 + std::min(i, lanes - 1)) + c];  // the tail repeats the last edge
+    bool in_range = true;
+    for (int i = 0; i < kDLanes; ++i) in_range = in_range && std::abs(e[2][i]) <= 1e5 && std::abs(e[5][i]) <= 1e5;
+    if (!in_range) {  // far-wound yaws: libm's reduction
+      for (int i = 0; i < lanes; ++i) {
+        double f[10];
+        ::stride::inference::MotionFeatures(edges + 6 * (b0 + i), f);
+        for (int c = 0; c < 10; ++c) out[c * plane + b0 + i] = static_cast<float>(f[c]);
+      }
+      continue;
+    }
+    const DVec dx = e[3] - e[0], dy = e[4] - e[1], yaw = e[2];
+    // WrapAngle: remainder(d, 2 pi) (exact: one rounding of d - q 2pi), then
+    // (-pi, pi].
+    const DVec d = e[5] - e[2];
+    const DVec two_pi = DSplat(2.0 * kPi);
+    DVec dyaw = d - DRound(d * DSplat(1.0 / (2.0 * kPi))) * two_pi;
+    dyaw = dyaw > DSplat(kPi) ? dyaw - two_pi : dyaw;
+    dyaw = dyaw <= DSplat(-kPi) ? dyaw + two_pi : dyaw;
+    DVec f[10];
+    f[0] = dx, f[1] = dy;
+    f[2] = dx * dx + dy * dy;
+    for (int i = 0; i < kDLanes; ++i) f[2][i] = std::sqrt(f[2][i]);
+    f[3] = DAtan2(dy, dx);
+    f[4] = dyaw;
+    DSinCos(dyaw, f[6], f[5]);
+    f[7] = yaw;
+    DSinCos(yaw, f[9], f[8]);
+    for (int c = 0; c < 10; ++c)
+      for (int i = 0; i < lanes; ++i) out[c * plane + b0 + i] = static_cast<float>(f[c][i]);
+  }
+}
+
 // One output pixel p of every channel of `block`, the 8 channels in one
 // vector: for a handful of pixels (a single-edge query) this does 1/48 of the
 // work of a full tile. Same operations in the same order as ConvTile, so the
@@ -253,7 +368,8 @@ void Conv(const ConvArgs& a, std::int64_t p_begin, std::int64_t p_end) noexcept 
 }  // namespace
 
 const KernelTable& Table() {
-  static const KernelTable table{STRIDE_KERNEL_NAME, &Conv, STRIDE_NP * kLanes, &ActivateArray, &PoolRow};
+  static const KernelTable table{STRIDE_KERNEL_NAME, &Conv, STRIDE_NP * kLanes, &ActivateArray, &PoolRow,
+                                 &MotionFeaturesBatch};
   return table;
 }
 

@@ -3,6 +3,8 @@
 
 #include "kernels.h"
 
+#include "stride/inference/cost_model.h"
+
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -143,6 +145,42 @@ TEST(KernelsTest, PoolRowsMatchAScalarPoolForEveryKernelStrideAndWidth) {
             }
             ASSERT_EQ(out[ow], 123.0f) << "wrote past the row";
           }
+}
+
+TEST(KernelsTest, BatchedMotionFeaturesAreTheScalarOnesToTheLastBit) {
+  std::mt19937 rng(9);
+  std::uniform_real_distribution<float> pos(-20.0f, 20.0f), yaw(-3.2f, 3.2f), wound(-700.0f, 700.0f);
+  std::vector<float> edges;
+  for (int i = 0; i < 3000; ++i) {
+    const float x = pos(rng), y = pos(rng);
+    const float gx = i % 7 == 0 ? x : x + 0.1f * pos(rng), gy = i % 11 == 0 ? y : y + 0.1f * pos(rng);
+    const float a = i % 5 == 0 ? wound(rng) : yaw(rng), b = i % 13 == 0 ? wound(rng) : yaw(rng);
+    edges.insert(edges.end(), {x, y, a, gx, gy, b});
+  }
+  // Exact angles and far-wound yaws (libm's path).
+  edges.insert(edges.end(), {0, 0, 3.14159265f, 1, 0, -3.14159265f, 0, 0, 0, -1, 0, 0, 1, 1, 2e5f,
+                             1, 1, -3e6f, 0, 0, 0, 0, -1, 1.5707964f});
+  const std::int64_t n = static_cast<std::int64_t>(edges.size() / 6);
+  for (const KernelTable* k : Tables()) {
+    std::vector<float> out(10 * (n + 8));
+    k->motion_features(edges.data(), n, out.data(), n + 8);
+    int off_by_one = 0;
+    for (std::int64_t b = 0; b < n; ++b) {
+      double f[10];
+      MotionFeatures(edges.data() + 6 * b, f);
+      for (int c = 0; c < 10; ++c) {
+        const float want = static_cast<float>(f[c]), got = out[c * (n + 8) + b];
+        if (got == want) continue;
+        // A double result within ~1e-15 of libm's may round to the next float.
+        ASSERT_TRUE(got == std::nextafter(want, got) && std::nextafter(want, got) != want)
+            << k->name << " edge " << b << " feature " << c << ": " << got << " vs " << want;
+        ++off_by_one;
+      }
+    }
+    std::cout << "[motion] " << k->name << ": " << off_by_one << " of " << 10 * n
+              << " features one float ulp from libm's\n";
+    EXPECT_LT(off_by_one, n / 100 + 2);
+  }
 }
 
 }  // namespace
