@@ -41,7 +41,7 @@ struct ExpParts {
   Vec p;      // expm1(r)
 };
 
-inline ExpParts SplitExp(Vec x) {
+__attribute__((always_inline)) inline ExpParts SplitExp(Vec x) {
   x = Min(Max(x, Splat(-87.0f)), Splat(88.0f));
   // Round x / ln2 to an integer by adding 1.5 * 2^23: the integer lands in
   // the low mantissa bits.
@@ -89,7 +89,7 @@ inline Vec Log1pUnit(Vec t) {
 
 inline Vec Abs(Vec x) { return x < Vec{} ? -x : x; }
 
-inline Vec Activate(Epilogue e, Vec v, Vec alpha) {
+__attribute__((always_inline)) inline Vec Activate(Epilogue e, Vec v, Vec alpha) {
   const Vec zero{};
   switch (e) {
     case Epilogue::kNone:
@@ -164,51 +164,66 @@ inline void ConvTile(const ConvArgs& a, int block, int c0, std::int64_t p) noexc
 // ---- Pooling ------------------------------------------------------------------
 
 // Lanes 0, 2, 4, ... of the pair (a, b): the even columns of 2 kLanes inputs.
-inline Vec EvenLanes(Vec a, Vec b) {
+struct EvenLanes {
 #if defined(__clang__)
-  Vec r;
-  for (int i = 0; i < kLanes; ++i) r[i] = 2 * i < kLanes ? a[2 * i] : b[2 * i - kLanes];
-  return r;
+  Vec operator()(Vec a, Vec b) const {
+    Vec r;
+    for (int i = 0; i < kLanes; ++i) r[i] = 2 * i < kLanes ? a[2 * i] : b[2 * i - kLanes];
+    return r;
+  }
 #else
-  IVec m;
-  for (int i = 0; i < kLanes; ++i) m[i] = 2 * i;
-  return __builtin_shuffle(a, b, m);
+  IVec mask;
+  EvenLanes() {
+    for (int i = 0; i < kLanes; ++i) mask[i] = 2 * i;
+  }
+  Vec operator()(Vec a, Vec b) const { return __builtin_shuffle(a, b, mask); }
 #endif
-}
+};
 
-// Columns x0 + stride * (0 .. kLanes-1) + kx of row r; of the lanes >= n
-// (past the output row) only strides 1 and 2 read anything, at most 2
-// vectors past the window.
-inline Vec Columns(const float* r, int x0, int stride, int kx, int n) {
-  const float* p = r + static_cast<std::int64_t>(x0) * stride + kx;
-  if (stride == 1) return Load(p);
-  if (stride == 2) return EvenLanes(Load(p), Load(p + kLanes));
-  Vec v{};
-  for (int i = 0; i < kLanes && i < n; ++i) v[i] = p[static_cast<std::int64_t>(i) * stride];
-  return v;
+// S: the stride when 1 or 2 (vector loads), 0 for any other (gathered
+// lanes, none past the row's end).
+template <int S, bool kMax>
+void PoolRowOf(const PoolArgs& a) noexcept {
+  const float* const in = a.in;
+  float* const out = a.out;
+  const std::int64_t rs = a.in_rs;
+  const int ow = a.ow, k = a.k, stride = S > 0 ? S : a.stride;
+  const Epilogue epilogue = a.epilogue;
+  const Vec alpha = Splat(a.alpha);
+  const Vec inv = Splat(1.0f / static_cast<float>(k * k));
+  const EvenLanes even;
+  for (int x = 0; x < ow; x += kLanes) {
+    const int n = ow - x;
+    Vec acc = kMax ? Splat(-__builtin_inff()) : Vec{};
+    for (int ky = 0; ky < k; ++ky) {
+      const float* r = in + ky * rs + static_cast<std::int64_t>(x) * stride;
+      for (int kx = 0; kx < k; ++kx) {
+        Vec v;
+        if constexpr (S == 1) {
+          v = Load(r + kx);
+        } else if constexpr (S == 2) {
+          v = even(Load(r + kx), Load(r + kx + kLanes));
+        } else {
+          v = Vec{};
+          for (int i = 0; i < kLanes && i < n; ++i) v[i] = r[kx + static_cast<std::int64_t>(i) * stride];
+        }
+        acc = kMax ? Max(acc, v) : acc + v;
+      }
+    }
+    if (!kMax) acc *= inv;
+    acc = Activate(epilogue, acc, alpha);
+    if (n >= kLanes) {
+      Store(out + x, acc);
+    } else {
+      for (int i = 0; i < n; ++i) out[x + i] = acc[i];
+    }
+  }
 }
 
 void PoolRow(const PoolArgs& a) noexcept {
-  const Vec alpha = Splat(a.alpha);
-  const Vec inv = Splat(1.0f / static_cast<float>(a.k * a.k));
-  for (int x = 0; x < a.ow; x += kLanes) {
-    const int n = a.ow - x;
-    Vec acc = a.max ? Columns(a.in, x, a.stride, 0, n) : Vec{};
-    for (int ky = 0; ky < a.k; ++ky) {
-      const float* r = a.in + ky * a.in_rs;
-      for (int kx = 0; kx < a.k; ++kx) {
-        const Vec v = Columns(r, x, a.stride, kx, n);
-        acc = a.max ? Max(acc, v) : acc + v;
-      }
-    }
-    if (!a.max) acc *= inv;
-    acc = Activate(a.epilogue, acc, alpha);
-    if (x + kLanes <= a.ow) {
-      Store(a.out + x, acc);
-    } else {
-      for (int i = 0; x + i < a.ow; ++i) a.out[x + i] = acc[i];
-    }
-  }
+  if (a.stride == 1) return a.max ? PoolRowOf<1, true>(a) : PoolRowOf<1, false>(a);
+  if (a.stride == 2) return a.max ? PoolRowOf<2, true>(a) : PoolRowOf<2, false>(a);
+  return a.max ? PoolRowOf<0, true>(a) : PoolRowOf<0, false>(a);
 }
 
 // ---- Motion features ----------------------------------------------------------
