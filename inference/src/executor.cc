@@ -51,9 +51,9 @@ void RunConv(const Step& st, const Image& src_in, Image& out, Workspace::Impl& w
   for (int y = 0; y < st.kh; ++y)
     for (int x = 0; x < st.kw; ++x) ws.taps.push_back(y * st.dh * src.rs + x * st.dw);
   const std::int64_t npix = (oh - 1) * src.rs + ow;
-  const bool strided = st.sh > 1 || st.sw > 1;
+  const bool repack = RepacksOutput(st, src.rs, ow);
   Image full;
-  if (strided) {
+  if (repack) {
     full.c = st.cout, full.h = oh, full.w = ow, full.rs = src.rs,
     full.ps = RoundUp(npix + kSlack, 16);
     const std::int64_t need = RoundUp(st.cout, kBlock) * full.ps + kSlack;
@@ -70,13 +70,20 @@ void RunConv(const Step& st, const Image& src_in, Image& out, Workspace::Impl& w
   a.out = full.data, a.out_plane = full.ps, a.epilogue = st.epilogue, a.alpha = st.alpha;
   ParallelFor(threads, npix, k.pixel_block,
               [&](std::int64_t b, std::int64_t e) { k.conv(a, b, e); });
-  if (strided) {
+  if (repack) {
     const int sh = (oh - 1) / st.sh + 1, sw = (ow - 1) / st.sw + 1;
     out = Allocate(ws, id, st.cout, sh, sw, sw, static_cast<std::int64_t>(sh) * sw);
-    for (int c = 0; c < st.cout; ++c)
-      for (int y = 0; y < sh; ++y)
-        for (int x = 0; x < sw; ++x)
-          out.data[c * out.ps + y * out.rs + x] = full.At(c, y * st.sh, x * st.sw);
+    ParallelFor(threads, st.cout, 1, [&](std::int64_t c0, std::int64_t c1) {
+      for (std::int64_t c = c0; c < c1; ++c)
+        for (int y = 0; y < sh; ++y) {
+          float* dst = out.data + c * out.ps + y * out.rs;
+          if (st.sw == 1 && st.sh == 1) {
+            std::memcpy(dst, &full.data[c * full.ps + y * full.rs], sizeof(float) * sw);
+          } else {
+            for (int x = 0; x < sw; ++x) dst[x] = full.At(static_cast<int>(c), y * st.sh, x * st.sw);
+          }
+        }
+    });
   }
 }
 

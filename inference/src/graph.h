@@ -71,6 +71,15 @@ struct Step {
   std::vector<float> fft_weights;
 };
 
+/// Whether conv step `st`, whose output of `ow` columns keeps its input's
+/// row stride `rs` (the wide layout), writes it through a scratch buffer
+/// and copies it out with rows packed to `ow` (subsampled when strided): the
+/// unused columns of the wide layout grow by kernel span - 1 at every layer
+/// (22% of stride_net's fifth conv), and the next layer would compute them.
+inline bool RepacksOutput(const Step& st, std::int64_t rs, std::int64_t ow) {
+  return st.sh > 1 || st.sw > 1 || (rs - ow) * 16 > ow;
+}
+
 struct Section {
   std::vector<Step> steps;
   int num_values{0};

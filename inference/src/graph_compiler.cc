@@ -398,7 +398,7 @@ Cost Estimate(const Section& s, std::vector<Shape> shapes) {
         const double npix = (oh - 1) * rs + ow;
         cost.flops += 2.0 * st.cin * RoundUp(st.cout, kBlock) * st.kh * st.kw * npix;
         out = {static_cast<double>(st.cout), oh, ow, rs};
-        if (st.sh > 1 || st.sw > 1) {
+        if (RepacksOutput(st, static_cast<std::int64_t>(rs), static_cast<std::int64_t>(ow))) {
           step_scratch += Buffer(st.cout, npix);
           out.h = std::floor((oh - 1) / st.sh) + 1, out.w = std::floor((ow - 1) / st.sw) + 1;
           out.rs = out.w;
