@@ -281,14 +281,22 @@ void RunFftConv(const Step& st, const Image& x, Image& out, Workspace::Impl& ws,
   // E: inverse real row DFT, columns c < t. Planes (j, part); P = (co, tile, r).
   const std::int64_t pe = static_cast<std::int64_t>(cout) * tiles * t, se = RoundUp(pe + 64, 16);
   float* e_in = Scratch(ws.fa, 2 * kFftBinsJ * se + kSlack);
-  for (int part = 0; part < 2; ++part)
-    for (int r = 0; r < t; ++r)
-      for (int j = 0; j < kFftBinsJ; ++j) {
-        const float* s = d_out + (part * t + r) * sd + static_cast<std::int64_t>(j) * cout * tiles;
-        float* dst = e_in + (2 * j + part) * se + r;
-        for (std::int64_t q = 0; q < static_cast<std::int64_t>(cout) * tiles; ++q)
-          dst[q * t] = s[q];
+  // Each (j, part) fills its own plane: in parallel over them, the rows of
+  // a plane transposed 64 columns at a time.
+  const std::int64_t cq = static_cast<std::int64_t>(cout) * tiles;
+  ParallelFor(threads, 2 * kFftBinsJ, 1, [&](std::int64_t lo_, std::int64_t hi_) {
+    for (std::int64_t plane = lo_; plane < hi_; ++plane) {
+      const int j = static_cast<int>(plane / 2), part = static_cast<int>(plane % 2);
+      float* dst = e_in + plane * se;
+      for (std::int64_t q0 = 0; q0 < cq; q0 += 64) {
+        const std::int64_t q1 = std::min(cq, q0 + 64);
+        for (int r = 0; r < t; ++r) {
+          const float* s = d_out + (part * t + r) * sd + static_cast<std::int64_t>(j) * cq;
+          for (std::int64_t q = q0; q < q1; ++q) dst[q * t + r] = s[q];
+        }
       }
+    }
+  });
   lap("relayout E");
   float* e_out = Scratch(ws.fb, d.irow_blocks * kBlock * se + kSlack);
   Gemm(kt, d.irow.data(), d.irow_blocks, 2 * kFftBinsJ, e_in, se, e_out, se, pe, threads);
