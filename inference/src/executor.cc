@@ -28,6 +28,49 @@ Image Allocate(Workspace::Impl& ws, int id, int c, int h, int w, std::int64_t rs
 
 namespace {
 
+// A conv with its pool fused (Step::pooled): bands of kBandRows pooled rows,
+// each computed as conv rows into this thread's band buffer (a few hundred
+// KB, so it stays in L2) and pooled from there. Every conv output is the
+// same sum as in the unfused conv, so the results are the same bits.
+void RunConvPooled(const Step& st, const Image& src, int oh, int ow, Image& out,
+                   Workspace::Impl& ws, int id, const kernels::KernelTable& k, int threads) {
+  constexpr int kBandRows = 8;
+  const int pk = st.pool_k, s = st.pool_s;
+  const int poh = (oh - pk) / s + 1, pow = (ow - pk) / s + 1;
+  out = Allocate(ws, id, st.cout, poh, pow, pow, static_cast<std::int64_t>(poh) * pow);
+  const int bands = (poh + kBandRows - 1) / kBandRows;
+  const std::int64_t band_npix = static_cast<std::int64_t>((kBandRows - 1) * s + pk - 1) * src.rs + ow;
+  const std::int64_t bps = RoundUp(band_npix + kSlack, 16);
+  const std::int64_t band_floats = RoundUp(st.cout, kBlock) * bps + kSlack;
+  const int t = std::max(1, std::min(threads, bands));
+  if (static_cast<int>(ws.bands.size()) < t) ws.bands.resize(t);
+  for (int i = 0; i < t; ++i)
+    if (static_cast<std::int64_t>(ws.bands[i].size()) < band_floats) ws.bands[i].assign(band_floats, 0.0f);
+  ParallelForIndexed(t, bands, 1, [&](std::int64_t b0, std::int64_t b1, int slot) {
+    float* band = ws.bands[slot].data();
+    kernels::ConvArgs a;
+    a.in_plane = src.ps, a.in_channels = st.cin;
+    a.taps = ws.taps.data(), a.num_taps = static_cast<int>(ws.taps.size());
+    a.weights = st.packed.data(), a.bias = st.packed_bias.data(), a.blocks = st.blocks;
+    a.out = band, a.out_plane = bps, a.epilogue = st.epilogue, a.alpha = st.alpha;
+    kernels::PoolArgs pa;
+    pa.in_rs = src.rs, pa.ow = pow, pa.k = pk, pa.stride = s, pa.max = st.pool_max;
+    pa.epilogue = st.pool_epilogue, pa.alpha = st.pool_alpha;
+    for (std::int64_t b = b0; b < b1; ++b) {
+      const int y0 = static_cast<int>(b) * kBandRows, y1 = std::min(poh, y0 + kBandRows);
+      const int r0 = y0 * s, r1 = (y1 - 1) * s + pk;  // conv rows [r0, r1)
+      a.in = src.data + static_cast<std::int64_t>(r0) * src.rs;
+      k.conv(a, 0, static_cast<std::int64_t>(r1 - r0 - 1) * src.rs + ow);
+      for (int c = 0; c < st.cout; ++c)
+        for (int y = y0; y < y1; ++y) {
+          pa.in = band + c * bps + static_cast<std::int64_t>(y * s - r0) * src.rs;
+          pa.out = out.data + c * out.ps + static_cast<std::int64_t>(y) * out.rs;
+          k.pool_row(pa);
+        }
+    }
+  });
+}
+
 void RunConv(const Step& st, const Image& src_in, Image& out, Workspace::Impl& ws, int id,
              const kernels::KernelTable& k, int threads) {
   Image src = src_in;
@@ -51,6 +94,10 @@ void RunConv(const Step& st, const Image& src_in, Image& out, Workspace::Impl& w
   for (int y = 0; y < st.kh; ++y)
     for (int x = 0; x < st.kw; ++x) ws.taps.push_back(y * st.dh * src.rs + x * st.dw);
   const std::int64_t npix = (oh - 1) * src.rs + ow;
+  if (st.pooled) {
+    RunConvPooled(st, src, oh, ow, out, ws, id, k, threads);
+    return;
+  }
   const bool repack = RepacksOutput(st, src.rs, ow);
   Image full;
   if (repack) {

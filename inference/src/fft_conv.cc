@@ -116,7 +116,7 @@ std::int64_t FftProductStride(const Step& st) { return RoundUp(2 * st.cout + 64,
 }  // namespace
 
 bool UseFft(const Step& st, bool allowed) {
-  return allowed && st.kind == Kind::kConv && st.kh == st.kw && st.kh >= 9 && st.kh <= kFftN - 8 &&
+  return allowed && st.kind == Kind::kConv && st.kh == st.kw && st.kh >= kFftMinKernel && st.kh <= kFftN - 8 &&
          st.sh == 1 && st.sw == 1 && st.dh == 1 && st.dw == 1 && st.ph == 0 && st.pw == 0 &&
          st.cin % 4 == 0;
 }

@@ -13,6 +13,8 @@ namespace stride::inference {
 inline constexpr int kFftN = 32;                 ///< tile side
 inline constexpr int kFftBinsJ = kFftN / 2 + 1;  ///< 17 column bins (real input)
 inline constexpr int kFftBins = kFftN * kFftBinsJ;
+/// Smallest kernel side that runs as an FFT convolution.
+inline constexpr int kFftMinKernel = 9;
 
 /// Whether `st` runs as an FFT convolution (when `allowed`).
 bool UseFft(const Step& st, bool allowed);

@@ -66,6 +66,14 @@ struct Step {
   float alpha{0.0f};  ///< leaky_relu slope or elu alpha, of the activation or the epilogue
   std::vector<float> scale, shift;
   bool max_pool{true};
+  // conv with a pool fused in: the conv runs in bands of rows into per-thread
+  // scratch and each band is pooled at once, so the full-size conv output
+  // never reaches memory. `epilogue` applies before the pool, these after.
+  bool pooled{false};
+  int pool_k{1}, pool_s{1};
+  bool pool_max{true};
+  kernels::Epilogue pool_epilogue{kernels::Epilogue::kNone};
+  float pool_alpha{0.0f};
   // FFT path (large stride-1 kernels): per-bin weight matrices, see fft_conv.h.
   bool fft{false};
   std::vector<float> fft_weights;
@@ -93,6 +101,7 @@ struct Workspace::Impl {
   std::vector<float> scratch, scratch2;
   std::vector<float> fa, fb, fc;  ///< FFT convolution stages
   std::vector<std::vector<float>> fft_pack;
+  std::vector<std::vector<float>> bands;  ///< per-thread rows of a conv fused with its pool
   std::vector<Impl> threads;  ///< per-thread spaces of a multi-threaded edge query
 
   float* Buffer(int id, std::int64_t floats) {

@@ -169,7 +169,7 @@ void GraphCompiler::Compile(const std::vector<arch::Node>& nodes, Section& s, st
           shift[c] = static_cast<float>(sh);
         }
         if (Step* p = fusable(Kind::kConv);
-            p != nullptr && p->epilogue == kernels::Epilogue::kNone) {
+            p != nullptr && p->epilogue == kernels::Epilogue::kNone && !p->pooled) {
           // Fold into the preceding convolution: w' = k w, b' = k b + shift.
           const std::int64_t per = static_cast<std::int64_t>(p->weights.size()) / p->cout;
           for (int c = 0; c < p->cout; ++c) {
@@ -205,13 +205,16 @@ void GraphCompiler::Compile(const std::vector<arch::Node>& nodes, Section& s, st
       case Op::kTanh:
         // Fused into the producing convolution's (or pool's) epilogue when it
         // alone reads it.
-        if (Step* p = fusable(Kind::kConv) ? fusable(Kind::kConv) : fusable(Kind::kPool);
-            p != nullptr && p->epilogue == kernels::Epilogue::kNone) {
-          p->epilogue = EpilogueFor(n.op);
-          p->alpha = n.alpha;
-          values[n.name] = p->out;
-          readers[p->out] = consumers[n.name];
-          continue;
+        if (Step* p = fusable(Kind::kConv) ? fusable(Kind::kConv) : fusable(Kind::kPool)) {
+          // After a fused pool the activation comes after the pooling.
+          kernels::Epilogue& slot = p->pooled ? p->pool_epilogue : p->epilogue;
+          if (slot == kernels::Epilogue::kNone) {
+            slot = EpilogueFor(n.op);
+            (p->pooled ? p->pool_alpha : p->alpha) = n.alpha;
+            values[n.name] = p->out;
+            readers[p->out] = consumers[n.name];
+            continue;
+          }
         }
         step.kind = Kind::kActivation;
         step.activation = EpilogueFor(n.op);
@@ -240,6 +243,23 @@ void GraphCompiler::Compile(const std::vector<arch::Node>& nodes, Section& s, st
         const Geometry g = (*geometry)[in[0]];
         (*geometry)[step.out] = CheckedGeometry(
             {g.stride * step.sh, g.rf + (step.kh - 1) * g.stride, g.offset}, where);
+        // A pool with disjoint windows (kernel <= stride) after a direct
+        // stride-1 conv that only it reads runs inside that conv (see
+        // Step::pooled): stride_net's pool, ArtPlanner's first. Overlapping
+        // windows would recompute conv rows at every band's edge (25% more
+        // work for ArtPlanner's 3x3 stride-1 pool: measured slower).
+        if (Step* p = fusable(Kind::kConv);
+            p != nullptr && !p->pooled && step.kh <= step.sh && p->kh < kFftMinKernel &&
+            p->sh == 1 && p->sw == 1 && p->ph == 0 && p->pw == 0) {
+          p->pooled = true;
+          p->pool_k = step.kh, p->pool_s = step.sh, p->pool_max = step.max_pool;
+          p->pool_epilogue = step.epilogue, p->pool_alpha = step.alpha;
+          p->out = step.out;
+          values[n.name] = step.out;
+          readers[step.out] = consumers[n.name];
+          producer[step.out] = producer[in[0]];
+          continue;
+        }
         break;
       }
       case Op::kConcat: {
@@ -398,7 +418,17 @@ Cost Estimate(const Section& s, std::vector<Shape> shapes) {
         const double npix = (oh - 1) * rs + ow;
         cost.flops += 2.0 * st.cin * RoundUp(st.cout, kBlock) * st.kh * st.kw * npix;
         out = {static_cast<double>(st.cout), oh, ow, rs};
-        if (RepacksOutput(st, static_cast<std::int64_t>(rs), static_cast<std::int64_t>(ow))) {
+        if (st.pooled) {  // the pooled output; bands of rows as scratch (at most the whole)
+          if (oh < st.pool_k || ow < st.pool_k) {
+            cost.too_small = st.name;
+            return cost;
+          }
+          step_scratch += Buffer(st.cout, npix);
+          out.h = std::floor((oh - st.pool_k) / st.pool_s) + 1;
+          out.w = std::floor((ow - st.pool_k) / st.pool_s) + 1;
+          out.rs = out.w;
+          cost.flops += out.c * out.h * out.w * st.pool_k * st.pool_k;
+        } else if (RepacksOutput(st, static_cast<std::int64_t>(rs), static_cast<std::int64_t>(ow))) {
           step_scratch += Buffer(st.cout, npix);
           out.h = std::floor((oh - 1) / st.sh) + 1, out.w = std::floor((ow - 1) / st.sw) + 1;
           out.rs = out.w;
