@@ -4,8 +4,9 @@
 // matrix product done by the same vector kernel as the convolutions:
 //   A  row DFT (32 real -> 17 complex) of every tile row,
 //   B  column DFT (32-point complex) -> spectra X[bin][ci][tile],
-//   C  per bin: Y[tile][co] = sum_ci conj(W[co][ci]) X[ci][tile] (a real
-//      128 x 128 matrix per bin, precomputed at load),
+//   C  per bin: Y[tile][co] = sum_ci conj(W[co][ci]) X[ci][tile], W's
+//      spectrum stored once per bin as complex (computed at load in double),
+//      two real products on it (real and imaginary parts of X),
 //   D  inverse column DFT (only the 18 valid rows),
 //   E  inverse real row DFT (only the 18 valid columns), then bias,
 //      activation and scatter into the output.
@@ -110,7 +111,7 @@ const DftMatrices& Dft(int t) {
 // next plane or the bin's slack and only feed ignored outputs); the outputs'
 // planes have room for a whole last pixel block.
 std::int64_t FftWeightStride(const Step& st) { return RoundUp(2 * st.cout, 16); }
-std::int64_t FftWeightBin(const Step& st) { return 2 * st.cin * FftWeightStride(st) + 64; }
+std::int64_t FftWeightBin(const Step& st) { return st.cin * FftWeightStride(st) + 64; }
 std::int64_t FftProductStride(const Step& st) { return RoundUp(2 * st.cout + 64, 16); }
 
 }  // namespace
@@ -121,7 +122,9 @@ bool UseFft(const Step& st, bool allowed) {
          st.cin % 4 == 0;
 }
 
-// Per-bin real matrices [bin][k = (part, ci)][p = (part, co)] of conj(W).
+// Per bin, conj(W) stored once as complex: [bin][ci][p = (part, co)] holds
+// (Re W, -Im W) of W[co][ci] (half the bytes of the real 2x2 embedding; the
+// product stage is bound by reading these, 17 MB for ArtPlanner's conv6).
 void PrepareFft(Step& st) {
   const int n = kFftN, k = st.kh, cin = st.cin, cout = st.cout;
   const std::int64_t ps = FftWeightStride(st), bin_stride = FftWeightBin(st);
@@ -143,11 +146,8 @@ void PrepareFft(Step& st) {
           for (int a = 0; a < k; ++a) acc += rows[a * kFftBinsJ + j] * twiddle[(kr * a) % n];
           float* m = &st.fft_weights[(kr * kFftBinsJ + j) * bin_stride];
           const float wr = static_cast<float>(acc.real()), wi = static_cast<float>(acc.imag());
-          // Y = conj(W) X: re = Wr Xr + Wi Xi, im = Wr Xi - Wi Xr.
           m[ci * ps + co] = wr;
           m[ci * ps + cout + co] = -wi;
-          m[(cin + ci) * ps + co] = wi;
-          m[(cin + ci) * ps + cout + co] = wr;
         }
     }
 }
@@ -205,9 +205,13 @@ void RunFftConv(const Step& st, const Image& x, Image& out, Workspace::Impl& ws,
   float* a_out = Scratch(ws.fb, d.row_blocks * kBlock * sa + kSlack);
   Gemm(kt, d.row.data(), d.row_blocks, n, a_in, sa, a_out, sa, pa, threads);
   lap("row dft");
-  // B: column DFT. Planes (part, r); P = (j, ci, tile).
-  const std::int64_t pb = static_cast<std::int64_t>(kFftBinsJ) * cin * tiles,
-                     sb = RoundUp(pb + 64, 16);
+  // B: column DFT. Planes (part, r); P = (j, tile block, ci, tile % 8): each
+  // bin's spectra come out packed as the product's operand (stage C reads
+  // them in place). Padding tiles hold stale values; every product output
+  // depends on its own tile only, and D never reads a padding tile.
+  const int tile_blocks = static_cast<int>(RoundUp(tiles, kBlock) / kBlock);
+  const std::int64_t bin_x = static_cast<std::int64_t>(cin) * tile_blocks * kBlock;
+  const std::int64_t pb = kFftBinsJ * bin_x, sb = RoundUp(pb + 64, 16);
   float* b_in = Scratch(ws.fa, 2 * n * sb + kSlack);
   ParallelFor(threads, kFftBinsJ, 1, [&](std::int64_t lo_, std::int64_t hi_) {
     for (int j = static_cast<int>(lo_); j < hi_; ++j)
@@ -216,7 +220,7 @@ void RunFftConv(const Step& st, const Image& x, Image& out, Workspace::Impl& ws,
         for (int ci = 0; ci < cin; ++ci)
           for (int tile = 0; tile < tiles; ++tile) {
             const float* s = src + (static_cast<std::int64_t>(ci) * tiles + tile) * n;
-            const std::int64_t dst = (static_cast<std::int64_t>(j) * cin + ci) * tiles + tile;
+            const std::int64_t dst = j * bin_x + (tile / kBlock) * cin * kBlock + ci * kBlock + tile % kBlock;
             for (int r = 0; r < n; ++r) b_in[(part * n + r) * sb + dst] = s[r];
           }
       }
@@ -225,35 +229,41 @@ void RunFftConv(const Step& st, const Image& x, Image& out, Workspace::Impl& ws,
   float* b_out = Scratch(ws.fb, 2 * n * sb + kSlack);
   Gemm(kt, d.col.data(), d.col_blocks, 2 * n, b_in, sb, b_out, sb, pb, threads);
   lap("col dft");
-  // C: per bin, [tile] x [(part, ci)] times conj(W) [(part, ci)] x [(part, co)].
-  const int tile_blocks = static_cast<int>(RoundUp(tiles, kBlock) / kBlock);
+  // C: per bin, Y = conj(W) X. With M = [Re W, -Im W] (cin x 2 cout, stored
+  // once), A = Re X . M and B = Im X . M are two real products on the same
+  // M, and Re Y = A_re - B_im, Im Y = A_im + B_re.
   const std::int64_t ps = FftProductStride(st), ybin = tile_blocks * kBlock * ps;
   const std::int64_t wps = FftWeightStride(st), wbin = FftWeightBin(st);
   float* yhat = Scratch(ws.fc, kFftBins * ybin + kSlack);
-  const int kdim = 2 * cin;
   ws.fft_pack.resize(threads);
-  for (auto& v : ws.fft_pack) Scratch(v, static_cast<std::int64_t>(tile_blocks) * kdim * kBlock);
+  for (auto& v : ws.fft_pack) Scratch(v, 2 * ybin + kSlack);
   static const std::int64_t kTap0[1] = {0};
   static const std::vector<float> kZeros(64 * kBlock, 0.0f);
   ParallelForIndexed(threads, kFftBins, 1, [&](std::int64_t f0, std::int64_t f1, int slot) {
-    float* packed = ws.fft_pack[slot].data();
+    float* const prod_a = ws.fft_pack[slot].data();
+    float* const prod_b = prod_a + ybin;
     for (std::int64_t f = f0; f < f1; ++f) {
       const int kr = static_cast<int>(f / kFftBinsJ), j = static_cast<int>(f % kFftBinsJ);
-      for (int part = 0; part < 2; ++part)
-        for (int ci = 0; ci < cin; ++ci) {
-          const float* src =
-              b_out + (part * n + kr) * sb + (static_cast<std::int64_t>(j) * cin + ci) * tiles;
-          const int kk = part * cin + ci;
-          for (int tile = 0; tile < tiles; ++tile)
-            packed[(static_cast<std::int64_t>(tile / kBlock) * kdim + kk) * kBlock +
-                   tile % kBlock] = src[tile];
-        }
+      const float* packed_re = b_out + kr * sb + j * bin_x;
+      const float* packed_im = b_out + (n + kr) * sb + j * bin_x;
       kernels::ConvArgs a;
-      a.in = st.fft_weights.data() + f * wbin, a.in_plane = wps, a.in_channels = kdim,
+      a.in = st.fft_weights.data() + f * wbin, a.in_plane = wps, a.in_channels = cin,
       a.taps = kTap0, a.num_taps = 1;
-      a.weights = packed, a.bias = kZeros.data(), a.blocks = tile_blocks, a.out = yhat + f * ybin,
-      a.out_plane = ps;
+      a.bias = kZeros.data(), a.blocks = tile_blocks, a.out_plane = ps;
+      a.weights = packed_re, a.out = prod_a;
       kt.conv(a, 0, 2 * cout);
+      a.weights = packed_im, a.out = prod_b;
+      kt.conv(a, 0, 2 * cout);
+      float* y = yhat + f * ybin;
+      for (int tile = 0; tile < tiles; ++tile) {
+        const float* ya = prod_a + tile * ps;
+        const float* yb = prod_b + tile * ps;
+        float* yt = y + tile * ps;
+        for (int co = 0; co < cout; ++co) {
+          yt[co] = ya[co] - yb[cout + co];
+          yt[cout + co] = ya[cout + co] + yb[co];
+        }
+      }
     }
   });
   lap("product");

@@ -438,7 +438,7 @@ Cost Estimate(const Section& s, std::vector<Shape> shapes) {
           const double tiles = std::ceil(oh / t) * std::ceil(ow / t);
           const double stage =
               std::max({kFftN * st.cin * tiles * kFftN,
-                        2.0 * kFftN * kFftBinsJ * std::max(st.cin, st.cout) * tiles,
+                        2.0 * kFftN * kFftBinsJ * std::max(st.cin, st.cout) * (tiles + kBlock),
                         2.0 * kFftBinsJ * st.cout * tiles * t});
           step_scratch += 4.0 * (2 * (stage + 64 * 2 * kFftN) +
                                  kFftBins * (tiles + kBlock) * (2.0 * st.cout + 80));
