@@ -19,6 +19,8 @@
 #include <random>
 #include <thread>
 
+#include "executor.h"
+#include "graph_compiler.h"
 #include "kernels.h"
 #include "stride/core/error.h"
 #include "stride/terrain/feature_window.h"
@@ -43,7 +45,7 @@ fs::file_time_type PythonTime() {
   for (const char* f : {"weights/export.py", "weights/stride_weights/archs.py",
                         "weights/stride_weights/graph_net.py", "weights/stride_weights/model_io.py",
                         "weights/stride_weights/safetensors_io.py", "tests/inference/make_case.py",
-                        "tests/inference/make_activations.py"})
+                        "tests/inference/make_activations.py", "tests/inference/make_fft_case.py"})
     t = std::max(t, fs::last_write_time(fs::path(kSource) / f));
   return t;
 }
@@ -377,6 +379,70 @@ TEST(CostModelParityTest, DirectAndFftConvolutionAgree) {
   const double e = MaxRelError(b.values.data(), a.values.data(), a.values.size());
   std::cout << "[fft] artplanner 61x77: FFT vs direct max relative error " << e << "\n";
   EXPECT_LT(e, 1e-4);
+}
+
+// One conv step, FFT or direct, on a case of make_fft_case.py: max |error| /
+// rms of PyTorch's float64 output.
+double ConvErrorVsFloat64(const SafetensorsFile& c, bool fft, const std::string& isa) {
+  const StoredTensor& x = c.tensors.at("input");
+  const StoredTensor& w = c.tensors.at("weight");
+  const StoredTensor& y = c.tensors.at("output");
+  Step st;
+  st.kind = Kind::kConv, st.name = "conv", st.in = {0}, st.out = 1;
+  st.cin = static_cast<int>(w.shape[1]), st.cout = static_cast<int>(w.shape[0]);
+  st.blocks = static_cast<int>(RoundUp(st.cout, kernels::kBlock) / kernels::kBlock);
+  st.kh = st.kw = static_cast<int>(w.shape[2]);
+  st.weights = w.values, st.bias = c.tensors.at("bias").values;
+  Pack(st, fft);
+  EXPECT_EQ(st.fft, fft);
+  Section s;
+  s.num_values = 2, s.channels = {st.cin, st.cout};
+  s.steps.push_back(std::move(st));
+  Workspace::Impl ws;
+  ws.images.assign(2, Image{});
+  const int h = static_cast<int>(x.shape[1]), wd = static_cast<int>(x.shape[2]);
+  ws.images[0] = Allocate(ws, 0, s.channels[0], h, wd, wd, static_cast<std::int64_t>(h) * wd);
+  for (int ch = 0; ch < s.channels[0]; ++ch)
+    std::copy_n(x.values.data() + static_cast<std::size_t>(ch) * h * wd, h * wd,
+                ws.images[0].data + ch * ws.images[0].ps);
+  RunSection(s, ws, kernels::SelectKernels(isa), 2, nullptr, 0, -1);
+  const Image& out = ws.images[1];
+  EXPECT_EQ(out.h, y.shape[1]);
+  EXPECT_EQ(out.w, y.shape[2]);
+  double sq = 0.0, worst = 0.0;
+  for (float v : y.values) sq += double(v) * v;
+  const double rms = std::sqrt(sq / y.values.size());
+  for (int co = 0; co < out.c; ++co)
+    for (int r = 0; r < out.h; ++r)
+      for (int q = 0; q < out.w; ++q)
+        worst = std::max(worst, std::abs(double(out.At(co, r, q)) -
+                                         y.values[(static_cast<std::size_t>(co) * out.h + r) * out.w + q]));
+  return worst / rms;
+}
+
+TEST(CostModelParityTest, FftConvolutionMatchesPyTorchInFloat64) {
+  // Odd sizes: partial tiles at both edges; kernels 9 (the smallest FFT one),
+  // 15 (ArtPlanner's) and 23 (the largest a 32-point tile takes).
+  for (const auto& [cin, cout, k, rows, cols] :
+       {std::tuple{16, 24, 15, 61, 50}, std::tuple{8, 8, 9, 40, 33}, std::tuple{4, 12, 23, 47, 70}}) {
+    const std::string args = " --cin " + std::to_string(cin) + " --cout " + std::to_string(cout) +
+                             " --kernel " + std::to_string(k) + " --rows " + std::to_string(rows) +
+                             " --cols " + std::to_string(cols);
+    const std::string name = "fft-" + std::to_string(cin) + "-" + std::to_string(cout) + "-" +
+                             std::to_string(k) + "-" + std::to_string(rows) + "x" +
+                             std::to_string(cols) + ".safetensors";
+    const SafetensorsFile c =
+        ReadSafetensors(Generate(name, kSource + "/tests/inference/make_fft_case.py" + args));
+    for (const std::string& isa : Isas()) {
+      const double e_fft = ConvErrorVsFloat64(c, true, isa);
+      const double e_direct = ConvErrorVsFloat64(c, false, isa);
+      std::cout << "[fft64] " << isa << " " << cin << "->" << cout << " " << k << "x" << k << " on "
+                << rows << "x" << cols << ": FFT " << e_fft << ", direct " << e_direct
+                << " (max error / rms, vs PyTorch float64)\n";
+      EXPECT_LT(e_fft, 2e-5) << isa << " k " << k;
+      EXPECT_LT(e_direct, 2e-5) << isa << " k " << k;
+    }
+  }
 }
 
 TEST(CostModelParityTest, PatchFeatureMatchesPyTorchAndTheMapPassWindow) {
