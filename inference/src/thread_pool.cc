@@ -24,7 +24,7 @@ inline void Pause() {
 // How long a worker spins for the next job before it sleeps: the gaps between
 // the parallel regions of one map pass are a few microseconds; between map
 // passes the worker sleeps and costs nothing.
-constexpr auto kSpin = std::chrono::microseconds(200);
+constexpr auto kSpin = std::chrono::microseconds(50);
 
 }  // namespace
 
@@ -122,7 +122,7 @@ void ThreadPool::Run(int threads, int tasks, void (*task)(void*, int), void* con
     remaining_.fetch_sub(1, std::memory_order_acq_rel);
   }
   for (int polls = 0; remaining_.load(std::memory_order_acquire) > 0; ++polls) {
-    if (polls < 4096) {
+    if (polls < 512) {
       Pause();
     } else {
       std::this_thread::yield();
