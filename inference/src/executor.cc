@@ -52,6 +52,7 @@ void RunConvPooled(const Step& st, const Image& src, int oh, int ow, Image& out,
     a.in_plane = src.ps, a.in_channels = st.cin;
     a.taps = ws.taps.data(), a.num_taps = static_cast<int>(ws.taps.size());
     a.weights = st.packed.data(), a.bias = st.packed_bias.data(), a.blocks = st.blocks;
+  a.channels = st.cout;
     a.out = band, a.out_plane = bps, a.epilogue = st.epilogue, a.alpha = st.alpha;
     kernels::PoolArgs pa;
     pa.in_rs = src.rs, pa.ow = pow, pa.k = pk, pa.stride = s, pa.max = st.pool_max;
@@ -114,6 +115,7 @@ void RunConv(const Step& st, const Image& src_in, Image& out, Workspace::Impl& w
   a.in = src.data, a.in_plane = src.ps, a.in_channels = st.cin;
   a.taps = ws.taps.data(), a.num_taps = static_cast<int>(ws.taps.size());
   a.weights = st.packed.data(), a.bias = st.packed_bias.data(), a.blocks = st.blocks;
+  a.channels = st.cout;
   a.out = full.data, a.out_plane = full.ps, a.epilogue = st.epilogue, a.alpha = st.alpha;
   ParallelFor(threads, npix, k.pixel_block,
               [&](std::int64_t b, std::int64_t e) { k.conv(a, b, e); });

@@ -373,8 +373,15 @@ void Conv(const ConvArgs& a, std::int64_t p_begin, std::int64_t p_end) noexcept 
   for (std::int64_t chunk = p_begin; chunk < p_end; chunk += kChunk) {
     const std::int64_t chunk_end = std::min(p_end, chunk + kChunk);
     for (int block = 0; block < a.blocks; ++block) {
+      // A last block with one wanted channel (the head's scalar outputs)
+      // computes only it: 1/8 of the multiply-adds.
+      const int wanted = a.channels > 0 ? std::min(kBlock, a.channels - block * kBlock) : kBlock;
       for (std::int64_t p = chunk; p < chunk_end; p += kPix) {
-        for (int c0 = 0; c0 < kBlock; c0 += STRIDE_NC) ConvTile<STRIDE_NC, STRIDE_NP>(a, block, c0, p);
+        if (wanted == 1) {
+          ConvTile<1, STRIDE_NP>(a, block, 0, p);
+          continue;
+        }
+        for (int c0 = 0; c0 < wanted; c0 += STRIDE_NC) ConvTile<STRIDE_NC, STRIDE_NP>(a, block, c0, p);
       }
     }
   }
