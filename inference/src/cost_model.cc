@@ -55,7 +55,6 @@ double GetPositive(const nlohmann::json& j, const char* key, const std::string& 
 
 }  // namespace
 
-
 Workspace::Workspace() : impl_(std::make_unique<Impl>()) {}
 Workspace::~Workspace() = default;
 Workspace::Workspace(Workspace&&) noexcept = default;

@@ -39,20 +39,22 @@ void RunConvPooled(const Step& st, const Image& src, int oh, int ow, Image& out,
   const int poh = (oh - pk) / s + 1, pow = (ow - pk) / s + 1;
   out = Allocate(ws, id, st.cout, poh, pow, pow, static_cast<std::int64_t>(poh) * pow);
   const int bands = (poh + kBandRows - 1) / kBandRows;
-  const std::int64_t band_npix = static_cast<std::int64_t>((kBandRows - 1) * s + pk - 1) * src.rs + ow;
+  const std::int64_t band_npix =
+      static_cast<std::int64_t>((kBandRows - 1) * s + pk - 1) * src.rs + ow;
   const std::int64_t bps = RoundUp(band_npix + kSlack, 16);
   const std::int64_t band_floats = RoundUp(st.cout, kBlock) * bps + kSlack;
   const int t = std::max(1, std::min(threads, bands));
   if (static_cast<int>(ws.bands.size()) < t) ws.bands.resize(t);
   for (int i = 0; i < t; ++i)
-    if (static_cast<std::int64_t>(ws.bands[i].size()) < band_floats) ws.bands[i].assign(band_floats, 0.0f);
+    if (static_cast<std::int64_t>(ws.bands[i].size()) < band_floats)
+      ws.bands[i].assign(band_floats, 0.0f);
   ParallelForIndexed(t, bands, 1, [&](std::int64_t b0, std::int64_t b1, int slot) {
     float* band = ws.bands[slot].data();
     kernels::ConvArgs a;
     a.in_plane = src.ps, a.in_channels = st.cin;
     a.taps = ws.taps.data(), a.num_taps = static_cast<int>(ws.taps.size());
     a.weights = st.packed.data(), a.bias = st.packed_bias.data(), a.blocks = st.blocks;
-  a.channels = st.cout;
+    a.channels = st.cout;
     a.out = band, a.out_plane = bps, a.epilogue = st.epilogue, a.alpha = st.alpha;
     kernels::PoolArgs pa;
     pa.in_rs = src.rs, pa.ow = pow, pa.k = pk, pa.stride = s, pa.max = st.pool_max;
@@ -129,7 +131,8 @@ void RunConv(const Step& st, const Image& src_in, Image& out, Workspace::Impl& w
           if (st.sw == 1 && st.sh == 1) {
             std::memcpy(dst, &full.data[c * full.ps + y * full.rs], sizeof(float) * sw);
           } else {
-            for (int x = 0; x < sw; ++x) dst[x] = full.At(static_cast<int>(c), y * st.sh, x * st.sw);
+            for (int x = 0; x < sw; ++x)
+              dst[x] = full.At(static_cast<int>(c), y * st.sh, x * st.sw);
           }
         }
     });
@@ -140,17 +143,18 @@ void RunPool(const Step& st, const Image& in, Image& out, Workspace::Impl& ws, i
              const kernels::KernelTable& k, int threads) {
   const int oh = (in.h - st.kh) / st.sh + 1, ow = (in.w - st.kw) / st.sw + 1;
   out = Allocate(ws, id, in.c, oh, ow, ow, static_cast<std::int64_t>(oh) * ow);
-  ParallelFor(threads, static_cast<std::int64_t>(in.c) * oh, 1, [&](std::int64_t b, std::int64_t e) {
-    kernels::PoolArgs a;
-    a.in_rs = in.rs, a.ow = ow, a.k = st.kh, a.stride = st.sh, a.max = st.max_pool;
-    a.epilogue = st.epilogue, a.alpha = st.alpha;
-    for (std::int64_t i = b; i < e; ++i) {
-      const std::int64_t c = i / oh, y = i % oh;
-      a.in = in.data + c * in.ps + y * st.sh * in.rs;
-      a.out = out.data + c * out.ps + y * out.rs;
-      k.pool_row(a);
-    }
-  });
+  ParallelFor(threads, static_cast<std::int64_t>(in.c) * oh, 1,
+              [&](std::int64_t b, std::int64_t e) {
+                kernels::PoolArgs a;
+                a.in_rs = in.rs, a.ow = ow, a.k = st.kh, a.stride = st.sh, a.max = st.max_pool;
+                a.epilogue = st.epilogue, a.alpha = st.alpha;
+                for (std::int64_t i = b; i < e; ++i) {
+                  const std::int64_t c = i / oh, y = i % oh;
+                  a.in = in.data + c * in.ps + y * st.sh * in.rs;
+                  a.out = out.data + c * out.ps + y * out.rs;
+                  k.pool_row(a);
+                }
+              });
 }
 
 // fn(c, p0, p1) over pixels [p0, p1) of channels c in [0, channels), in

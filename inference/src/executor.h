@@ -14,11 +14,8 @@ namespace stride::inference {
 Image Allocate(Workspace::Impl& ws, int id, int c, int h, int w, std::int64_t rs,
                std::int64_t npix);
 
-/// Scalar activation `op`: the reference the vector epilogues are tested against.
-float Activate(arch::Op op, float x, float alpha);
-
-/// Runs section `s`; its input images are set in ws.images. `edges` feeds a
-/// motion_features step (edge head only).
+/// Runs section `s` on `threads` threads; its input images are set in
+/// ws.images. `edges` feeds a motion_features step (edge head only).
 void RunSection(const Section& s, Workspace::Impl& ws, const kernels::KernelTable& k, int threads,
                 const float* edges, std::int64_t num_edges, int edges_value);
 

@@ -117,9 +117,9 @@ std::int64_t FftProductStride(const Step& st) { return RoundUp(2 * st.cout + 64,
 }  // namespace
 
 bool UseFft(const Step& st, bool allowed) {
-  return allowed && st.kind == Kind::kConv && st.kh == st.kw && st.kh >= kFftMinKernel && st.kh <= kFftN - 8 &&
-         st.sh == 1 && st.sw == 1 && st.dh == 1 && st.dw == 1 && st.ph == 0 && st.pw == 0 &&
-         st.cin % 4 == 0;
+  return allowed && st.kind == Kind::kConv && st.kh == st.kw && st.kh >= kFftMinKernel &&
+         st.kh <= kFftN - 8 && st.sh == 1 && st.sw == 1 && st.dh == 1 && st.dw == 1 && st.ph == 0 &&
+         st.pw == 0 && st.cin % 4 == 0;
 }
 
 // Per bin, conj(W) stored once as complex: [bin][ci][p = (part, co)] holds
@@ -220,7 +220,8 @@ void RunFftConv(const Step& st, const Image& x, Image& out, Workspace::Impl& ws,
         for (int ci = 0; ci < cin; ++ci)
           for (int tile = 0; tile < tiles; ++tile) {
             const float* s = src + (static_cast<std::int64_t>(ci) * tiles + tile) * n;
-            const std::int64_t dst = j * bin_x + (tile / kBlock) * cin * kBlock + ci * kBlock + tile % kBlock;
+            const std::int64_t dst =
+                j * bin_x + (tile / kBlock) * cin * kBlock + ci * kBlock + tile % kBlock;
             for (int r = 0; r < n; ++r) b_in[(part * n + r) * sb + dst] = s[r];
           }
       }

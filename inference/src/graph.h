@@ -102,7 +102,7 @@ struct Workspace::Impl {
   std::vector<float> fa, fb, fc;  ///< FFT convolution stages
   std::vector<std::vector<float>> fft_pack;
   std::vector<std::vector<float>> bands;  ///< per-thread rows of a conv fused with its pool
-  std::vector<Impl> threads;  ///< per-thread spaces of a multi-threaded edge query
+  std::vector<Impl> threads;              ///< per-thread spaces of a multi-threaded edge query
 
   float* Buffer(int id, std::int64_t floats) {
     if (static_cast<int>(buffers.size()) <= id) buffers.resize(id + 1);

@@ -35,7 +35,7 @@ bool IsNonDecreasing(kernels::Epilogue e, float alpha) {
 }  // namespace
 
 const StoredTensor& GraphCompiler::Tensor(const std::string& node, const std::string& param,
-                           const std::vector<std::int64_t>& shape) {
+                                          const std::vector<std::int64_t>& shape) {
   const std::string name = node + "." + param;
   const auto it = file_.tensors.find(name);
   if (it == file_.tensors.end())
@@ -62,9 +62,9 @@ const StoredTensor& GraphCompiler::Tensor(const std::string& node, const std::st
 // Compiles one section; `values` maps graph names to value ids (inputs preset).
 // `outputs` are the section's graph outputs: each counts as a reader of its
 // value, so no activation or BatchNorm is fused into a value the caller reads.
-void GraphCompiler::Compile(const std::vector<arch::Node>& nodes, Section& s, std::map<std::string, int>& values,
-             std::map<int, Geometry>* geometry, const std::string& section,
-             const std::vector<std::string>& outputs) {
+void GraphCompiler::Compile(const std::vector<arch::Node>& nodes, Section& s,
+                            std::map<std::string, int>& values, std::map<int, Geometry>* geometry,
+                            const std::string& section, const std::vector<std::string>& outputs) {
   // Readers per name (node inputs and graph outputs), and per value id the
   // readers of every name that aliases it (dropout and fusion alias names).
   std::map<std::string, int> consumers;
@@ -135,8 +135,7 @@ void GraphCompiler::Compile(const std::vector<arch::Node>& nodes, Section& s, st
         if (geometry != nullptr) {
           const Geometry g = (*geometry)[in[0]];
           const int span = (step.kh - 1) * step.dh + 1;
-          if (step.kh != step.kw || step.sh != step.sw || step.ph != step.pw ||
-              step.dh != step.dw)
+          if (step.kh != step.kw || step.sh != step.sw || step.ph != step.pw || step.dh != step.dw)
             STRIDE_THROW_INPUT(where << ": map-pass layers must be square (same rows and cols)");
           (*geometry)[step.out] = CheckedGeometry(
               {g.stride * step.sh, g.rf + (span - 1) * g.stride, g.offset - step.ph * g.stride},
@@ -227,8 +226,7 @@ void GraphCompiler::Compile(const std::vector<arch::Node>& nodes, Section& s, st
         if (geometry == nullptr) STRIDE_THROW_INPUT(where << ": pooling belongs in the map pass");
         step.kind = Kind::kPool;
         step.max_pool = n.op == Op::kMaxPool2d;
-        step.kh = n.kernel[0], step.kw = n.kernel[1], step.sh = n.stride[0],
-        step.sw = n.stride[1];
+        step.kh = n.kernel[0], step.kw = n.kernel[1], step.sh = n.stride[0], step.sw = n.stride[1];
         if (step.kh != step.kw || step.sh != step.sw)
           STRIDE_THROW_INPUT(where << ": map-pass layers must be square (same rows and cols)");
         // max(f(a), f(b)) = f(max(a, b)) for a non-decreasing activation f:
@@ -241,16 +239,16 @@ void GraphCompiler::Compile(const std::vector<arch::Node>& nodes, Section& s, st
         }
         step.out = new_value(c_in);
         const Geometry g = (*geometry)[in[0]];
-        (*geometry)[step.out] = CheckedGeometry(
-            {g.stride * step.sh, g.rf + (step.kh - 1) * g.stride, g.offset}, where);
+        (*geometry)[step.out] =
+            CheckedGeometry({g.stride * step.sh, g.rf + (step.kh - 1) * g.stride, g.offset}, where);
         // A pool with disjoint windows (kernel <= stride) after a direct
         // stride-1 conv that only it reads runs inside that conv (see
         // Step::pooled): stride_net's pool, ArtPlanner's first. Overlapping
         // windows would recompute conv rows at every band's edge (25% more
         // work for ArtPlanner's 3x3 stride-1 pool: measured slower).
-        if (Step* p = fusable(Kind::kConv);
-            p != nullptr && !p->pooled && step.kh <= step.sh && p->kh < kFftMinKernel &&
-            p->sh == 1 && p->sw == 1 && p->ph == 0 && p->pw == 0) {
+        if (Step* p = fusable(Kind::kConv); p != nullptr && !p->pooled && step.kh <= step.sh &&
+                                            p->kh < kFftMinKernel && p->sh == 1 && p->sw == 1 &&
+                                            p->ph == 0 && p->pw == 0) {
           p->pooled = true;
           p->pool_k = step.kh, p->pool_s = step.sh, p->pool_max = step.max_pool;
           p->pool_epilogue = step.epilogue, p->pool_alpha = step.alpha;
@@ -314,11 +312,9 @@ void GraphCompiler::CheckUnused() const {
 }
 
 Geometry GraphCompiler::CheckedGeometry(const Geometry& g, const std::string& where) {
-  if (g.rf > kMaxWindow || g.stride > kMaxWindow || g.offset < -kMaxWindow ||
-      g.offset > kMaxWindow)
+  if (g.rf > kMaxWindow || g.stride > kMaxWindow || g.offset < -kMaxWindow || g.offset > kMaxWindow)
     STRIDE_THROW_INPUT(where << ": receptive field " << g.rf << ", stride " << g.stride
-                             << " or offset " << g.offset << " exceeds " << kMaxWindow
-                             << " cells");
+                             << " or offset " << g.offset << " exceeds " << kMaxWindow << " cells");
   return g;
 }
 
@@ -333,7 +329,6 @@ void GraphCompiler::CheckZeroSum(const Step& step, const std::string& where) con
                                << k % step.cin << ") sums to " << sum);
   }
 }
-
 
 void Pack(Step& st, bool fft) {
   if (st.kind != Kind::kConv) return;
@@ -428,7 +423,8 @@ Cost Estimate(const Section& s, std::vector<Shape> shapes) {
           out.w = std::floor((ow - st.pool_k) / st.pool_s) + 1;
           out.rs = out.w;
           cost.flops += out.c * out.h * out.w * st.pool_k * st.pool_k;
-        } else if (RepacksOutput(st, static_cast<std::int64_t>(rs), static_cast<std::int64_t>(ow))) {
+        } else if (RepacksOutput(st, static_cast<std::int64_t>(rs),
+                                 static_cast<std::int64_t>(ow))) {
           step_scratch += Buffer(st.cout, npix);
           out.h = std::floor((oh - 1) / st.sh) + 1, out.w = std::floor((ow - 1) / st.sw) + 1;
           out.rs = out.w;

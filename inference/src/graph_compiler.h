@@ -20,8 +20,6 @@ namespace stride::inference {
 
 inline constexpr const char* kCheckPrefix = "stride.check.";
 
-// ---- Building ---------------------------------------------------------------
-
 // Bound on a map-pass value's receptive field, feature stride and |offset|,
 // in cells: 2^16 cells is 2.6 km at 4 cm, far past any map the planner uses
 // (8 m = 200 cells), and keeps every product below in int64 and the results in

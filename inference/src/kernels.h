@@ -45,7 +45,8 @@ struct ConvArgs {
   const float* weights{nullptr};  ///< packed [block][ci][tap][kBlock]
   const float* bias{nullptr};     ///< [blocks * kBlock]
   int blocks{0};                  ///< output channel blocks
-  int channels{0};  ///< output channels wanted (0: all blocks * kBlock); the rest of the last block may be left unwritten
+  int channels{0};  ///< output channels wanted (0: all blocks * kBlock); the rest of the last block
+                    ///< may be left unwritten
   float* out{nullptr};
   std::int64_t out_plane{0};
   Epilogue epilogue{Epilogue::kNone};

@@ -141,7 +141,8 @@ inline void ConvTile(const ConvArgs& a, int block, int c0, std::int64_t p) noexc
   const float* bias = a.bias + block * kBlock + c0;
   for (int c = 0; c < NC; ++c)
     for (int j = 0; j < NP; ++j) acc[c][j] = Splat(bias[c]);
-  const float* w = a.weights + static_cast<std::int64_t>(block) * a.in_channels * a.num_taps * kBlock + c0;
+  const float* w =
+      a.weights + static_cast<std::int64_t>(block) * a.in_channels * a.num_taps * kBlock + c0;
   for (int ci = 0; ci < a.in_channels; ++ci) {
     const float* src = a.in + ci * a.in_plane + p;
     for (int t = 0; t < a.num_taps; ++t, w += kBlock) {
@@ -205,7 +206,8 @@ void PoolRowOf(const PoolArgs& a) noexcept {
           v = even(Load(r + kx), Load(r + kx + kLanes));
         } else {
           v = Vec{};
-          for (int i = 0; i < kLanes && i < n; ++i) v[i] = r[kx + static_cast<std::int64_t>(i) * stride];
+          for (int i = 0; i < kLanes && i < n; ++i)
+            v[i] = r[kx + static_cast<std::int64_t>(i) * stride];
         }
         acc = kMax ? Max(acc, v) : acc + v;
       }
@@ -251,8 +253,9 @@ constexpr double kPi = 3.141592653589793238462643383279502884;
 // pi/2 in three parts (fdlibm's) so r is exact to ~1e-16.
 inline void DSinCos(DVec x, DVec& s, DVec& c) {
   const DVec q = DRound(x * DSplat(0.63661977236758134308));
-  const DVec r = ((x - q * DSplat(1.57079632673412561417e+00)) - q * DSplat(6.07710050630396597660e-11)) -
-                 q * DSplat(2.02226624879595063154e-21);
+  const DVec r =
+      ((x - q * DSplat(1.57079632673412561417e+00)) - q * DSplat(6.07710050630396597660e-11)) -
+      q * DSplat(2.02226624879595063154e-21);
   const DVec z = r * r;
   // sin r = r (1 - z/3! + z^2/5! - ... - z^7/15!), cos r = 1 - z/2! + ... + z^8/16!
   DVec ps = DSplat(-1.0 / 1307674368000.0);
@@ -308,7 +311,8 @@ void MotionFeaturesBatch(const float* edges, std::int64_t n, float* out,
       for (int i = 0; i < kDLanes; ++i)
         e[c][i] = edges[6 * (b0 + std::min(i, lanes - 1)) + c];  // the tail repeats the last edge
     bool in_range = true;
-    for (int i = 0; i < kDLanes; ++i) in_range = in_range && std::abs(e[2][i]) <= 1e5 && std::abs(e[5][i]) <= 1e5;
+    for (int i = 0; i < kDLanes; ++i)
+      in_range = in_range && std::abs(e[2][i]) <= 1e5 && std::abs(e[5][i]) <= 1e5;
     if (!in_range) {  // far-wound yaws: libm's reduction
       for (int i = 0; i < lanes; ++i) {
         double f[10];
@@ -347,7 +351,8 @@ typedef float Vec8 __attribute__((vector_size(kBlock * 4), aligned(4), may_alias
 
 inline void ConvPixel(const ConvArgs& a, int block, std::int64_t p) noexcept {
   Vec8 acc = *reinterpret_cast<const Vec8*>(a.bias + block * kBlock);
-  const float* w = a.weights + static_cast<std::int64_t>(block) * a.in_channels * a.num_taps * kBlock;
+  const float* w =
+      a.weights + static_cast<std::int64_t>(block) * a.in_channels * a.num_taps * kBlock;
   for (int ci = 0; ci < a.in_channels; ++ci) {
     const float* src = a.in + ci * a.in_plane + p;
     for (int t = 0; t < a.num_taps; ++t, w += kBlock)
@@ -355,7 +360,8 @@ inline void ConvPixel(const ConvArgs& a, int block, std::int64_t p) noexcept {
   }
   float v[kLanes > kBlock ? kLanes : kBlock] = {};
   *reinterpret_cast<Vec8*>(v) = acc;
-  for (int i = 0; i < kBlock; i += kLanes) Store(v + i, Activate(a.epilogue, Load(v + i), Splat(a.alpha)));
+  for (int i = 0; i < kBlock; i += kLanes)
+    Store(v + i, Activate(a.epilogue, Load(v + i), Splat(a.alpha)));
   float* dst = a.out + static_cast<std::int64_t>(block * kBlock) * a.out_plane + p;
   for (int c = 0; c < kBlock; ++c) dst[c * a.out_plane] = v[c];
 }
@@ -381,7 +387,8 @@ void Conv(const ConvArgs& a, std::int64_t p_begin, std::int64_t p_end) noexcept 
           ConvTile<1, STRIDE_NP>(a, block, 0, p);
           continue;
         }
-        for (int c0 = 0; c0 < wanted; c0 += STRIDE_NC) ConvTile<STRIDE_NC, STRIDE_NP>(a, block, c0, p);
+        for (int c0 = 0; c0 < wanted; c0 += STRIDE_NC)
+          ConvTile<STRIDE_NC, STRIDE_NP>(a, block, c0, p);
       }
     }
   }
@@ -390,8 +397,8 @@ void Conv(const ConvArgs& a, std::int64_t p_begin, std::int64_t p_end) noexcept 
 }  // namespace
 
 const KernelTable& Table() {
-  static const KernelTable table{STRIDE_KERNEL_NAME, &Conv, STRIDE_NP * kLanes, &ActivateArray, &PoolRow,
-                                 &MotionFeaturesBatch};
+  static const KernelTable table{STRIDE_KERNEL_NAME, &Conv,    STRIDE_NP * kLanes,
+                                 &ActivateArray,     &PoolRow, &MotionFeaturesBatch};
   return table;
 }
 

@@ -76,12 +76,15 @@ void ParallelForIndexed(int threads, std::int64_t n, std::int64_t grain, const F
     std::int64_t n, grain, chunks;
     int t;
   } context{&fn, n, grain, chunks, t};
-  ThreadPool::Shared().Run(t, t, [](void* p, int k) {
-    const Context& c = *static_cast<const Context*>(p);
-    const std::int64_t b = c.chunks * k / c.t * c.grain;
-    const std::int64_t e = std::min(c.n, c.chunks * (k + 1) / c.t * c.grain);
-    (*c.fn)(b, e, k);
-  }, &context);
+  ThreadPool::Shared().Run(
+      t, t,
+      [](void* p, int k) {
+        const Context& c = *static_cast<const Context*>(p);
+        const std::int64_t b = c.chunks * k / c.t * c.grain;
+        const std::int64_t e = std::min(c.n, c.chunks * (k + 1) / c.t * c.grain);
+        (*c.fn)(b, e, k);
+      },
+      &context);
 }
 
 /// fn(begin, end) over [0, n) in ranges whose boundaries are multiples of
@@ -100,12 +103,15 @@ void ParallelFor(int threads, std::int64_t n, std::int64_t grain, const Fn& fn) 
     std::int64_t n, grain, chunks;
     int tasks;
   } context{&fn, n, grain, chunks, tasks};
-  ThreadPool::Shared().Run(threads, tasks, [](void* p, int k) {
-    const Context& c = *static_cast<const Context*>(p);
-    const std::int64_t b = c.chunks * k / c.tasks * c.grain;
-    const std::int64_t e = std::min(c.n, c.chunks * (k + 1) / c.tasks * c.grain);
-    (*c.fn)(b, e);
-  }, &context);
+  ThreadPool::Shared().Run(
+      threads, tasks,
+      [](void* p, int k) {
+        const Context& c = *static_cast<const Context*>(p);
+        const std::int64_t b = c.chunks * k / c.tasks * c.grain;
+        const std::int64_t e = std::min(c.n, c.chunks * (k + 1) / c.tasks * c.grain);
+        (*c.fn)(b, e);
+      },
+      &context);
 }
 
 }  // namespace stride::inference

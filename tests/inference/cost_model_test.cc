@@ -351,8 +351,8 @@ TEST(CostModelParityTest, VectorActivationsMatchPyTorchOnEveryIsa) {
       // KernelsTest.
       double worst = 0.0;
       for (std::size_t i = 0; i < x.size(); ++i)
-        worst = std::max(worst, std::abs(double(got[i]) - want[i]) /
-                                    std::max(std::abs(double(want[i])), 1.0));
+        worst = std::max(
+            worst, std::abs(double(got[i]) - want[i]) / std::max(std::abs(double(want[i])), 1.0));
       std::cout << "[activation] " << isa << " " << name << " vs PyTorch: max relative error "
                 << worst << "\n";
       EXPECT_LT(worst, 1e-6) << isa << " " << name;
@@ -415,8 +415,9 @@ double ConvErrorVsFloat64(const SafetensorsFile& c, bool fft, const std::string&
   for (int co = 0; co < out.c; ++co)
     for (int r = 0; r < out.h; ++r)
       for (int q = 0; q < out.w; ++q)
-        worst = std::max(worst, std::abs(double(out.At(co, r, q)) -
-                                         y.values[(static_cast<std::size_t>(co) * out.h + r) * out.w + q]));
+        worst = std::max(
+            worst, std::abs(double(out.At(co, r, q)) -
+                            y.values[(static_cast<std::size_t>(co) * out.h + r) * out.w + q]));
   return worst / rms;
 }
 
@@ -424,7 +425,8 @@ TEST(CostModelParityTest, FftConvolutionMatchesPyTorchInFloat64) {
   // Odd sizes: partial tiles at both edges; kernels 9 (the smallest FFT one),
   // 15 (ArtPlanner's) and 23 (the largest a 32-point tile takes).
   for (const auto& [cin, cout, k, rows, cols] :
-       {std::tuple{16, 24, 15, 61, 50}, std::tuple{8, 8, 9, 40, 33}, std::tuple{4, 12, 23, 47, 70}}) {
+       {std::tuple{16, 24, 15, 61, 50}, std::tuple{8, 8, 9, 40, 33},
+        std::tuple{4, 12, 23, 47, 70}}) {
     const std::string args = " --cin " + std::to_string(cin) + " --cout " + std::to_string(cout) +
                              " --kernel " + std::to_string(k) + " --rows " + std::to_string(rows) +
                              " --cols " + std::to_string(cols);

@@ -3,8 +3,6 @@
 
 #include "kernels.h"
 
-#include "stride/inference/cost_model.h"
-
 #include <gtest/gtest.h>
 
 #include <algorithm>
@@ -12,6 +10,8 @@
 #include <random>
 #include <string>
 #include <vector>
+
+#include "stride/inference/cost_model.h"
 
 namespace stride::inference::kernels {
 namespace {
@@ -66,10 +66,11 @@ struct Case {
   float alpha;
   const char* name;
 };
-const Case kCases[] = {{Epilogue::kRelu, 0.0f, "relu"},        {Epilogue::kLeakyRelu, 0.1f, "leaky"},
-                       {Epilogue::kElu, 1.0f, "elu"},          {Epilogue::kElu, 0.7f, "elu0.7"},
-                       {Epilogue::kSigmoid, 0.0f, "sigmoid"},  {Epilogue::kSoftplus, 0.0f, "softplus"},
-                       {Epilogue::kTanh, 0.0f, "tanh"}};
+const Case kCases[] = {
+    {Epilogue::kRelu, 0.0f, "relu"},       {Epilogue::kLeakyRelu, 0.1f, "leaky"},
+    {Epilogue::kElu, 1.0f, "elu"},         {Epilogue::kElu, 0.7f, "elu0.7"},
+    {Epilogue::kSigmoid, 0.0f, "sigmoid"}, {Epilogue::kSoftplus, 0.0f, "softplus"},
+    {Epilogue::kTanh, 0.0f, "tanh"}};
 
 TEST(KernelsTest, VectorActivationsMatchAFloat64ReferenceOnEveryIsa) {
   const std::vector<float> x = Inputs();
@@ -149,17 +150,19 @@ TEST(KernelsTest, PoolRowsMatchAScalarPoolForEveryKernelStrideAndWidth) {
 
 TEST(KernelsTest, BatchedMotionFeaturesAreTheScalarOnesToTheLastBit) {
   std::mt19937 rng(9);
-  std::uniform_real_distribution<float> pos(-20.0f, 20.0f), yaw(-3.2f, 3.2f), wound(-700.0f, 700.0f);
+  std::uniform_real_distribution<float> pos(-20.0f, 20.0f), yaw(-3.2f, 3.2f),
+      wound(-700.0f, 700.0f);
   std::vector<float> edges;
   for (int i = 0; i < 3000; ++i) {
     const float x = pos(rng), y = pos(rng);
-    const float gx = i % 7 == 0 ? x : x + 0.1f * pos(rng), gy = i % 11 == 0 ? y : y + 0.1f * pos(rng);
+    const float gx = i % 7 == 0 ? x : x + 0.1f * pos(rng),
+                gy = i % 11 == 0 ? y : y + 0.1f * pos(rng);
     const float a = i % 5 == 0 ? wound(rng) : yaw(rng), b = i % 13 == 0 ? wound(rng) : yaw(rng);
     edges.insert(edges.end(), {x, y, a, gx, gy, b});
   }
   // Exact angles and far-wound yaws (libm's path).
-  edges.insert(edges.end(), {0, 0, 3.14159265f, 1, 0, -3.14159265f, 0, 0, 0, -1, 0, 0, 1, 1, 2e5f,
-                             1, 1, -3e6f, 0, 0, 0, 0, -1, 1.5707964f});
+  edges.insert(edges.end(), {0, 0, 3.14159265f, 1, 0, -3.14159265f, 0, 0, 0, -1, 0,  0,
+                             1, 1, 2e5f,        1, 1, -3e6f,        0, 0, 0, 0,  -1, 1.5707964f});
   const std::int64_t n = static_cast<std::int64_t>(edges.size() / 6);
   for (const KernelTable* k : Tables()) {
     std::vector<float> out(10 * (n + 8));
