@@ -36,8 +36,9 @@ void RunConvPooled(const Step& st, const Image& src, int oh, int ow, Image& out,
                    Workspace::Impl& ws, int id, const kernels::KernelTable& k, int threads) {
   constexpr int kBandRows = 8;
   const int pk = st.pool_k, s = st.pool_s;
-  const int poh = (oh - pk) / s + 1, pow = (ow - pk) / s + 1;
-  out = Allocate(ws, id, st.cout, poh, pow, pow, static_cast<std::int64_t>(poh) * pow);
+  const int poh = (oh - pk) / s + 1, pow_cols = (ow - pk) / s + 1;
+  out =
+      Allocate(ws, id, st.cout, poh, pow_cols, pow_cols, static_cast<std::int64_t>(poh) * pow_cols);
   const int bands = (poh + kBandRows - 1) / kBandRows;
   const std::int64_t band_npix =
       static_cast<std::int64_t>((kBandRows - 1) * s + pk - 1) * src.rs + ow;
@@ -57,7 +58,7 @@ void RunConvPooled(const Step& st, const Image& src, int oh, int ow, Image& out,
     a.channels = st.cout;
     a.out = band, a.out_plane = bps, a.epilogue = st.epilogue, a.alpha = st.alpha;
     kernels::PoolArgs pa;
-    pa.in_rs = src.rs, pa.ow = pow, pa.k = pk, pa.stride = s, pa.max = st.pool_max;
+    pa.in_rs = src.rs, pa.ow = pow_cols, pa.k = pk, pa.stride = s, pa.max = st.pool_max;
     pa.epilogue = st.pool_epilogue, pa.alpha = st.pool_alpha;
     for (std::int64_t b = b0; b < b1; ++b) {
       const int y0 = static_cast<int>(b) * kBandRows, y1 = std::min(poh, y0 + kBandRows);

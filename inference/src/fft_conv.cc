@@ -329,7 +329,8 @@ void RunFftConv(const Step& st, const Image& x, Image& out, Workspace::Impl& ws,
         }
       // The fused activation over the whole plane at once.
       float* plane = out.data + co * out.ps;
-      kt.activate(st.epilogue, st.alpha, plane, plane, static_cast<std::int64_t>(oh) * ow);
+      if (st.epilogue != kernels::Epilogue::kNone)
+        kt.activate(st.epilogue, st.alpha, plane, plane, static_cast<std::int64_t>(oh) * ow);
     }
   });
   lap("scatter");

@@ -201,10 +201,12 @@ void GraphCompiler::Compile(const std::vector<arch::Node>& nodes, Section& s,
       case Op::kElu:
       case Op::kSigmoid:
       case Op::kSoftplus:
-      case Op::kTanh:
+      case Op::kTanh: {
         // Fused into the producing convolution's (or pool's) epilogue when it
         // alone reads it.
-        if (Step* p = fusable(Kind::kConv) ? fusable(Kind::kConv) : fusable(Kind::kPool)) {
+        Step* p = fusable(Kind::kConv);
+        if (p == nullptr) p = fusable(Kind::kPool);
+        if (p != nullptr) {
           // After a fused pool the activation comes after the pooling.
           kernels::Epilogue& slot = p->pooled ? p->pool_epilogue : p->epilogue;
           if (slot == kernels::Epilogue::kNone) {
@@ -221,6 +223,7 @@ void GraphCompiler::Compile(const std::vector<arch::Node>& nodes, Section& s,
         step.out = new_value(c_in);
         if (geometry) (*geometry)[step.out] = (*geometry)[in[0]];
         break;
+      }
       case Op::kMaxPool2d:
       case Op::kAvgPool2d: {
         if (geometry == nullptr) STRIDE_THROW_INPUT(where << ": pooling belongs in the map pass");
