@@ -232,10 +232,14 @@ void RunFftConv(const Step& st, const Image& x, Image& out, Workspace::Impl& ws,
   lap("col dft");
   // C: per bin, Y = conj(W) X. With M = [Re W, -Im W] (cin x 2 cout, stored
   // once), A = Re X . M and B = Im X . M are two real products on the same
-  // M, and Re Y = A_re - B_im, Im Y = A_im + B_re.
+  // M, and Re Y = A_re - B_im, Im Y = A_im + B_re, written straight into the
+  // inverse column DFT's operand (D: planes (part, kr), P = (j, co, tile));
+  // each bin fills its own part of it.
   const std::int64_t ps = FftProductStride(st), ybin = tile_blocks * kBlock * ps;
   const std::int64_t wps = FftWeightStride(st), wbin = FftWeightBin(st);
-  float* yhat = Scratch(ws.fc, kFftBins * ybin + kSlack);
+  const std::int64_t pd = static_cast<std::int64_t>(kFftBinsJ) * cout * tiles,
+                     sd = RoundUp(pd + 64, 16);
+  float* d_in = Scratch(ws.fa, 2 * n * sd + kSlack);  // stages A and B are done with fa
   ws.fft_pack.resize(threads);
   for (auto& v : ws.fft_pack) Scratch(v, 2 * ybin + kSlack);
   static const std::int64_t kTap0[1] = {0};
@@ -255,37 +259,18 @@ void RunFftConv(const Step& st, const Image& x, Image& out, Workspace::Impl& ws,
       kt.conv(a, 0, 2 * cout);
       a.weights = packed_im, a.out = prod_b;
       kt.conv(a, 0, 2 * cout);
-      float* y = yhat + f * ybin;
-      for (int tile = 0; tile < tiles; ++tile) {
-        const float* ya = prod_a + tile * ps;
-        const float* yb = prod_b + tile * ps;
-        float* yt = y + tile * ps;
-        for (int co = 0; co < cout; ++co) {
-          yt[co] = ya[co] - yb[cout + co];
-          yt[cout + co] = ya[cout + co] + yb[co];
+      float* d_re = d_in + kr * sd + static_cast<std::int64_t>(j) * cout * tiles;
+      float* d_im = d_in + (n + kr) * sd + static_cast<std::int64_t>(j) * cout * tiles;
+      for (int co = 0; co < cout; ++co)
+        for (int tile = 0; tile < tiles; ++tile) {
+          const float* ya = prod_a + tile * ps;
+          const float* yb = prod_b + tile * ps;
+          d_re[co * tiles + tile] = ya[co] - yb[cout + co];
+          d_im[co * tiles + tile] = ya[cout + co] + yb[co];
         }
-      }
     }
   });
   lap("product");
-  // D: inverse column DFT, rows r < t. Planes (part, kr); P = (j, co, tile).
-  const std::int64_t pd = static_cast<std::int64_t>(kFftBinsJ) * cout * tiles,
-                     sd = RoundUp(pd + 64, 16);
-  float* d_in = Scratch(ws.fa, 2 * n * sd + kSlack);
-  ParallelFor(threads, n, 1, [&](std::int64_t lo_, std::int64_t hi_) {
-    for (int kr = static_cast<int>(lo_); kr < hi_; ++kr)
-      for (int j = 0; j < kFftBinsJ; ++j) {
-        const float* y = yhat + (kr * kFftBinsJ + j) * ybin;
-        for (int tile = 0; tile < tiles; ++tile)
-          for (int part = 0; part < 2; ++part) {
-            const float* s = y + tile * ps + part * cout;
-            float* dst =
-                d_in + (part * n + kr) * sd + static_cast<std::int64_t>(j) * cout * tiles + tile;
-            for (int co = 0; co < cout; ++co) dst[co * tiles] = s[co];
-          }
-      }
-  });
-  lap("relayout D");
   float* d_out = Scratch(ws.fb, d.icol_blocks * kBlock * sd + kSlack);
   Gemm(kt, d.icol.data(), d.icol_blocks, 2 * n, d_in, sd, d_out, sd, pd, threads);
   lap("inv col");

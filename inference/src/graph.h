@@ -99,7 +99,7 @@ struct Workspace::Impl {
   std::vector<Image> images;
   std::vector<std::int64_t> taps;
   std::vector<float> scratch, scratch2;
-  std::vector<float> fa, fb, fc;  ///< FFT convolution stages
+  std::vector<float> fa, fb;  ///< FFT convolution stages
   std::vector<std::vector<float>> fft_pack;
   std::vector<std::vector<float>> bands;  ///< per-thread rows of a conv fused with its pool
   std::vector<Impl> threads;              ///< per-thread spaces of a multi-threaded edge query

@@ -432,15 +432,15 @@ Cost Estimate(const Section& s, std::vector<Shape> shapes) {
           out.h = std::floor((oh - 1) / st.sh) + 1, out.w = std::floor((ow - 1) / st.sw) + 1;
           out.rs = out.w;
         }
-        if (st.fft) {  // the stages' scratch (fa, fb, fc of RunFftConv)
+        if (st.fft) {  // the stages' scratch (fa, fb and a product buffer pair of RunFftConv)
           const double t = kFftN - st.kh + 1;
           const double tiles = std::ceil(oh / t) * std::ceil(ow / t);
           const double stage =
               std::max({kFftN * st.cin * tiles * kFftN,
                         2.0 * kFftN * kFftBinsJ * std::max(st.cin, st.cout) * (tiles + kBlock),
                         2.0 * kFftBinsJ * st.cout * tiles * t});
-          step_scratch += 4.0 * (2 * (stage + 64 * 2 * kFftN) +
-                                 kFftBins * (tiles + kBlock) * (2.0 * st.cout + 80));
+          step_scratch +=
+              4.0 * (2 * (stage + 64 * 2 * kFftN) + 2 * (tiles + kBlock) * (2.0 * st.cout + 80));
         }
         break;
       }
