@@ -23,7 +23,18 @@ inline constexpr int kBlock = 8;
 /// Floats of slack every buffer keeps after its last element.
 inline constexpr std::int64_t kSlack = 128;
 
-enum class Epilogue : int { kNone = 0, kRelu = 1, kLeakyRelu = 2 };
+/// The activation applied to a conv's output as it is stored (or by
+/// KernelTable::activate on its own). `alpha` is LeakyReLU's negative slope
+/// or ELU's alpha. Softplus follows PyTorch (beta 1, threshold 20).
+enum class Epilogue : int {
+  kNone = 0,
+  kRelu = 1,
+  kLeakyRelu = 2,
+  kElu = 3,
+  kSigmoid = 4,
+  kSoftplus = 5,
+  kTanh = 6
+};
 
 struct ConvArgs {
   const float* in{nullptr};
@@ -34,10 +45,25 @@ struct ConvArgs {
   const float* weights{nullptr};  ///< packed [block][ci][tap][kBlock]
   const float* bias{nullptr};     ///< [blocks * kBlock]
   int blocks{0};                  ///< output channel blocks
+  int channels{0};  ///< output channels wanted (0: all blocks * kBlock); the rest of the last block
+                    ///< may be left unwritten
   float* out{nullptr};
   std::int64_t out_plane{0};
   Epilogue epilogue{Epilogue::kNone};
-  float slope{0.0f};  ///< negative slope of kLeakyRelu
+  float alpha{0.0f};  ///< negative slope of kLeakyRelu, alpha of kElu
+};
+
+/// One output row of a max or average pool (kernel k x k, stride s), with
+/// an epilogue applied to the pooled values.
+struct PoolArgs {
+  const float* in{nullptr};  ///< first input row of the window
+  std::int64_t in_rs{0};     ///< input row stride (floats)
+  float* out{nullptr};       ///< the output row
+  int ow{0};                 ///< output columns
+  int k{1}, stride{1};
+  bool max{true};  ///< else average
+  Epilogue epilogue{Epilogue::kNone};
+  float alpha{0.0f};
 };
 
 struct KernelTable {
@@ -46,6 +72,17 @@ struct KernelTable {
   void (*conv)(const ConvArgs& args, std::int64_t p_begin, std::int64_t p_end) noexcept;
   /// Pixels per conv block (p ranges should be multiples of it, except the last).
   int pixel_block;
+  /// out[i] = epilogue(in[i]) for i in [0, n); in == out is allowed.
+  void (*activate)(Epilogue epilogue, float alpha, const float* in, float* out,
+                   std::int64_t n) noexcept;
+  /// One pooled output row; reads up to 2 vectors past the window's last
+  /// column (every buffer's slack covers it), writes exactly `ow` floats.
+  void (*pool_row)(const PoolArgs& args) noexcept;
+  /// The 10 motion features (see MotionFeatures in cost_model.h, computed in
+  /// double the same way to ~1e-15, then stored as float) of `n` edges
+  /// [n x 6] into out[f * plane + b].
+  void (*motion_features)(const float* edges, std::int64_t n, float* out,
+                          std::int64_t plane) noexcept;
 };
 
 const KernelTable& GenericKernels();
@@ -54,9 +91,15 @@ const KernelTable& Avx2Kernels();
 const KernelTable& Avx512Kernels();
 #endif
 
+/// Scalar reference of every epilogue (float, libm): what the vector
+/// epilogues are tested against and what PyTorch computes.
+float ActivateScalar(Epilogue epilogue, float alpha, float x) noexcept;
+
 /// The kernels named `isa` (generic|avx2|avx512); an empty name means the
 /// environment variable STRIDE_INFERENCE_ISA if set, else the widest this CPU
-/// has. @throws InputError if the name is unknown or the CPU lacks it.
+/// has. The CPU is asked once per process; a CostModel calls this once, when
+/// it is made, never per query. @throws InputError if the name is unknown or
+/// the CPU lacks it.
 const KernelTable& SelectKernels(const std::string& isa);
 
 }  // namespace stride::inference::kernels

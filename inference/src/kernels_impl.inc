@@ -4,8 +4,10 @@
 // the unit's flags allow (SSE2/NEON, AVX2, AVX-512), so there is one body.
 
 #include <algorithm>
+#include <cmath>
 
 #include "kernels.h"
+#include "stride/inference/cost_model.h"
 
 namespace stride::inference::kernels::STRIDE_KERNEL_NS {
 namespace {
@@ -20,6 +22,117 @@ inline void Store(float* p, Vec v) { *reinterpret_cast<Vec*>(p) = v; }
 // x - 0 is x for every x (-0 and NaN included), so this folds to a broadcast.
 inline Vec Splat(float x) { return x - Vec{}; }
 
+// ---- Activations ----------------------------------------------------------
+//
+// exp by Cody-Waite range reduction, x = n ln2 + r with |r| <= ln2/2, and a
+// degree-7 Taylor polynomial for expm1(r) (truncation < 2e-8 relative), so
+// exp(x) = 2^n (1 + p) and expm1(x) = 2^n p + (2^n - 1): for n = 0 that is p
+// itself, accurate for tiny x, where exp(x) - 1 would cancel. Inputs are
+// clamped to [-87, 88] (2^n stays a normal float); every activation below
+// saturates long before that.
+
+typedef int IVec __attribute__((vector_size(STRIDE_VECTOR_BYTES), aligned(4), may_alias));
+
+inline Vec Min(Vec a, Vec b) { return a < b ? a : b; }
+inline Vec Max(Vec a, Vec b) { return a > b ? a : b; }
+
+struct ExpParts {
+  Vec scale;  // 2^n
+  Vec p;      // expm1(r)
+};
+
+__attribute__((always_inline)) inline ExpParts SplitExp(Vec x) {
+  x = Min(Max(x, Splat(-87.0f)), Splat(88.0f));
+  // Round x / ln2 to an integer by adding 1.5 * 2^23: the integer lands in
+  // the low mantissa bits.
+  const Vec shifter = Splat(12582912.0f);
+  const Vec t = x * Splat(1.44269504088896341f) + shifter;
+  const Vec n = t - shifter;
+  const Vec r = (x - n * Splat(0.693359375f)) - n * Splat(-2.12194440e-4f);
+  Vec q = Splat(1.0f / 5040.0f);
+  q = q * r + Splat(1.0f / 720.0f);
+  q = q * r + Splat(1.0f / 120.0f);
+  q = q * r + Splat(1.0f / 24.0f);
+  q = q * r + Splat(1.0f / 6.0f);
+  q = q * r + Splat(0.5f);
+  ExpParts e;
+  e.p = (q * r) * r + r;
+  const IVec bits = (reinterpret_cast<const IVec&>(t) - 0x4B400000 + 127) << 23;
+  e.scale = reinterpret_cast<const Vec&>(bits);
+  return e;
+}
+
+inline Vec Exp(Vec x) {
+  const ExpParts e = SplitExp(x);
+  return e.scale * e.p + e.scale;
+}
+
+inline Vec Expm1(Vec x) {
+  const ExpParts e = SplitExp(x);
+  return e.scale * e.p + (e.scale - Splat(1.0f));
+}
+
+// log1p(t) for t in [0, 1]: 2 atanh(s), s = t / (2 + t) in [0, 1/3], by its
+// series to s^15 (truncation < 2e-9 relative); no cancellation for small t.
+inline Vec Log1pUnit(Vec t) {
+  const Vec s = t / (Splat(2.0f) + t);
+  const Vec z = s * s;
+  Vec q = Splat(1.0f / 15.0f);
+  q = q * z + Splat(1.0f / 13.0f);
+  q = q * z + Splat(1.0f / 11.0f);
+  q = q * z + Splat(1.0f / 9.0f);
+  q = q * z + Splat(1.0f / 7.0f);
+  q = q * z + Splat(1.0f / 5.0f);
+  q = q * z + Splat(1.0f / 3.0f);
+  return Splat(2.0f) * s + (Splat(2.0f) * s) * (q * z);
+}
+
+inline Vec Abs(Vec x) { return x < Vec{} ? -x : x; }
+
+__attribute__((always_inline)) inline Vec Activate(Epilogue e, Vec v, Vec alpha) {
+  const Vec zero{};
+  switch (e) {
+    case Epilogue::kNone:
+      return v;
+    case Epilogue::kRelu:
+      return v > zero ? v : zero;
+    case Epilogue::kLeakyRelu:
+      return v > zero ? v : v * alpha;
+    case Epilogue::kElu:
+      return v > zero ? v : alpha * Expm1(v);
+    case Epilogue::kSigmoid: {
+      // e = exp(-|x|) <= 1: no overflow, and small outputs stay accurate.
+      const Vec ex = Exp(-Abs(v));
+      const Vec inv = Splat(1.0f) / (Splat(1.0f) + ex);
+      return v < zero ? ex * inv : inv;
+    }
+    case Epilogue::kSoftplus: {
+      // log(1 + e^x) = max(x, 0) + log1p(e^-|x|); PyTorch returns x above 20.
+      const Vec y = Max(v, zero) + Log1pUnit(Exp(-Abs(v)));
+      return v > Splat(20.0f) ? v : y;
+    }
+    case Epilogue::kTanh: {
+      // tanh|x| = expm1(2|x|) / (expm1(2|x|) + 2); 1 in float beyond 9.
+      const Vec m = Expm1(Splat(2.0f) * Min(Abs(v), Splat(9.0f)));
+      const Vec y = m / (m + Splat(2.0f));
+      return v < zero ? -y : y;
+    }
+  }
+  return v;
+}
+
+void ActivateArray(Epilogue e, float alpha, const float* in, float* out, std::int64_t n) noexcept {
+  const Vec a = Splat(alpha);
+  std::int64_t i = 0;
+  for (; i + kLanes <= n; i += kLanes) Store(out + i, Activate(e, Load(in + i), a));
+  if (i < n) {  // the tail through a full vector
+    float tail[kLanes] = {};
+    for (std::int64_t j = i; j < n; ++j) tail[j - i] = in[j];
+    Store(tail, Activate(e, Load(tail), a));
+    for (std::int64_t j = i; j < n; ++j) out[j] = tail[j - i];
+  }
+}
+
 // NC output channels (a slice of one packed block starting at channel c0)
 // times NP vectors of pixels, accumulated in registers.
 template <int NC, int NP>
@@ -28,7 +141,8 @@ inline void ConvTile(const ConvArgs& a, int block, int c0, std::int64_t p) noexc
   const float* bias = a.bias + block * kBlock + c0;
   for (int c = 0; c < NC; ++c)
     for (int j = 0; j < NP; ++j) acc[c][j] = Splat(bias[c]);
-  const float* w = a.weights + static_cast<std::int64_t>(block) * a.in_channels * a.num_taps * kBlock + c0;
+  const float* w =
+      a.weights + static_cast<std::int64_t>(block) * a.in_channels * a.num_taps * kBlock + c0;
   for (int ci = 0; ci < a.in_channels; ++ci) {
     const float* src = a.in + ci * a.in_plane + p;
     for (int t = 0; t < a.num_taps; ++t, w += kBlock) {
@@ -42,31 +156,239 @@ inline void ConvTile(const ConvArgs& a, int block, int c0, std::int64_t p) noexc
     }
   }
   float* dst = a.out + static_cast<std::int64_t>(block * kBlock + c0) * a.out_plane + p;
-  const Vec zero{};
-  const Vec slope = Splat(a.slope);
-  for (int c = 0; c < NC; ++c) {
-    for (int j = 0; j < NP; ++j) {
-      Vec v = acc[c][j];
-      if (a.epilogue == Epilogue::kRelu) {
-        v = v > zero ? v : zero;
-      } else if (a.epilogue == Epilogue::kLeakyRelu) {
-        v = v > zero ? v : v * slope;
+  const Vec alpha = Splat(a.alpha);
+  for (int c = 0; c < NC; ++c)
+    for (int j = 0; j < NP; ++j)
+      Store(dst + c * a.out_plane + j * kLanes, Activate(a.epilogue, acc[c][j], alpha));
+}
+
+// ---- Pooling ------------------------------------------------------------------
+
+// Lanes 0, 2, 4, ... of the pair (a, b): the even columns of 2 kLanes inputs.
+struct EvenLanes {
+#if defined(__clang__)
+  Vec operator()(Vec a, Vec b) const {
+    Vec r;
+    for (int i = 0; i < kLanes; ++i) r[i] = 2 * i < kLanes ? a[2 * i] : b[2 * i - kLanes];
+    return r;
+  }
+#else
+  IVec mask;
+  EvenLanes() {
+    for (int i = 0; i < kLanes; ++i) mask[i] = 2 * i;
+  }
+  Vec operator()(Vec a, Vec b) const { return __builtin_shuffle(a, b, mask); }
+#endif
+};
+
+// S: the stride when 1 or 2 (vector loads), 0 for any other (gathered
+// lanes, none past the row's end).
+template <int S, bool kMax>
+void PoolRowOf(const PoolArgs& a) noexcept {
+  const float* const in = a.in;
+  float* const out = a.out;
+  const std::int64_t rs = a.in_rs;
+  const int ow = a.ow, k = a.k, stride = S > 0 ? S : a.stride;
+  const Epilogue epilogue = a.epilogue;
+  const Vec alpha = Splat(a.alpha);
+  const Vec inv = Splat(1.0f / static_cast<float>(k * k));
+  const EvenLanes even;
+  for (int x = 0; x < ow; x += kLanes) {
+    const int n = ow - x;
+    Vec acc = kMax ? Splat(-__builtin_inff()) : Vec{};
+    for (int ky = 0; ky < k; ++ky) {
+      const float* r = in + ky * rs + static_cast<std::int64_t>(x) * stride;
+      for (int kx = 0; kx < k; ++kx) {
+        Vec v;
+        if constexpr (S == 1) {
+          v = Load(r + kx);
+        } else if constexpr (S == 2) {
+          v = even(Load(r + kx), Load(r + kx + kLanes));
+        } else {
+          v = Vec{};
+          for (int i = 0; i < kLanes && i < n; ++i)
+            v[i] = r[kx + static_cast<std::int64_t>(i) * stride];
+        }
+        acc = kMax ? Max(acc, v) : acc + v;
       }
-      Store(dst + c * a.out_plane + j * kLanes, v);
+    }
+    if (!kMax) acc *= inv;
+    acc = Activate(epilogue, acc, alpha);
+    if (n >= kLanes) {
+      Store(out + x, acc);
+    } else {
+      for (int i = 0; i < n; ++i) out[x + i] = acc[i];
     }
   }
 }
 
+void PoolRow(const PoolArgs& a) noexcept {
+  if (a.stride == 1) return a.max ? PoolRowOf<1, true>(a) : PoolRowOf<1, false>(a);
+  if (a.stride == 2) return a.max ? PoolRowOf<2, true>(a) : PoolRowOf<2, false>(a);
+  return a.max ? PoolRowOf<0, true>(a) : PoolRowOf<0, false>(a);
+}
+
+// ---- Motion features ----------------------------------------------------------
+//
+// MotionFeatures (cost_model.cc) over kDLanes edges at once in double: atan2
+// and sin/cos by range reduction and Taylor polynomials, each accurate to
+// ~1e-15, so the float features are libm's but for a rare last-bit tie.
+
+typedef double DVec __attribute__((vector_size(STRIDE_VECTOR_BYTES), aligned(8), may_alias));
+typedef long long LVec __attribute__((vector_size(STRIDE_VECTOR_BYTES), aligned(8), may_alias));
+constexpr int kDLanes = STRIDE_VECTOR_BYTES / 8;
+
+inline DVec DSplat(double x) { return x - DVec{}; }
+inline DVec DAbs(DVec x) { return x < DVec{} ? -x : x; }
+// Round to nearest (ties away; the exact tie never matters here) by the
+// 1.5 * 2^52 shift, valid for |x| < 2^51.
+inline DVec DRound(DVec x) {
+  const DVec shifter = DSplat(6755399441055744.0);
+  return (x + shifter) - shifter;
+}
+
+constexpr double kPi = 3.141592653589793238462643383279502884;
+
+// sin and cos of x, |x| <= 1e5 (callers check): x = q pi/2 + r, |r| <= pi/4,
+// pi/2 in three parts (fdlibm's) so r is exact to ~1e-16.
+inline void DSinCos(DVec x, DVec& s, DVec& c) {
+  const DVec q = DRound(x * DSplat(0.63661977236758134308));
+  const DVec r =
+      ((x - q * DSplat(1.57079632673412561417e+00)) - q * DSplat(6.07710050630396597660e-11)) -
+      q * DSplat(2.02226624879595063154e-21);
+  const DVec z = r * r;
+  // sin r = r (1 - z/3! + z^2/5! - ... - z^7/15!), cos r = 1 - z/2! + ... + z^8/16!
+  DVec ps = DSplat(-1.0 / 1307674368000.0);
+  ps = ps * z + DSplat(1.0 / 6227020800.0);
+  ps = ps * z + DSplat(-1.0 / 39916800.0);
+  ps = ps * z + DSplat(1.0 / 362880.0);
+  ps = ps * z + DSplat(-1.0 / 5040.0);
+  ps = ps * z + DSplat(1.0 / 120.0);
+  ps = ps * z + DSplat(-1.0 / 6.0);
+  const DVec sr = r + r * (ps * z);
+  DVec pc = DSplat(1.0 / 20922789888000.0);
+  pc = pc * z + DSplat(-1.0 / 87178291200.0);
+  pc = pc * z + DSplat(1.0 / 479001600.0);
+  pc = pc * z + DSplat(-1.0 / 3628800.0);
+  pc = pc * z + DSplat(1.0 / 40320.0);
+  pc = pc * z + DSplat(-1.0 / 720.0);
+  pc = pc * z + DSplat(1.0 / 24.0);
+  pc = pc * z + DSplat(-0.5);
+  const DVec cr = DSplat(1.0) + pc * z;
+  const LVec quadrant = __builtin_convertvector(q, LVec) & 3;
+  const LVec zero{};
+  const DVec s0 = (quadrant & 1) != zero ? cr : sr;  // sin: sr, cr, -sr, -cr
+  const DVec c0 = (quadrant & 1) != zero ? sr : cr;  // cos: cr, -sr, -cr, sr
+  s = (quadrant & 2) != zero ? -s0 : s0;
+  c = ((quadrant + 1) & 2) != zero ? -c0 : c0;
+}
+
+// atan2(y, x) with atan2(+-0, +0) = +-0 and atan2(+-0, x < 0) = +-pi, as libm.
+inline DVec DAtan2(DVec y, DVec x) {
+  const DVec ax = DAbs(x), ay = DAbs(y);
+  const DVec mx = ax > ay ? ax : ay, mn = ax > ay ? ay : ax;
+  const DVec a = mx > DVec{} ? mn / mx : DVec{};
+  // atan a = pi/4 + atan((a - 1) / (a + 1)) above tan(pi/8): |t| <= 0.4143.
+  const auto big = a > DSplat(0.41421356237309504880);
+  const DVec t = big ? (a - DSplat(1.0)) / (a + DSplat(1.0)) : a;
+  const DVec z = t * t;
+  DVec p = DSplat(-1.0 / 31.0);
+  for (int k = 14; k >= 1; --k) p = p * z + DSplat((k % 2 ? -1.0 : 1.0) / (2 * k + 1));
+  DVec r = (big ? DSplat(kPi / 4) : DVec{}) + (t + t * (p * z));
+  r = ay > ax ? DSplat(kPi / 2) - r : r;
+  r = x < DVec{} ? DSplat(kPi) - r : r;
+  // The sign of y, -0 included (y == 0 && 1/y < 0 is -0).
+  const LVec yb = reinterpret_cast<const LVec&>(y);
+  return yb < LVec{} ? -r : r;
+}
+
+void MotionFeaturesBatch(const float* edges, std::int64_t n, float* out,
+                         std::int64_t plane) noexcept {
+  for (std::int64_t b0 = 0; b0 < n; b0 += kDLanes) {
+    const int lanes = static_cast<int>(std::min<std::int64_t>(kDLanes, n - b0));
+    DVec e[6];
+    for (int c = 0; c < 6; ++c)
+      for (int i = 0; i < kDLanes; ++i)
+        e[c][i] = edges[6 * (b0 + std::min(i, lanes - 1)) + c];  // the tail repeats the last edge
+    bool in_range = true;
+    for (int i = 0; i < kDLanes; ++i)
+      in_range = in_range && std::abs(e[2][i]) <= 1e5 && std::abs(e[5][i]) <= 1e5;
+    if (!in_range) {  // far-wound yaws: libm's reduction
+      for (int i = 0; i < lanes; ++i) {
+        double f[10];
+        ::stride::inference::MotionFeatures(edges + 6 * (b0 + i), f);
+        for (int c = 0; c < 10; ++c) out[c * plane + b0 + i] = static_cast<float>(f[c]);
+      }
+      continue;
+    }
+    const DVec dx = e[3] - e[0], dy = e[4] - e[1], yaw = e[2];
+    // WrapAngle: remainder(d, 2 pi) (exact: one rounding of d - q 2pi), then
+    // (-pi, pi].
+    const DVec d = e[5] - e[2];
+    const DVec two_pi = DSplat(2.0 * kPi);
+    DVec dyaw = d - DRound(d * DSplat(1.0 / (2.0 * kPi))) * two_pi;
+    dyaw = dyaw > DSplat(kPi) ? dyaw - two_pi : dyaw;
+    dyaw = dyaw <= DSplat(-kPi) ? dyaw + two_pi : dyaw;
+    DVec f[10];
+    f[0] = dx, f[1] = dy;
+    f[2] = dx * dx + dy * dy;
+    for (int i = 0; i < kDLanes; ++i) f[2][i] = std::sqrt(f[2][i]);
+    f[3] = DAtan2(dy, dx);
+    f[4] = dyaw;
+    DSinCos(dyaw, f[6], f[5]);
+    f[7] = yaw;
+    DSinCos(yaw, f[9], f[8]);
+    for (int c = 0; c < 10; ++c)
+      for (int i = 0; i < lanes; ++i) out[c * plane + b0 + i] = static_cast<float>(f[c][i]);
+  }
+}
+
+// One output pixel p of every channel of `block`, the 8 channels in one
+// vector: for a handful of pixels (a single-edge query) this does 1/48 of the
+// work of a full tile. Same operations in the same order as ConvTile, so the
+// same bits.
+typedef float Vec8 __attribute__((vector_size(kBlock * 4), aligned(4), may_alias));
+
+inline void ConvPixel(const ConvArgs& a, int block, std::int64_t p) noexcept {
+  Vec8 acc = *reinterpret_cast<const Vec8*>(a.bias + block * kBlock);
+  const float* w =
+      a.weights + static_cast<std::int64_t>(block) * a.in_channels * a.num_taps * kBlock;
+  for (int ci = 0; ci < a.in_channels; ++ci) {
+    const float* src = a.in + ci * a.in_plane + p;
+    for (int t = 0; t < a.num_taps; ++t, w += kBlock)
+      acc += src[a.taps[t]] * *reinterpret_cast<const Vec8*>(w);
+  }
+  float v[kLanes > kBlock ? kLanes : kBlock] = {};
+  *reinterpret_cast<Vec8*>(v) = acc;
+  for (int i = 0; i < kBlock; i += kLanes)
+    Store(v + i, Activate(a.epilogue, Load(v + i), Splat(a.alpha)));
+  float* dst = a.out + static_cast<std::int64_t>(block * kBlock) * a.out_plane + p;
+  for (int c = 0; c < kBlock; ++c) dst[c * a.out_plane] = v[c];
+}
+
 void Conv(const ConvArgs& a, std::int64_t p_begin, std::int64_t p_end) noexcept {
   constexpr int kPix = STRIDE_NP * kLanes;
+  if (p_end - p_begin < kPix / 2) {  // a few pixels: per pixel, channels in the vector
+    for (int block = 0; block < a.blocks; ++block)
+      for (std::int64_t p = p_begin; p < p_end; ++p) ConvPixel(a, block, p);
+    return;
+  }
   // Pixel chunks outside, channel blocks inside: a chunk of every input plane
   // stays in L2 while all output channels are computed from it.
   constexpr std::int64_t kChunk = kPix * 32;
   for (std::int64_t chunk = p_begin; chunk < p_end; chunk += kChunk) {
     const std::int64_t chunk_end = std::min(p_end, chunk + kChunk);
     for (int block = 0; block < a.blocks; ++block) {
+      // A last block with one wanted channel (the head's scalar outputs)
+      // computes only it: 1/8 of the multiply-adds.
+      const int wanted = a.channels > 0 ? std::min(kBlock, a.channels - block * kBlock) : kBlock;
       for (std::int64_t p = chunk; p < chunk_end; p += kPix) {
-        for (int c0 = 0; c0 < kBlock; c0 += STRIDE_NC) ConvTile<STRIDE_NC, STRIDE_NP>(a, block, c0, p);
+        if (wanted == 1) {
+          ConvTile<1, STRIDE_NP>(a, block, 0, p);
+          continue;
+        }
+        for (int c0 = 0; c0 < wanted; c0 += STRIDE_NC)
+          ConvTile<STRIDE_NC, STRIDE_NP>(a, block, c0, p);
       }
     }
   }
@@ -75,7 +397,8 @@ void Conv(const ConvArgs& a, std::int64_t p_begin, std::int64_t p_end) noexcept 
 }  // namespace
 
 const KernelTable& Table() {
-  static const KernelTable table{STRIDE_KERNEL_NAME, &Conv, STRIDE_NP * kLanes};
+  static const KernelTable table{STRIDE_KERNEL_NAME, &Conv,    STRIDE_NP * kLanes,
+                                 &ActivateArray,     &PoolRow, &MotionFeaturesBatch};
   return table;
 }
 

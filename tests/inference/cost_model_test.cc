@@ -19,6 +19,9 @@
 #include <random>
 #include <thread>
 
+#include "executor.h"
+#include "graph_compiler.h"
+#include "kernels.h"
 #include "stride/core/error.h"
 #include "stride/terrain/feature_window.h"
 #include "stride/terrain/height_map.h"
@@ -41,7 +44,8 @@ fs::file_time_type PythonTime() {
   fs::file_time_type t = fs::file_time_type::min();
   for (const char* f : {"weights/export.py", "weights/stride_weights/archs.py",
                         "weights/stride_weights/graph_net.py", "weights/stride_weights/model_io.py",
-                        "weights/stride_weights/safetensors_io.py", "tests/inference/make_case.py"})
+                        "weights/stride_weights/safetensors_io.py", "tests/inference/make_case.py",
+                        "tests/inference/make_activations.py", "tests/inference/make_fft_case.py"})
     t = std::max(t, fs::last_write_time(fs::path(kSource) / f));
   return t;
 }
@@ -325,6 +329,36 @@ TEST(CostModelParityTest, MatchesPyTorchOnOddMapsForEveryArchitectureAndIsa) {
   }
 }
 
+TEST(CostModelParityTest, VectorActivationsMatchPyTorchOnEveryIsa) {
+  const SafetensorsFile a = ReadSafetensors(
+      Generate("activations.safetensors", kSource + "/tests/inference/make_activations.py"));
+  const std::vector<float>& x = a.tensors.at("x").values;
+  using kernels::Epilogue;
+  const std::tuple<const char*, Epilogue, float> cases[] = {
+      {"relu", Epilogue::kRelu, 0.0f},       {"leaky_relu_0.1", Epilogue::kLeakyRelu, 0.1f},
+      {"elu_1", Epilogue::kElu, 1.0f},       {"elu_0.7", Epilogue::kElu, 0.7f},
+      {"sigmoid", Epilogue::kSigmoid, 0.0f}, {"softplus", Epilogue::kSoftplus, 0.0f},
+      {"tanh", Epilogue::kTanh, 0.0f}};
+  for (const std::string& isa : Isas())
+    for (const auto& [name, epilogue, alpha] : cases) {
+      const std::vector<float>& want = a.tensors.at(name).values;
+      std::vector<float> got(x.size());
+      kernels::SelectKernels(isa).activate(epilogue, alpha, x.data(), got.data(),
+                                           static_cast<std::int64_t>(x.size()));
+      // Relative to max(|y|, 1), as the engine's parity is judged: PyTorch's
+      // ELU is exp(x) - 1 in float (0 for |x| < 3e-8), where the engine's
+      // expm1 is exact to an ulp; tiny values are checked against float64 in
+      // KernelsTest.
+      double worst = 0.0;
+      for (std::size_t i = 0; i < x.size(); ++i)
+        worst = std::max(
+            worst, std::abs(double(got[i]) - want[i]) / std::max(std::abs(double(want[i])), 1.0));
+      std::cout << "[activation] " << isa << " " << name << " vs PyTorch: max relative error "
+                << worst << "\n";
+      EXPECT_LT(worst, 1e-6) << isa << " " << name;
+    }
+}
+
 TEST(CostModelParityTest, MatchesPyTorchOn200x200MapWithTwoThreads) {
   const std::string w = Weights("artplanner", 1);
   const SafetensorsFile c = Case(w, 200, 200, 5000, 7);
@@ -345,6 +379,72 @@ TEST(CostModelParityTest, DirectAndFftConvolutionAgree) {
   const double e = MaxRelError(b.values.data(), a.values.data(), a.values.size());
   std::cout << "[fft] artplanner 61x77: FFT vs direct max relative error " << e << "\n";
   EXPECT_LT(e, 1e-4);
+}
+
+// One conv step, FFT or direct, on a case of make_fft_case.py: max |error| /
+// rms of PyTorch's float64 output.
+double ConvErrorVsFloat64(const SafetensorsFile& c, bool fft, const std::string& isa) {
+  const StoredTensor& x = c.tensors.at("input");
+  const StoredTensor& w = c.tensors.at("weight");
+  const StoredTensor& y = c.tensors.at("output");
+  Step st;
+  st.kind = Kind::kConv, st.name = "conv", st.in = {0}, st.out = 1;
+  st.cin = static_cast<int>(w.shape[1]), st.cout = static_cast<int>(w.shape[0]);
+  st.blocks = static_cast<int>(RoundUp(st.cout, kernels::kBlock) / kernels::kBlock);
+  st.kh = st.kw = static_cast<int>(w.shape[2]);
+  st.weights = w.values, st.bias = c.tensors.at("bias").values;
+  Pack(st, fft);
+  EXPECT_EQ(st.fft, fft);
+  Section s;
+  s.num_values = 2, s.channels = {st.cin, st.cout};
+  s.steps.push_back(std::move(st));
+  Workspace::Impl ws;
+  ws.images.assign(2, Image{});
+  const int h = static_cast<int>(x.shape[1]), wd = static_cast<int>(x.shape[2]);
+  ws.images[0] = Allocate(ws, 0, s.channels[0], h, wd, wd, static_cast<std::int64_t>(h) * wd);
+  for (int ch = 0; ch < s.channels[0]; ++ch)
+    std::copy_n(x.values.data() + static_cast<std::size_t>(ch) * h * wd, h * wd,
+                ws.images[0].data + ch * ws.images[0].ps);
+  RunSection(s, ws, kernels::SelectKernels(isa), 2, nullptr, 0, -1);
+  const Image& out = ws.images[1];
+  EXPECT_EQ(out.h, y.shape[1]);
+  EXPECT_EQ(out.w, y.shape[2]);
+  double sq = 0.0, worst = 0.0;
+  for (float v : y.values) sq += double(v) * v;
+  const double rms = std::sqrt(sq / y.values.size());
+  for (int co = 0; co < out.c; ++co)
+    for (int r = 0; r < out.h; ++r)
+      for (int q = 0; q < out.w; ++q)
+        worst = std::max(
+            worst, std::abs(double(out.At(co, r, q)) -
+                            y.values[(static_cast<std::size_t>(co) * out.h + r) * out.w + q]));
+  return worst / rms;
+}
+
+TEST(CostModelParityTest, FftConvolutionMatchesPyTorchInFloat64) {
+  // Odd sizes: partial tiles at both edges; kernels 9 (the smallest FFT one),
+  // 15 (ArtPlanner's) and 23 (the largest a 32-point tile takes).
+  for (const auto& [cin, cout, k, rows, cols] :
+       {std::tuple{16, 24, 15, 61, 50}, std::tuple{8, 8, 9, 40, 33},
+        std::tuple{4, 12, 23, 47, 70}}) {
+    const std::string args = " --cin " + std::to_string(cin) + " --cout " + std::to_string(cout) +
+                             " --kernel " + std::to_string(k) + " --rows " + std::to_string(rows) +
+                             " --cols " + std::to_string(cols);
+    const std::string name = "fft-" + std::to_string(cin) + "-" + std::to_string(cout) + "-" +
+                             std::to_string(k) + "-" + std::to_string(rows) + "x" +
+                             std::to_string(cols) + ".safetensors";
+    const SafetensorsFile c =
+        ReadSafetensors(Generate(name, kSource + "/tests/inference/make_fft_case.py" + args));
+    for (const std::string& isa : Isas()) {
+      const double e_fft = ConvErrorVsFloat64(c, true, isa);
+      const double e_direct = ConvErrorVsFloat64(c, false, isa);
+      std::cout << "[fft64] " << isa << " " << cin << "->" << cout << " " << k << "x" << k << " on "
+                << rows << "x" << cols << ": FFT " << e_fft << ", direct " << e_direct
+                << " (max error / rms, vs PyTorch float64)\n";
+      EXPECT_LT(e_fft, 2e-5) << isa << " k " << k;
+      EXPECT_LT(e_direct, 2e-5) << isa << " k " << k;
+    }
+  }
 }
 
 TEST(CostModelParityTest, PatchFeatureMatchesPyTorchAndTheMapPassWindow) {
@@ -427,6 +527,28 @@ TEST(CostModelTest, ThreadsAndConcurrentQueriesGiveTheSameCosts) {
   EXPECT_NEAR(e1[0], n[0] * one.info().time_max, 1e-4 * std::abs(e1[0]) + 1e-6);
   EXPECT_NEAR(e1[1], n[1] * one.info().energy_max, 1e-4 * std::abs(e1[1]) + 1e-6);
   EXPECT_EQ(e1[2], n[2]);
+}
+
+TEST(CostModelTest, SingleEdgeQueriesGiveTheBatchedCosts) {
+  // One edge per call runs the per-pixel kernel path and the thread's own
+  // workspace; the costs must be the batched ones, bit for bit.
+  for (const std::string arch : {"stride_net", "artplanner_light", "stride_small"}) {
+    const std::string w = Weights(arch, 1);
+    const SafetensorsFile c = Case(w, 61, 77, 300, 5);
+    for (const std::string& isa : Isas()) {
+      const CostModel m = CostModel::Load(w, WithIsa(isa));
+      const FeatureMap f = m.ComputeFeatures(ViewOf(c));
+      const std::vector<float>& edges = c.tensors.at("edges").values;
+      const std::vector<float> batched = m.QueryEdges(f, edges);
+      const std::int64_t n = static_cast<std::int64_t>(edges.size() / 6);
+      for (std::int64_t count : {1, 2, 5, 23}) {
+        std::vector<float> one(batched.size());
+        for (std::int64_t b = 0; b < n; b += count)
+          m.QueryEdges(f, edges.data() + 6 * b, std::min(count, n - b), one.data() + 3 * b);
+        EXPECT_EQ(one, batched) << arch << " " << isa << " " << count << " at a time";
+      }
+    }
+  }
 }
 
 TEST(CostModelTest, FeatureIndexIsTerrainsFeatureWindow) {

@@ -1,0 +1,260 @@
+#include "executor.h"
+
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <cstdlib>
+#include <cstring>
+
+#include "fft_conv.h"
+#include "stride/core/error.h"
+#include "thread_pool.h"
+
+namespace stride::inference {
+
+using arch::Op;
+using kernels::kBlock;
+using kernels::kSlack;
+
+Image Allocate(Workspace::Impl& ws, int id, int c, int h, int w, std::int64_t rs,
+               std::int64_t npix) {
+  Image im;
+  im.c = c, im.h = h, im.w = w, im.rs = rs;
+  im.ps = RoundUp(npix + kSlack, 16);
+  im.data = ws.Buffer(id, RoundUp(c, kBlock) * im.ps + kSlack);
+  return im;
+}
+
+namespace {
+
+// A conv with its pool fused (Step::pooled): bands of kBandRows pooled rows,
+// each computed as conv rows into this thread's band buffer (a few hundred
+// KB, so it stays in L2) and pooled from there. Every conv output is the
+// same sum as in the unfused conv, so the results are the same bits.
+void RunConvPooled(const Step& st, const Image& src, int oh, int ow, Image& out,
+                   Workspace::Impl& ws, int id, const kernels::KernelTable& k, int threads) {
+  constexpr int kBandRows = 8;
+  const int pk = st.pool_k, s = st.pool_s;
+  const int poh = (oh - pk) / s + 1, pow_cols = (ow - pk) / s + 1;
+  out =
+      Allocate(ws, id, st.cout, poh, pow_cols, pow_cols, static_cast<std::int64_t>(poh) * pow_cols);
+  const int bands = (poh + kBandRows - 1) / kBandRows;
+  const std::int64_t band_npix =
+      static_cast<std::int64_t>((kBandRows - 1) * s + pk - 1) * src.rs + ow;
+  const std::int64_t bps = RoundUp(band_npix + kSlack, 16);
+  const std::int64_t band_floats = RoundUp(st.cout, kBlock) * bps + kSlack;
+  const int t = std::max(1, std::min(threads, bands));
+  if (static_cast<int>(ws.bands.size()) < t) ws.bands.resize(t);
+  for (int i = 0; i < t; ++i)
+    if (static_cast<std::int64_t>(ws.bands[i].size()) < band_floats)
+      ws.bands[i].assign(band_floats, 0.0f);
+  ParallelForIndexed(t, bands, 1, [&](std::int64_t b0, std::int64_t b1, int slot) {
+    float* band = ws.bands[slot].data();
+    kernels::ConvArgs a;
+    a.in_plane = src.ps, a.in_channels = st.cin;
+    a.taps = ws.taps.data(), a.num_taps = static_cast<int>(ws.taps.size());
+    a.weights = st.packed.data(), a.bias = st.packed_bias.data(), a.blocks = st.blocks;
+    a.channels = st.cout;
+    a.out = band, a.out_plane = bps, a.epilogue = st.epilogue, a.alpha = st.alpha;
+    kernels::PoolArgs pa;
+    pa.in_rs = src.rs, pa.ow = pow_cols, pa.k = pk, pa.stride = s, pa.max = st.pool_max;
+    pa.epilogue = st.pool_epilogue, pa.alpha = st.pool_alpha;
+    for (std::int64_t b = b0; b < b1; ++b) {
+      const int y0 = static_cast<int>(b) * kBandRows, y1 = std::min(poh, y0 + kBandRows);
+      const int r0 = y0 * s, r1 = (y1 - 1) * s + pk;  // conv rows [r0, r1)
+      a.in = src.data + static_cast<std::int64_t>(r0) * src.rs;
+      k.conv(a, 0, static_cast<std::int64_t>(r1 - r0 - 1) * src.rs + ow);
+      for (int c = 0; c < st.cout; ++c)
+        for (int y = y0; y < y1; ++y) {
+          pa.in = band + c * bps + static_cast<std::int64_t>(y * s - r0) * src.rs;
+          pa.out = out.data + c * out.ps + static_cast<std::int64_t>(y) * out.rs;
+          k.pool_row(pa);
+        }
+    }
+  });
+}
+
+void RunConv(const Step& st, const Image& src_in, Image& out, Workspace::Impl& ws, int id,
+             const kernels::KernelTable& k, int threads) {
+  Image src = src_in;
+  if (st.ph > 0 || st.pw > 0) {  // zero padding: a padded copy
+    const int h = src.h + 2 * st.ph, w = src.w + 2 * st.pw;
+    if (static_cast<std::int64_t>(ws.scratch.size()) <
+        st.cin * RoundUp(h * w + kSlack, 16) + kSlack)
+      ws.scratch.assign(st.cin * RoundUp(h * w + kSlack, 16) + kSlack, 0.0f);
+    Image p;
+    p.c = st.cin, p.h = h, p.w = w, p.rs = w, p.ps = RoundUp(h * w + kSlack, 16);
+    p.data = ws.scratch.data();
+    std::fill(ws.scratch.begin(), ws.scratch.end(), 0.0f);
+    for (int c = 0; c < st.cin; ++c)
+      for (int y = 0; y < src.h; ++y)
+        std::memcpy(p.data + c * p.ps + (y + st.ph) * p.rs + st.pw,
+                    src.data + c * src.ps + y * src.rs, sizeof(float) * src.w);
+    src = p;
+  }
+  const int oh = src.h - (st.kh - 1) * st.dh, ow = src.w - (st.kw - 1) * st.dw;
+  ws.taps.clear();
+  for (int y = 0; y < st.kh; ++y)
+    for (int x = 0; x < st.kw; ++x) ws.taps.push_back(y * st.dh * src.rs + x * st.dw);
+  const std::int64_t npix = (oh - 1) * src.rs + ow;
+  if (st.pooled) {
+    RunConvPooled(st, src, oh, ow, out, ws, id, k, threads);
+    return;
+  }
+  const bool repack = RepacksOutput(st, src.rs, ow);
+  Image full;
+  if (repack) {
+    full.c = st.cout, full.h = oh, full.w = ow, full.rs = src.rs,
+    full.ps = RoundUp(npix + kSlack, 16);
+    const std::int64_t need = RoundUp(st.cout, kBlock) * full.ps + kSlack;
+    if (static_cast<std::int64_t>(ws.scratch2.size()) < need) ws.scratch2.assign(need, 0.0f);
+    full.data = ws.scratch2.data();
+  } else {
+    out = Allocate(ws, id, st.cout, oh, ow, src.rs, npix);
+    full = out;
+  }
+  kernels::ConvArgs a;
+  a.in = src.data, a.in_plane = src.ps, a.in_channels = st.cin;
+  a.taps = ws.taps.data(), a.num_taps = static_cast<int>(ws.taps.size());
+  a.weights = st.packed.data(), a.bias = st.packed_bias.data(), a.blocks = st.blocks;
+  a.channels = st.cout;
+  a.out = full.data, a.out_plane = full.ps, a.epilogue = st.epilogue, a.alpha = st.alpha;
+  ParallelFor(threads, npix, k.pixel_block,
+              [&](std::int64_t b, std::int64_t e) { k.conv(a, b, e); });
+  if (repack) {
+    const int sh = (oh - 1) / st.sh + 1, sw = (ow - 1) / st.sw + 1;
+    out = Allocate(ws, id, st.cout, sh, sw, sw, static_cast<std::int64_t>(sh) * sw);
+    ParallelFor(threads, st.cout, 1, [&](std::int64_t c0, std::int64_t c1) {
+      for (std::int64_t c = c0; c < c1; ++c)
+        for (int y = 0; y < sh; ++y) {
+          float* dst = out.data + c * out.ps + y * out.rs;
+          if (st.sw == 1 && st.sh == 1) {
+            std::memcpy(dst, &full.data[c * full.ps + y * full.rs], sizeof(float) * sw);
+          } else {
+            for (int x = 0; x < sw; ++x)
+              dst[x] = full.At(static_cast<int>(c), y * st.sh, x * st.sw);
+          }
+        }
+    });
+  }
+}
+
+void RunPool(const Step& st, const Image& in, Image& out, Workspace::Impl& ws, int id,
+             const kernels::KernelTable& k, int threads) {
+  const int oh = (in.h - st.kh) / st.sh + 1, ow = (in.w - st.kw) / st.sw + 1;
+  out = Allocate(ws, id, in.c, oh, ow, ow, static_cast<std::int64_t>(oh) * ow);
+  ParallelFor(threads, static_cast<std::int64_t>(in.c) * oh, 1,
+              [&](std::int64_t b, std::int64_t e) {
+                kernels::PoolArgs a;
+                a.in_rs = in.rs, a.ow = ow, a.k = st.kh, a.stride = st.sh, a.max = st.max_pool;
+                a.epilogue = st.epilogue, a.alpha = st.alpha;
+                for (std::int64_t i = b; i < e; ++i) {
+                  const std::int64_t c = i / oh, y = i % oh;
+                  a.in = in.data + c * in.ps + y * st.sh * in.rs;
+                  a.out = out.data + c * out.ps + y * out.rs;
+                  k.pool_row(a);
+                }
+              });
+}
+
+// fn(c, p0, p1) over pixels [p0, p1) of channels c in [0, channels), in
+// pieces of about kPiece pixels spread over the threads.
+template <typename Fn>
+void ParallelPlanes(int threads, int channels, std::int64_t npix, const Fn& fn) {
+  constexpr std::int64_t kPiece = 8192;
+  const std::int64_t per = std::max<std::int64_t>(1, (npix + kPiece - 1) / kPiece);
+  const std::int64_t step = RoundUp((npix + per - 1) / per, 16);
+  ParallelFor(threads, channels * per, 1, [&](std::int64_t b, std::int64_t e) {
+    for (std::int64_t i = b; i < e; ++i) {
+      const std::int64_t p0 = (i % per) * step;
+      fn(static_cast<int>(i / per), p0, std::min(npix, p0 + step));
+    }
+  });
+}
+
+}  // namespace
+
+// Runs one section on prepared input images.
+void RunSection(const Section& s, Workspace::Impl& ws, const kernels::KernelTable& k, int threads,
+                const float* edges, std::int64_t num_edges, int edges_value) {
+  static const bool profile = std::getenv("STRIDE_INFERENCE_PROFILE") != nullptr;
+  for (const Step& st : s.steps) {
+    const auto started =
+        profile ? std::chrono::steady_clock::now() : std::chrono::steady_clock::time_point{};
+    struct Report {  // per-step wall time on stderr when STRIDE_INFERENCE_PROFILE is set
+      const Step& st;
+      bool on;
+      std::chrono::steady_clock::time_point t0;
+      ~Report() {
+        if (on)
+          std::fprintf(
+              stderr, "[profile] %-12s %8.3f ms\n", st.name.c_str(),
+              1e3 * std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count());
+      }
+    } report{st, profile, started};
+    const Image& in = ws.images[st.in[0]];
+    Image& out = ws.images[st.out];
+    switch (st.kind) {
+      case Kind::kConv:
+        if (st.fft) {
+          RunFftConv(st, in, out, ws, st.out, k, threads);
+        } else {
+          RunConv(st, in, out, ws, st.out, k, threads);
+        }
+        break;
+      case Kind::kPool:
+        RunPool(st, in, out, ws, st.out, k, threads);
+        break;
+      case Kind::kAffine:
+      case Kind::kActivation: {
+        const std::int64_t npix = (in.h - 1) * in.rs + in.w;
+        out = Allocate(ws, st.out, in.c, in.h, in.w, in.rs, npix);
+        ParallelPlanes(threads, in.c, npix, [&](int c, std::int64_t p0, std::int64_t p1) {
+          const float* src = in.data + c * in.ps;
+          float* dst = out.data + c * out.ps;
+          if (st.kind == Kind::kAffine) {
+            const float scale = st.scale[c], shift = st.shift[c];
+            for (std::int64_t p = p0; p < p1; ++p) dst[p] = src[p] * scale + shift;
+          } else {
+            k.activate(st.activation, st.alpha, src + p0, dst + p0, p1 - p0);
+          }
+        });
+        break;
+      }
+      case Kind::kConcat: {
+        int total = 0;
+        for (int v : st.in) {
+          total += ws.images[v].c;
+          if (ws.images[v].h != in.h || ws.images[v].w != in.w)
+            STRIDE_THROW_INPUT("concat '" << st.name << "': inputs have different sizes");
+        }
+        out = Allocate(ws, st.out, total, in.h, in.w, in.w, static_cast<std::int64_t>(in.h) * in.w);
+        // Output channel c0 comes from channel c of input part v.
+        ParallelFor(threads, total, 1, [&](std::int64_t c_begin, std::int64_t c_end) {
+          std::int64_t first = 0;
+          for (int v : st.in) {
+            const Image& part = ws.images[v];
+            for (int c = 0; c < part.c; ++c) {
+              const std::int64_t c0 = first + c;
+              if (c0 < c_begin || c0 >= c_end) continue;
+              for (int y = 0; y < part.h; ++y)
+                std::memcpy(out.data + c0 * out.ps + y * out.rs,
+                            part.data + c * part.ps + y * part.rs, sizeof(float) * part.w);
+            }
+            first += part.c;
+          }
+        });
+        break;
+      }
+      case Kind::kMotion: {
+        (void)edges_value;
+        out = Allocate(ws, st.out, 10, 1, static_cast<int>(num_edges), num_edges, num_edges);
+        k.motion_features(edges, num_edges, out.data, out.ps);
+        break;
+      }
+    }
+  }
+}
+
+}  // namespace stride::inference

@@ -1,0 +1,125 @@
+#pragma once
+
+// The compiled layer graph, shared by the graph compiler (graph_compiler.cc),
+// the executor (executor.cc), the FFT convolution (fft_conv.cc) and the public
+// API (cost_model.cc): executable steps after BatchNorm folding and activation
+// fusion, the images they read and write, and the scratch memory of a caller.
+
+#include <cstdint>
+#include <string>
+#include <vector>
+
+#include "arch.h"
+#include "kernels.h"
+#include "stride/inference/cost_model.h"
+
+namespace stride::inference {
+
+inline std::int64_t RoundUp(std::int64_t x, std::int64_t m) { return (x + m - 1) / m * m; }
+
+/// An image in the wide layout of kernels.h; data lives in a Workspace buffer.
+struct Image {
+  int c{0}, h{0}, w{0};
+  std::int64_t rs{0}, ps{0};
+  float* data{nullptr};
+  float At(int ch, int y, int x) const { return data[ch * ps + y * rs + x]; }
+};
+
+/// The epilogue that computes activation `op` (kNone for other ops).
+inline kernels::Epilogue EpilogueFor(arch::Op op) {
+  switch (op) {
+    case arch::Op::kRelu:
+      return kernels::Epilogue::kRelu;
+    case arch::Op::kLeakyRelu:
+      return kernels::Epilogue::kLeakyRelu;
+    case arch::Op::kElu:
+      return kernels::Epilogue::kElu;
+    case arch::Op::kSigmoid:
+      return kernels::Epilogue::kSigmoid;
+    case arch::Op::kSoftplus:
+      return kernels::Epilogue::kSoftplus;
+    case arch::Op::kTanh:
+      return kernels::Epilogue::kTanh;
+    default:
+      return kernels::Epilogue::kNone;
+  }
+}
+
+enum class Kind { kConv, kAffine, kActivation, kPool, kConcat, kMotion };
+
+/// One executable step, after BatchNorm folding and activation fusion.
+struct Step {
+  Kind kind{Kind::kConv};
+  std::string name;
+  std::vector<int> in;  ///< value ids
+  int out{0};
+  // conv
+  int cin{0}, cout{0}, blocks{0};
+  int kh{1}, kw{1}, sh{1}, sw{1}, ph{0}, pw{0}, dh{1}, dw{1};
+  std::vector<float> weights;  ///< [cout][cin][kh][kw] until packed
+  std::vector<float> bias;     ///< [cout]
+  std::vector<float> packed;
+  std::vector<float> packed_bias;
+  kernels::Epilogue epilogue{kernels::Epilogue::kNone};
+  // activation / affine / pool
+  kernels::Epilogue activation{kernels::Epilogue::kNone};  ///< of an activation step
+  float alpha{0.0f};  ///< leaky_relu slope or elu alpha, of the activation or the epilogue
+  std::vector<float> scale, shift;
+  bool max_pool{true};
+  // conv with a pool fused in: the conv runs in bands of rows into per-thread
+  // scratch and each band is pooled at once, so the full-size conv output
+  // never reaches memory. `epilogue` applies before the pool, these after.
+  bool pooled{false};
+  int pool_k{1}, pool_s{1};
+  bool pool_max{true};
+  kernels::Epilogue pool_epilogue{kernels::Epilogue::kNone};
+  float pool_alpha{0.0f};
+  // FFT path (large stride-1 kernels): per-bin weight matrices, see fft_conv.h.
+  bool fft{false};
+  std::vector<float> fft_weights;
+};
+
+/// Whether conv step `st`, whose output of `ow` columns keeps its input's
+/// row stride `rs` (the wide layout), writes it through a scratch buffer
+/// and copies it out with rows packed to `ow` (subsampled when strided): the
+/// unused columns of the wide layout grow by kernel span - 1 at every layer
+/// (22% of stride_net's fifth conv), and the next layer would compute them.
+inline bool RepacksOutput(const Step& st, std::int64_t rs, std::int64_t ow) {
+  return st.sh > 1 || st.sw > 1 || (rs - ow) * 16 > ow;
+}
+
+struct Section {
+  std::vector<Step> steps;
+  int num_values{0};
+  std::vector<int> channels;  ///< per value
+};
+
+struct Workspace::Impl {
+  std::vector<std::vector<float>> buffers;
+  std::vector<Image> images;
+  std::vector<std::int64_t> taps;
+  std::vector<float> scratch, scratch2;
+  std::vector<float> fa, fb;  ///< FFT convolution stages
+  std::vector<std::vector<float>> fft_pack;
+  std::vector<std::vector<float>> bands;  ///< per-thread rows of a conv fused with its pool
+  std::vector<Impl> threads;              ///< per-thread spaces of a multi-threaded edge query
+
+  float* Buffer(int id, std::int64_t floats) {
+    if (static_cast<int>(buffers.size()) <= id) buffers.resize(id + 1);
+    if (static_cast<std::int64_t>(buffers[id].size()) < floats) buffers[id].assign(floats, 0.0f);
+    return buffers[id].data();
+  }
+};
+
+struct CostModel::Impl {
+  ModelInfo info;
+  Section map;
+  int map_input{0}, map_output{0};
+  Section head;
+  int head_feature{-1}, head_edges{-1};
+  int out_time{0}, out_energy{0}, out_risk{0};
+  bool risk_is_success{false};
+  int rf{1}, stride{1}, offset{0};
+};
+
+}  // namespace stride::inference
