@@ -12,7 +12,8 @@ rise with d beyond noise.
       [--trials 4] [--levels 0,0.25,0.5,0.75,1] [--types steps,gaps] [--json F]
 
 Runs on all cores; 16 samples x 4 trials x 12 types x 5 levels take about
-ten minutes on 2 cores.
+ten minutes on 2 cores. A level where the robot cannot even stand at 100
+drawn starts (every spawn invalid) shows as "spawn" (null in the JSON).
 """
 
 import argparse
@@ -43,11 +44,15 @@ def run_level(stride, kind, d, samples, trials, seed, workdir):
     samples_per_terrain: 4
     difficulty: [{d}, {d}]
     mix: {{{kind}: 1}}
+  sampling:
+    spawn_redraws: 100
 """)
     out = os.path.join(workdir, f"{kind}_{d}")
     r = subprocess.run([stride, "datagen", "--config", config, "--out", out, "--json"],
                        capture_output=True, text=True)
     if r.returncode != 0:
+        if "while settling at all" in r.stderr:
+            return None  # no start where the robot can even stand: beyond any label
         sys.exit(f"stride datagen failed for {kind} at d = {d}:\n{r.stderr}")
     info = subprocess.run([stride, "dataset", "info", out, "--json"], capture_output=True,
                           text=True, check=True)
@@ -82,7 +87,8 @@ def main():
         for kind in types:
             row = [run_level(a.stride, kind, d, a.samples, a.trials, a.seed, work) for d in levels]
             table[kind] = dict(zip([format(d, "g") for d in levels], row))
-            print(f"{kind:16s}" + "".join(f"{100 * s:8.0f}%" for s in row), flush=True)
+            print(f"{kind:16s}" + "".join(f"{100 * s:8.0f}%" if s is not None else f"{'spawn':>9s}"
+                                          for s in row), flush=True)
     if a.json:
         with open(a.json, "w") as f:
             json.dump({"samples": a.samples, "trials": a.trials, "success": table}, f, indent=1)

@@ -105,6 +105,34 @@ TEST(Rollout, HighStepFails) {
   EXPECT_TRUE(std::isnan(w.labels.time));
 }
 
+TEST(Rollout, PerceptiveTrotClimbsAStepTheBlindOneCannot) {
+  // 0.15 m up, 0.4 m ahead of the front feet (the terrain acceptance row).
+  const terrain::HeightMap step = StepTestMap(0.15, 0.8);
+  RolloutOptions perceptive = NoPushes(), blind = NoPushes();
+  blind.controller.perception = false;
+  RolloutRunner p(step, DefaultRobot(), perceptive), b(step, DefaultRobot(), blind);
+  const RolloutResult rp = p.Run({0, 0, 0}, {1.4, 0, 0}, 3, RandomStream(4), true);
+  const RolloutResult rb = b.Run({0, 0, 0}, {1.4, 0, 0}, 3, RandomStream(4));
+  EXPECT_GE(rp.labels.n_success, 2);
+  EXPECT_EQ(rb.labels.n_success, 0);
+  // Recorded swings: each from a lift-off to a touchdown within a stride,
+  // and the successful trials end with feet on the step's top.
+  for (const TrialResult& t : rp.trials) {
+    ASSERT_FALSE(t.footsteps.empty());
+    for (const TrotController::Step& s : t.footsteps) {
+      EXPECT_LT((s.touchdown - s.liftoff).head<2>().norm(), 0.6);
+      EXPECT_GE(s.leg, 0);
+      EXPECT_LT(s.leg, 4);
+    }
+    if (t.outcome != TrialOutcome::kSuccess) continue;
+    int on_top = 0;
+    for (std::size_t k = t.footsteps.size() - 4; k < t.footsteps.size(); ++k)
+      on_top += t.footsteps[k].touchdown.z() > 0.15 ? 1 : 0;
+    EXPECT_EQ(on_top, 4);
+  }
+  EXPECT_TRUE(rb.trials.front().footsteps.empty());  // not recorded without paths
+}
+
 TEST(Rollout, SpawnFollowsTheTerrainPlaneWithFeetOnTheSurface) {
   const terrain::HeightMap slope = SlopeTestMap(15.0);
   const RolloutRunner runner(slope, DefaultRobot(), NoPushes());
@@ -235,6 +263,22 @@ TEST(Rollout, ConfigFileHoldsTheDefaultsAndRejectsTypos) {
   EXPECT_EQ(file.simulation.time_step, defaults.simulation.time_step);
   EXPECT_EQ(file.controller.gait_period, defaults.controller.gait_period);
   EXPECT_EQ(file.controller.swing_height, defaults.controller.swing_height);
+  EXPECT_EQ(file.controller.perception, defaults.controller.perception);
+  EXPECT_TRUE(file.controller.perception);
+  EXPECT_EQ(file.controller.swing_clearance, defaults.controller.swing_clearance);
+  EXPECT_EQ(file.controller.hard_speed_fraction, defaults.controller.hard_speed_fraction);
+  EXPECT_FALSE(
+      RolloutOptions::FromConfig(Config::FromString("controller: {perception: false}", "r.yaml"))
+          .controller.perception);
+  for (const char* bad : {"controller: {swing_clearance: 0.5}",
+                          "controller: {hard_speed_fraction: 0}", "controller: {perception: 3}"}) {
+    try {
+      RolloutOptions::FromConfig(Config::FromString(bad, "r.yaml"));
+      ADD_FAILURE() << bad << " accepted";
+    } catch (const InputError& e) {
+      EXPECT_NE(std::string(e.what()).find("controller."), std::string::npos) << e.what();
+    }
+  }
   EXPECT_EQ(file.command.position_gain, defaults.command.position_gain);
   EXPECT_EQ(file.trial.position_tolerance, defaults.trial.position_tolerance);
   EXPECT_EQ(file.trial.friction_scale, defaults.trial.friction_scale);
