@@ -288,23 +288,22 @@ std::vector<AcceptanceCheck> CheckAcceptance(const std::vector<AcceptanceRow>& r
   const auto add = [&](std::string requirement, std::string measured, bool passed) {
     checks.push_back({std::move(requirement), std::move(measured), passed});
   };
-  const auto success = [&](const std::string& requirement, const std::string& name,
-                           double required) {
+  // A success rate against a bound: at least `bound`, or (at_most) at most it.
+  const auto rate = [&](const std::string& requirement, const std::string& name, double bound,
+                        bool at_most) {
     const AcceptanceRow& r = row(name);
     std::ostringstream measured;
     measured << Fixed(100 * r.success_rate, 1) << "% (" << r.labels.n_success << " of "
              << r.valid_trials() << " valid; " << r.invalid_spawns << " invalid spawns)";
-    add(requirement, measured.str(), r.valid_trials() > 0 && r.success_rate >= required - 1e-12);
+    const bool within =
+        at_most ? r.success_rate <= bound + 1e-12 : r.success_rate >= bound - 1e-12;
+    add(requirement, measured.str(), r.valid_trials() > 0 && within);
   };
+  const auto success = [&](const std::string& requirement, const std::string& name,
+                           double required) { rate(requirement, name, required, false); };
   if (suite == AcceptanceSuite::kTerrain) {
     const auto at_most = [&](const std::string& requirement, const std::string& name,
-                             double bound) {
-      const AcceptanceRow& r = row(name);
-      std::ostringstream measured;
-      measured << Fixed(100 * r.success_rate, 1) << "% (" << r.labels.n_success << " of "
-               << r.valid_trials() << " valid; " << r.invalid_spawns << " invalid spawns)";
-      add(requirement, measured.str(), r.valid_trials() > 0 && r.success_rate <= bound + 1e-12);
-    };
+                             double bound) { rate(requirement, name, bound, true); };
     success("step up 0.15 m: success >= 90%", "step_up_0.15", 0.90);
     success("step up 0.25 m: success >= 60%", "step_up_0.25", 0.60);
     success("step down 0.25 m: success >= 90%", "step_down_0.25", 0.90);

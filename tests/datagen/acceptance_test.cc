@@ -145,6 +145,45 @@ TEST(Acceptance, EachTrialOfARandomEdgeCaseDrawsItsOwnGoal) {
   EXPECT_EQ(f.yaw, 0.0);
 }
 
+TEST(Acceptance, TerrainSuiteJudgesEachFeatureAndItsUpperBounds) {
+  const auto terrain = AcceptanceSuite::kTerrain;
+  EXPECT_EQ(ParseAcceptanceSuite("terrain"), terrain);
+  EXPECT_EQ(ParseAcceptanceSuite(AcceptanceSuiteName(AcceptanceSuite::kTrialRules)),
+            AcceptanceSuite::kTrialRules);
+  EXPECT_THROW(ParseAcceptanceSuite("stairs"), InputError);
+  const std::vector<AcceptanceCase> cases = AcceptanceCases(terrain);
+  ASSERT_EQ(cases.size(), 11u);
+  std::vector<AcceptanceRow> rows;
+  for (const AcceptanceCase& c : cases) {
+    // No pushes; the feature 0.8 m ahead, the goal 0.6 m past its end.
+    EXPECT_FALSE(c.pushes) << c.name;
+    EXPECT_GT(c.goal.x, 0.8 + 0.6 - 1e-9) << c.name;
+    EXPECT_GT(c.lateral_jitter, 0.0) << c.name;
+    const bool impossible = c.name == "step_up_0.45" || c.name == "slope_45_up";
+    rows.push_back(MakeRow(c.name, 40, impossible ? 4 : 38));
+  }
+  const auto failed = [&](const std::vector<AcceptanceRow>& r) {
+    std::set<std::string> f;
+    for (const AcceptanceCheck& c : CheckAcceptance(r, {}, terrain))
+      if (!c.passed) f.insert(c.requirement.substr(0, c.requirement.find(':')));
+    return f;
+  };
+  EXPECT_TRUE(failed(rows).empty());
+  for (AcceptanceRow& r : rows) {
+    if (r.name == "gap_0.25") r = MakeRow(r.name, 40, 33);        // 82.5% < 85%
+    if (r.name == "step_up_0.45") r = MakeRow(r.name, 40, 5);     // 12.5% > 10%
+  }
+  EXPECT_EQ(failed(rows), (std::set<std::string>{"gap 0.25 m wide, 1 m deep",
+                                                 "step up 0.45 m"}));
+  // The jitter moves start and goal sideways together and turns the start.
+  const AcceptanceCase& c = cases.front();
+  const auto [start, goal] = AcceptanceTrial(c, RandomStream(3, {0, 1}));
+  EXPECT_NEAR(start.y, goal.y, 1e-12);
+  EXPECT_LE(std::abs(start.y), c.lateral_jitter);
+  EXPECT_LE(std::abs(start.yaw), c.yaw_jitter);
+  EXPECT_NE(start.y, AcceptanceTrial(c, RandomStream(3, {0, 2})).first.y);
+}
+
 TEST(Acceptance, MedianOfOddAndEvenCounts) {
   EXPECT_TRUE(std::isnan(Median({})));
   EXPECT_EQ(Median({3.0}), 3.0);
