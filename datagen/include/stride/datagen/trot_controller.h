@@ -32,12 +32,14 @@
 // perceptive policy reads its height samples (TerrainPerception):
 //  - Footholds: an acceptable Raibert spot is kept as it is; otherwise the
 //    cheapest acceptable cell nearby (away from edges, not too steep, not a
-//    hole or a wall, within the leg's reach). On hard ground, or once moved
+//    hole or a wall, within the leg's reach, and for a knee that points
+//    forward no step face right before the shin). On hard ground, or once moved
 //    off the nominal spot, the foothold is kept late in the swing. No
 //    acceptable cell: the step shrinks to nothing and the gait nearly stops.
-//  - Swing: the apex clears the terrain profile under the path (and a little
-//    ahead of the foot, for the shin) by swing_clearance; the foot moves
-//    across only once high enough and sets down only once past; touchdown
+//  - Swing: the apex clears the terrain profile under the path (and on the
+//    shin's side of the foot, from the leg's kinematics) by swing_clearance;
+//    with an edge on the way the foot moves across only once high enough and
+//    sets down only once past; touchdown
 //    aims at the map's height there; an early contact counts only near that
 //    height (a stubbed toe keeps swinging).
 //  - Posture: the base z axis follows the plane of the footholds (stance and
