@@ -10,6 +10,7 @@
 #include <queue>
 #include <unordered_map>
 
+#include "stride/core/angle.h"
 #include "stride/core/config.h"
 #include "stride/core/error.h"
 #include "stride/core/random.h"
@@ -316,13 +317,21 @@ PlanResult Planner::Plan(const terrain::HeightMap& map, const Pose2D& start, con
   return PlanToFarthest(map, start, {goal}, &reached);
 }
 
-PlanResult Planner::PlanToFarthest(const terrain::HeightMap& map, const Pose2D& start,
-                                   const std::vector<Pose2D>& goals, int* reached) {
+PlanResult Planner::PlanToFarthest(const terrain::HeightMap& map, const Pose2D& query_start,
+                                   const std::vector<Pose2D>& query_goals, int* reached) {
   const auto t0 = Clock::now();
   *reached = -1;
   const auto finite = [](const Pose2D& p) { return std::isfinite(p.x) && std::isfinite(p.y) && std::isfinite(p.yaw); };
-  if (!finite(start)) STRIDE_THROW_INPUT("start pose must be finite (x, y, yaw)");
-  if (goals.empty()) STRIDE_THROW_INPUT("no goal pose given");
+  if (!finite(query_start)) STRIDE_THROW_INPUT("start pose must be finite (x, y, yaw)");
+  if (query_goals.empty()) STRIDE_THROW_INPUT("no goal pose given");
+  // Yaw wrapped to (-pi, pi] (DESIGN.md): a yaw of 16 pi plans exactly as 0.
+  const auto wrapped = [](Pose2D p) {
+    p.yaw = WrapAngle(p.yaw);
+    return p;
+  };
+  const Pose2D start = wrapped(query_start);
+  std::vector<Pose2D> goals;
+  for (const auto& g : query_goals) goals.push_back(wrapped(g));
   if (!map.Contains({start.x, start.y}))
     STRIDE_THROW_INPUT("start (" << start.x << ", " << start.y << ") is off the map");
   for (const auto& g : goals) {

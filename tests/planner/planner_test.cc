@@ -3,6 +3,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <numbers>
 
 #include "stride/core/error.h"
 #include "stride/core/robot.h"
@@ -149,6 +150,26 @@ TEST(Planner, ExplorationModeReachesTheFarthestReachablePose) {
   const PlanResult r = planner.PlanToFarthest(map, {-2.5, 0, 0}, {{-1, 0, 0}, {0.5, 0, 0}, {1.8, 0, 0}, {3.0, 0, 0}}, &reached);
   ASSERT_EQ(r.status, PlanStatus::kSuccess);
   EXPECT_EQ(reached, 2);
+}
+
+// Issue 16: yaw is wrapped before planning, so whole turns change nothing.
+TEST(Planner, StartAndGoalYawAreWrapped) {
+  const RobotDescription robot = Robot();
+  ShortestPathCost cost(robot.max_speed, robot.max_yaw_rate, 10.0);
+  PlannerOptions o = FastOptions();
+  o.sampling.max_vertices = 600;
+  Planner planner(robot, cost, o);
+  const HeightMap map = FlatMap();
+  const PlanResult base = planner.Plan(map, {-1.5, 0, 0}, {1.5, 0.5, 0});
+  const PlanResult turned = planner.Plan(map, {-1.5, 0, 16 * std::numbers::pi}, {1.5, 0.5, 2 * std::numbers::pi});
+  ASSERT_EQ(base.status, PlanStatus::kSuccess);
+  ASSERT_EQ(turned.status, PlanStatus::kSuccess);
+  ASSERT_EQ(base.path.size(), turned.path.size());
+  for (std::size_t k = 0; k < base.path.size(); ++k) {
+    EXPECT_EQ(base.path[k].position, turned.path[k].position) << k;
+    EXPECT_EQ(base.path[k].yaw, turned.path[k].yaw) << k;
+  }
+  EXPECT_EQ(base.cost, turned.cost);
 }
 
 }  // namespace
