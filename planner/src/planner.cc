@@ -361,6 +361,17 @@ PlanResult Planner::PlanToFarthest(const terrain::HeightMap& map, const Pose2D& 
     result.stats.total_s = Seconds(t0, Clock::now());
     return result;
   }
+  // Start already at the farthest goal: nothing to plan. The graph would
+  // have no edge between two coincident vertices and return an out-and-back.
+  const Pose2D& last = goals.back();
+  if (std::hypot(last.x - start.x, last.y - start.y) <= kSamePoseDistance &&
+      std::abs(WrapAngle(last.yaw - start.yaw)) <= kSamePoseYaw) {
+    result.path = {*start_pose};
+    result.status = PlanStatus::kSuccess;
+    *reached = static_cast<int>(goals.size()) - 1;
+    result.stats.total_s = Seconds(t0, Clock::now());
+    return result;
+  }
   Graph graph;
   graph.bucket = options_.sampling.edge_length;
   const auto& so = options_.sampling;

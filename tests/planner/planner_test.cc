@@ -172,5 +172,21 @@ TEST(Planner, StartAndGoalYawAreWrapped) {
   EXPECT_EQ(base.cost, turned.cost);
 }
 
+// Issue 16: start equal to goal is a trivial success, not an out-and-back.
+TEST(Planner, StartEqualToGoalIsOnePosePath) {
+  const RobotDescription robot = Robot();
+  ShortestPathCost cost(robot.max_speed, robot.max_yaw_rate, 10.0);
+  Planner planner(robot, cost, FastOptions());
+  const HeightMap map = FlatMap();
+  for (const Pose2D goal : {Pose2D{0.5, 0.2, 0.3}, Pose2D{0.5 + 1e-4, 0.2, 0.3 + 2 * std::numbers::pi}}) {
+    const PlanResult r = planner.Plan(map, {0.5, 0.2, 0.3}, goal);
+    ASSERT_EQ(r.status, PlanStatus::kSuccess);
+    ASSERT_EQ(r.path.size(), 1u);
+    EXPECT_TRUE(r.edges.empty());
+    EXPECT_EQ(r.cost, 0.0);
+    EXPECT_NEAR(r.path[0].position.x(), 0.5, 1e-9);
+  }
+}
+
 }  // namespace
 }  // namespace stride::planner

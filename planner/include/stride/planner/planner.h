@@ -93,12 +93,18 @@ struct PlanResult {
   terrain::HeightMap::Layer foothold;  ///< of the processed map
 };
 
+/// A goal this close to the start (m, and rad of yaw) is reached already:
+/// the plan is the start pose alone, with no edge.
+inline constexpr double kSamePoseDistance = 1e-3;
+inline constexpr double kSamePoseYaw = 1e-3;
+
 class Planner {
  public:
   /// @throws InputError on invalid options.
   Planner(const RobotDescription& robot, MotionCost& cost, PlannerOptions options);
 
-  /// One query. Bad input (start or goal off the map, NaN, a map the cost
+  /// One query. A goal within kSamePoseDistance and kSamePoseYaw of the start
+  /// succeeds at once with a path of one pose. Bad input (start or goal off the map, NaN, a map the cost
   /// cannot serve) throws InputError; unreachable poses give a status.
   PlanResult Plan(const terrain::HeightMap& map, const Pose2D& start, const Pose2D& goal);
 
