@@ -52,14 +52,16 @@ std::vector<terrain::TerrainType> ParseTypes(const std::string& list) {
 }
 
 // Summed risk of a path's edges under the learned cost (whose map pass is of
-// the map the path was planned on).
-double PathRisk(const planner::LearnedMotionCost& cost, const std::vector<planner::Pose3>& path) {
+// the map the path was planned on; edges go relative to its origin).
+double PathRisk(const planner::LearnedMotionCost& cost, const terrain::HeightMap& map,
+                const std::vector<planner::Pose3>& path) {
   if (path.size() < 2) return 0;
   std::vector<float> edges, out(3 * (path.size() - 1));
   for (std::size_t k = 0; k + 1 < path.size(); ++k)
     for (const auto* p : {&path[k], &path[k + 1]})
-      edges.insert(edges.end(), {static_cast<float>(p->position.x()),
-                                 static_cast<float>(p->position.y()), static_cast<float>(p->yaw)});
+      edges.insert(edges.end(), {static_cast<float>(p->position.x() - map.origin().x()),
+                                 static_cast<float>(p->position.y() - map.origin().y()),
+                                 static_cast<float>(p->yaw)});
   cost.Query(edges.data(), static_cast<std::int64_t>(path.size() - 1), out.data());
   double sum = 0;
   for (std::size_t k = 0; k + 1 < path.size(); ++k) sum += out[3 * k + 2];
@@ -118,8 +120,8 @@ void Run(const BenchArgs& a) {
         const planner::PlanResult b = shortest.Plan(map, start, goal);
         if (b.status == planner::PlanStatus::kSuccess) {
           // Both paths scored the same way, apart from the planner's bookkeeping.
-          const double learned = PathRisk(cost, r.path);
-          const double baseline = PathRisk(cost, b.path);
+          const double learned = PathRisk(cost, map, r.path);
+          const double baseline = PathRisk(cost, map, b.path);
           for (const char* key : {"all", terrain::TerrainTypeName(type)}) {
             auto& sums = risk[key];
             ++sums.pairs;

@@ -55,8 +55,9 @@ void LearnedMotionCost::SetMap(const terrain::HeightMap& map) {
   view.rows = map.rows();
   view.cols = map.cols();
   view.resolution = map.resolution();
-  view.origin_x = map.origin().x();
-  view.origin_y = map.origin().y();
+  // Queries come relative to the map origin (MotionCost::Query).
+  view.origin_x = 0.0;
+  view.origin_y = 0.0;
   impl_->features = impl_->model.ComputeFeatures(view);
   impl_->ready = true;
 }

@@ -183,17 +183,20 @@ class CellSampler {
   double known_total_{0}, unknown_total_{0}, total_{0};
 };
 
-void FillEdge(const Pose3& a, const Pose3& b, float* out) {
-  out[0] = static_cast<float>(a.position.x());
-  out[1] = static_cast<float>(a.position.y());
+// Edge coordinates go to the cost relative to the map origin, subtracted in
+// double: float32 of a UTM-frame coordinate (5e6 m) has a 0.5 m step.
+void FillEdge(const Pose3& a, const Pose3& b, const Eigen::Vector2d& origin, float* out) {
+  out[0] = static_cast<float>(a.position.x() - origin.x());
+  out[1] = static_cast<float>(a.position.y() - origin.y());
   out[2] = static_cast<float>(a.yaw);
-  out[3] = static_cast<float>(b.position.x());
-  out[4] = static_cast<float>(b.position.y());
+  out[3] = static_cast<float>(b.position.x() - origin.x());
+  out[4] = static_cast<float>(b.position.y() - origin.y());
   out[5] = static_cast<float>(b.yaw);
 }
 
 // Ceres residuals: sqrt(edge cost) between two planar poses, by numeric
 // differentiation through the cost network (the engine has no gradients).
+// Poses are relative to the map origin (Ceres' step is relative to |x|).
 struct EdgeCostResidual {
   const MotionCost* cost;
   PlannerOptions::Cost weights;
@@ -409,9 +412,10 @@ PlanResult Planner::PlanToFarthest(const terrain::HeightMap& map, const Pose2D& 
   result.stats.edges = static_cast<std::int64_t>(graph.edges.size());
 
   // One batched cost query for every directed edge, then risk pruning.
+  const Eigen::Vector2d origin = processed.origin();
   std::vector<float> edge_in(graph.edges.size() * 6), edge_out(graph.edges.size() * 3);
   for (std::size_t e = 0; e < graph.edges.size(); ++e)
-    FillEdge(graph.poses[graph.edges[e][0]], graph.poses[graph.edges[e][1]], &edge_in[6 * e]);
+    FillEdge(graph.poses[graph.edges[e][0]], graph.poses[graph.edges[e][1]], origin, &edge_in[6 * e]);
   if (!graph.edges.empty()) cost_.Query(edge_in.data(), static_cast<std::int64_t>(graph.edges.size()), edge_out.data());
   const auto t3 = Clock::now();
   result.stats.cost_query_s = Seconds(t2, t3);
@@ -490,7 +494,7 @@ PlanResult Planner::PlanToFarthest(const terrain::HeightMap& map, const Pose2D& 
   for (int v : best_path) path.push_back(graph.poses[v]);
   const auto evaluate = [&](const std::vector<Pose3>& poses, std::vector<PlannedEdge>* edges) {
     std::vector<float> in(6 * (poses.size() - 1)), out(3 * (poses.size() - 1));
-    for (std::size_t k = 0; k + 1 < poses.size(); ++k) FillEdge(poses[k], poses[k + 1], &in[6 * k]);
+    for (std::size_t k = 0; k + 1 < poses.size(); ++k) FillEdge(poses[k], poses[k + 1], origin, &in[6 * k]);
     cost_.Query(in.data(), static_cast<std::int64_t>(poses.size() - 1), out.data());
     double total = 0;
     edges->clear();
@@ -510,7 +514,8 @@ PlanResult Planner::PlanToFarthest(const terrain::HeightMap& map, const Pose2D& 
   // edge stays under the risk threshold, and the cost went down.
   if (options_.refinement.enabled && path.size() > 2 && options_.refinement.iterations > 0) {
     std::vector<std::array<double, 3>> x(path.size());
-    for (std::size_t k = 0; k < path.size(); ++k) x[k] = {path[k].position.x(), path[k].position.y(), path[k].yaw};
+    for (std::size_t k = 0; k < path.size(); ++k)
+      x[k] = {path[k].position.x() - origin.x(), path[k].position.y() - origin.y(), path[k].yaw};
     ceres::Problem problem;
     for (std::size_t k = 0; k + 1 < path.size(); ++k) {
       auto* f = new ceres::NumericDiffCostFunction<EdgeCostResidual, ceres::CENTRAL, 1, 3, 3>(
@@ -537,8 +542,8 @@ PlanResult Planner::PlanToFarthest(const terrain::HeightMap& map, const Pose2D& 
       std::vector<Pose3> refined = path;
       bool valid = true;
       for (std::size_t k = 1; k + 1 < path.size() && valid; ++k) {
-        const double px = path[k].position.x() + alpha * (x[k][0] - path[k].position.x());
-        const double py = path[k].position.y() + alpha * (x[k][1] - path[k].position.y());
+        const double px = path[k].position.x() + alpha * (x[k][0] + origin.x() - path[k].position.x());
+        const double py = path[k].position.y() + alpha * (x[k][1] + origin.y() - path[k].position.y());
         const double yaw = path[k].yaw + alpha * inference::WrapAngle(x[k][2] - path[k].yaw);
         const auto p = scene.ValidPose(px, py, inference::WrapAngle(yaw));
         valid = p.has_value();

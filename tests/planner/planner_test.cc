@@ -188,5 +188,30 @@ TEST(Planner, StartEqualToGoalIsOnePosePath) {
   }
 }
 
+// Issue 16: a UTM-frame map (origin far from 0) plans as the same map at the
+// origin: edges reach the cost relative to the map origin, not as float32
+// absolute coordinates.
+TEST(Planner, ShiftedOriginGivesTheSameEdgesAndPath) {
+  const RobotDescription robot = Robot();
+  ShortestPathCost cost(robot.max_speed, robot.max_yaw_rate, 10.0);
+  PlannerOptions o = FastOptions();
+  o.sampling.max_vertices = 600;
+  Planner planner(robot, cost, o);
+  const HeightMap map = FlatMap();
+  const Eigen::Vector2d shift(5e5, 5e6);
+  HeightMap shifted(map.rows(), map.cols(), map.resolution(), map.origin() + shift, 0.0f);
+  shifted.AddLayer("steppable", 1.0f);
+  const PlanResult a = planner.Plan(map, {-1.5, 0, 0.2}, {1.5, 0.5, -0.4});
+  const PlanResult b = planner.Plan(shifted, {-1.5 + shift.x(), shift.y(), 0.2}, {1.5 + shift.x(), 0.5 + shift.y(), -0.4});
+  ASSERT_EQ(a.status, PlanStatus::kSuccess);
+  ASSERT_EQ(b.status, PlanStatus::kSuccess);
+  ASSERT_EQ(a.path.size(), b.path.size());
+  for (std::size_t k = 0; k < a.path.size(); ++k)
+    EXPECT_LT((a.path[k].position.head<2>() + shift - b.path[k].position.head<2>()).norm(), 1e-6) << k;
+  ASSERT_EQ(a.edges.size(), b.edges.size());
+  for (std::size_t k = 0; k < a.edges.size(); ++k) EXPECT_NEAR(a.edges[k].time, b.edges[k].time, 1e-5) << k;
+  EXPECT_NEAR(a.cost, b.cost, 1e-4);
+}
+
 }  // namespace
 }  // namespace stride::planner

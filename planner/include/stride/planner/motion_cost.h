@@ -23,7 +23,9 @@ class MotionCost {
   /// runs the cost network's map pass. @throws InputError if the map does not
   /// suit the cost (resolution, size).
   virtual void SetMap(const terrain::HeightMap& map) = 0;
-  /// [count x 6] edges (start x, y, yaw, goal x, y, yaw; map frame) to
+  /// [count x 6] edges (start x, y, yaw, goal x, y, yaw; map frame, x and y
+  /// relative to the origin of the map given to SetMap, so float32 keeps
+  /// sub-millimetre steps on UTM-frame maps) to
   /// [count x 3]: time and energy normalised by the training maxima, risk.
   virtual void Query(const float* edges, std::int64_t count, float* out) const = 0;
 };
