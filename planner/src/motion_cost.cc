@@ -42,11 +42,16 @@ const inference::CostModel& LearnedMotionCost::model() const { return impl_->mod
 double LearnedMotionCost::resolution() const { return impl_->model.info().resolution; }
 int LearnedMotionCost::patch_size() const { return impl_->model.info().patch_size; }
 
+void LearnedMotionCost::CheckResolution(double resolution) const {
+  const auto& info = impl_->model.info();
+  if (std::abs(resolution - info.resolution) > 1e-9 * info.resolution)
+    STRIDE_THROW_INPUT("map resolution " << resolution << " m differs from the " << info.resolution
+                                         << " m the weights were trained for");
+}
+
 void LearnedMotionCost::SetMap(const terrain::HeightMap& map) {
   const auto& info = impl_->model.info();
-  if (std::abs(map.resolution() - info.resolution) > 1e-9 * info.resolution)
-    STRIDE_THROW_INPUT("map resolution " << map.resolution() << " m differs from the " << info.resolution
-                                         << " m the weights were trained for");
+  CheckResolution(map.resolution());
   if (map.rows() < info.patch_size || map.cols() < info.patch_size)
     STRIDE_THROW_INPUT("map of " << map.rows() << " x " << map.cols() << " cells is smaller than the cost network's "
                                  << info.patch_size << " x " << info.patch_size << "-cell receptive field");

@@ -327,6 +327,10 @@ PlanResult Planner::PlanToFarthest(const terrain::HeightMap& map, const Pose2D& 
   const auto finite = [](const Pose2D& p) { return std::isfinite(p.x) && std::isfinite(p.y) && std::isfinite(p.yaw); };
   if (!finite(query_start)) STRIDE_THROW_INPUT("start pose must be finite (x, y, yaw)");
   if (query_goals.empty()) STRIDE_THROW_INPUT("no goal pose given");
+  if (!(map.resolution() >= kMinResolution))
+    STRIDE_THROW_INPUT("map resolution " << map.resolution() << " m is finer than the " << kMinResolution
+                                         << " m the planner takes: resample the map");
+  cost_.CheckResolution(map.resolution());
   // Yaw wrapped to (-pi, pi] (DESIGN.md): a yaw of 16 pi plans exactly as 0.
   const auto wrapped = [](Pose2D p) {
     p.yaw = WrapAngle(p.yaw);

@@ -2,6 +2,7 @@
 
 #include <gtest/gtest.h>
 
+#include <chrono>
 #include <cmath>
 #include <numbers>
 
@@ -211,6 +212,24 @@ TEST(Planner, ShiftedOriginGivesTheSameEdgesAndPath) {
   ASSERT_EQ(a.edges.size(), b.edges.size());
   for (std::size_t k = 0; k < a.edges.size(); ++k) EXPECT_NEAR(a.edges[k].time, b.edges[k].time, 1e-5) << k;
   EXPECT_NEAR(a.cost, b.cost, 1e-4);
+}
+
+// Issue 16: a map far finer than the planner takes fails at once, before the
+// map processing (which would run for minutes at 0.1 mm).
+TEST(Planner, TooFineAMapFailsBeforeProcessing) {
+  const RobotDescription robot = Robot();
+  ShortestPathCost cost(robot.max_speed, robot.max_yaw_rate, 10.0);
+  Planner planner(robot, cost, FastOptions());
+  HeightMap map(2000, 2000, 1e-4, {0, 0}, 0.0f);
+  map.AddLayer("steppable", 1.0f);
+  const auto t0 = std::chrono::steady_clock::now();
+  try {
+    planner.Plan(map, {0.05, 0.05, 0}, {0.15, 0.15, 0});
+    ADD_FAILURE() << "expected an InputError";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("resolution"), std::string::npos) << e.what();
+  }
+  EXPECT_LT(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(), 0.5);
 }
 
 }  // namespace

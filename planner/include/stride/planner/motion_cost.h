@@ -23,6 +23,9 @@ class MotionCost {
   /// runs the cost network's map pass. @throws InputError if the map does not
   /// suit the cost (resolution, size).
   virtual void SetMap(const terrain::HeightMap& map) = 0;
+  /// Called before any map processing, so a map the cost cannot serve fails
+  /// at once. @throws InputError if `resolution` (m per cell) does not suit.
+  virtual void CheckResolution(double /*resolution*/) const {}
   /// [count x 6] edges (start x, y, yaw, goal x, y, yaw; map frame, x and y
   /// relative to the origin of the map given to SetMap, so float32 keeps
   /// sub-millimetre steps on UTM-frame maps) to
@@ -51,6 +54,8 @@ class LearnedMotionCost : public MotionCost {
   LearnedMotionCost(const std::string& weights, int threads);
   ~LearnedMotionCost() override;
   void SetMap(const terrain::HeightMap& map) override;
+  /// @throws InputError unless `resolution` is the one the weights were trained at.
+  void CheckResolution(double resolution) const override;
   void Query(const float* edges, std::int64_t count, float* out) const override;
   const inference::CostModel& model() const;
   /// m per cell the network was trained at.

@@ -97,13 +97,18 @@ struct PlanResult {
 /// the plan is the start pose alone, with no edge.
 inline constexpr double kSamePoseDistance = 1e-3;
 inline constexpr double kSamePoseYaw = 1e-3;
+/// m per cell, the finest map the planner takes: its filters and boxes are
+/// sized in cells, so a finer map costs (0.04 / resolution)^2 times the work
+/// of the 4 cm maps of the paper for no gain.
+inline constexpr double kMinResolution = 0.005;
 
 class Planner {
  public:
   /// @throws InputError on invalid options.
   Planner(const RobotDescription& robot, MotionCost& cost, PlannerOptions options);
 
-  /// One query. A goal within kSamePoseDistance and kSamePoseYaw of the start
+  /// One query. The map's resolution is checked first (kMinResolution, and
+  /// MotionCost::CheckResolution), before any processing. A goal within kSamePoseDistance and kSamePoseYaw of the start
   /// succeeds at once with a path of one pose. Bad input (start or goal off the map, NaN, a map the cost
   /// cannot serve) throws InputError; unreachable poses give a status.
   PlanResult Plan(const terrain::HeightMap& map, const Pose2D& start, const Pose2D& goal);
