@@ -40,6 +40,9 @@ terrain::HeightMap ProcessMap(const terrain::HeightMap& input, const MapProcessi
   int known = 0;
   for (int i = 0; i < rows; ++i)
     for (int j = 0; j < cols; ++j) {
+      if (std::isinf(input.elevation()(i, j)))
+        STRIDE_THROW_INPUT("map processing: elevation cell (" << i << ", " << j << ") is " << input.elevation()(i, j)
+                                                              << "; heights must be finite, or NaN for unknown");
       const bool nan = std::isnan(input.elevation()(i, j));
       unknown.at<uchar>(i, j) = nan ? 255 : 0;
       known += !nan;

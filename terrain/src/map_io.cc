@@ -75,6 +75,12 @@ HeightMap LoadHeightMap(const std::string& path) {
     return HeightMap::Layer(Eigen::Map<const HeightMap::Layer>(values.data(), rows, cols));
   };
   map.SetLayer(HeightMap::kElevation, to_layer(HeightMap::kElevation, elevation));
+  // NaN means unknown; an infinite height is no measurement at all.
+  for (int i = 0; i < rows; ++i)
+    for (int j = 0; j < cols; ++j)
+      if (const float v = map.elevation()(i, j); std::isinf(v))
+        STRIDE_THROW_INPUT(path << ": 'elevation' cell (" << i << ", " << j << ") is " << v
+                                << "; heights must be finite, or NaN for unknown");
   for (const auto& [name, array] : arrays) {
     if (name == HeightMap::kElevation || name == "resolution" || name == "origin") continue;
     map.SetLayer(name, to_layer(name, array));

@@ -3,6 +3,8 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <limits>
+#include <string>
 
 #include "stride/core/error.h"
 #include "stride/planner/pose_lifting.h"
@@ -30,6 +32,19 @@ TEST(MapProcessing, UnknownCellsAreFilledAndMarked) {
   EXPECT_EQ(p.layer("foothold")(10, 10), 1.0f);
   HeightMap empty(5, 5, 0.1, {0, 0}, std::numeric_limits<float>::quiet_NaN());
   EXPECT_THROW(ProcessMap(empty, {}), InputError);
+}
+
+// Issue 16: infinite heights are bad input, named as such, not inpainted
+// nor passed on to the cost network.
+TEST(MapProcessing, InfiniteHeightIsAnInputErrorNamingTheCell) {
+  HeightMap m = Flat();
+  m.elevation()(3, 7) = -std::numeric_limits<float>::infinity();
+  try {
+    ProcessMap(m, {});
+    ADD_FAILURE() << "expected an InputError";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("cell (3, 7) is -inf"), std::string::npos) << e.what();
+  }
 }
 
 TEST(MapProcessing, InpaintingFollowsASlope) {

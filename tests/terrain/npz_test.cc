@@ -8,6 +8,7 @@
 #include <fstream>
 #include <functional>
 #include <iterator>
+#include <limits>
 
 #include "stride/core/error.h"
 #include "stride/terrain/map_io.h"
@@ -170,6 +171,13 @@ TEST_F(NpzTest, MapFilesMissingOrMalformedFieldsNameTheField) {
   a["steppable"] = NpyArray::From(DType::kFloat32, {4, 1}, e);
   WriteNpz(Path("layer.npz"), a);
   EXPECT_NE(MessageOf([&] { LoadHeightMap(Path("layer.npz")); }).find("layer 'steppable'"),
+            std::string::npos);
+  // Issue 16: an infinite height is bad input, not unknown.
+  const float inf[4] = {0, 0, std::numeric_limits<float>::infinity(), 0};
+  a = base();
+  a["elevation"] = NpyArray::From(DType::kFloat32, {2, 2}, inf);
+  WriteNpz(Path("inf.npz"), a);
+  EXPECT_NE(MessageOf([&] { LoadHeightMap(Path("inf.npz")); }).find("'elevation' cell (1, 0) is inf"),
             std::string::npos);
   a = base();
   a["origin"] = NpyArray::From(DType::kFloat64, {1}, origin);
