@@ -346,6 +346,31 @@ PlanResult Planner::PlanToFarthest(const terrain::HeightMap& map, const Pose2D& 
     if (!map.Contains({g.x, g.y})) STRIDE_THROW_INPUT("goal (" << g.x << ", " << g.y << ") is off the map");
   }
 
+  // Plan with the map's origin moved to 0: a UTM-frame map (origin near 5e6 m)
+  // then plans as the same map anywhere, as float32 edges and Ceres' relative
+  // steps see small coordinates. The result is moved back at the end.
+  const Eigen::Vector2d origin = map.origin();
+  terrain::HeightMap local(map.rows(), map.cols(), map.resolution());
+  local.SetLayer(terrain::HeightMap::kElevation, map.elevation());
+  for (const auto& name : map.LayerNames()) local.SetLayer(name, map.layer(name));
+  const auto to_local = [&](Pose2D p) {
+    p.x -= origin.x();
+    p.y -= origin.y();
+    return p;
+  };
+  std::vector<Pose2D> local_goals;
+  for (const auto& g : goals) local_goals.push_back(to_local(g));
+  PlanResult result = PlanInMapFrame(local, to_local(start), local_goals, reached);
+  for (auto& p : result.path) p.position.head<2>() += origin;
+  for (auto& v : result.vertices) v.head<2>() += origin;
+  result.stats.total_s = Seconds(t0, Clock::now());
+  return result;
+}
+
+PlanResult Planner::PlanInMapFrame(const terrain::HeightMap& map, const Pose2D& start,
+                                   const std::vector<Pose2D>& goals, int* reached) {
+  const auto t0 = Clock::now();
+
   PlanResult result;
   // Map processing.
   const terrain::HeightMap processed = ProcessMap(map, options_.map);

@@ -195,23 +195,35 @@ TEST(Planner, StartEqualToGoalIsOnePosePath) {
 TEST(Planner, ShiftedOriginGivesTheSameEdgesAndPath) {
   const RobotDescription robot = Robot();
   ShortestPathCost cost(robot.max_speed, robot.max_yaw_rate, 10.0);
-  PlannerOptions o = FastOptions();
-  o.sampling.max_vertices = 600;
-  Planner planner(robot, cost, o);
   const HeightMap map = FlatMap();
   const Eigen::Vector2d shift(5e5, 5e6);
   HeightMap shifted(map.rows(), map.cols(), map.resolution(), map.origin() + shift, 0.0f);
   shifted.AddLayer("steppable", 1.0f);
-  const PlanResult a = planner.Plan(map, {-1.5, 0, 0.2}, {1.5, 0.5, -0.4});
-  const PlanResult b = planner.Plan(shifted, {-1.5 + shift.x(), shift.y(), 0.2}, {1.5 + shift.x(), 0.5 + shift.y(), -0.4});
-  ASSERT_EQ(a.status, PlanStatus::kSuccess);
-  ASSERT_EQ(b.status, PlanStatus::kSuccess);
-  ASSERT_EQ(a.path.size(), b.path.size());
-  for (std::size_t k = 0; k < a.path.size(); ++k)
-    EXPECT_LT((a.path[k].position.head<2>() + shift - b.path[k].position.head<2>()).norm(), 1e-6) << k;
-  ASSERT_EQ(a.edges.size(), b.edges.size());
-  for (std::size_t k = 0; k < a.edges.size(); ++k) EXPECT_NEAR(a.edges[k].time, b.edges[k].time, 1e-5) << k;
-  EXPECT_NEAR(a.cost, b.cost, 1e-4);
+  // The graph path and its edge times must agree to rounding; the refined
+  // path to the noise of numeric differentiation through a float32 cost
+  // (the shifted queries differ by 1e-10 m), far below the 0.5 m float32
+  // step at 5e6 m.
+  for (const bool refine : {false, true}) {
+    PlannerOptions o = FastOptions();
+    o.sampling.max_vertices = 600;
+    o.refinement.enabled = refine;
+    const double tolerance = refine ? 2e-3 : 1e-6;
+    Planner planner(robot, cost, o);
+    const PlanResult a = planner.Plan(map, {-1.5, 0, 0.2}, {1.5, 0.5, -0.4});
+    const PlanResult b =
+        planner.Plan(shifted, {-1.5 + shift.x(), shift.y(), 0.2}, {1.5 + shift.x(), 0.5 + shift.y(), -0.4});
+    ASSERT_EQ(a.status, PlanStatus::kSuccess);
+    ASSERT_EQ(b.status, PlanStatus::kSuccess);
+    ASSERT_EQ(a.path.size(), b.path.size());
+    for (std::size_t k = 0; k < a.path.size(); ++k)
+      EXPECT_LT((a.path[k].position.head<2>() + shift - b.path[k].position.head<2>()).norm(), tolerance) << k;
+    ASSERT_EQ(a.edges.size(), b.edges.size());
+    if (!refine) {
+      for (std::size_t k = 0; k < a.edges.size(); ++k) EXPECT_NEAR(a.edges[k].time, b.edges[k].time, 1e-6) << k;
+    }
+    EXPECT_NEAR(a.cost_before_refinement, b.cost_before_refinement, 1e-6);
+    EXPECT_NEAR(a.cost, b.cost, 1e-3 * a.cost);
+  }
 }
 
 // Issue 16: a map far finer than the planner takes fails at once, before the

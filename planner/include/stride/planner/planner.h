@@ -119,6 +119,10 @@ class Planner {
                             int* reached);
 
  private:
+  // PlanToFarthest on checked queries, on a map whose origin is 0.
+  PlanResult PlanInMapFrame(const terrain::HeightMap& map, const Pose2D& start, const std::vector<Pose2D>& goals,
+                            int* reached);
+
   RobotDescription robot_;
   MotionCost& cost_;
   PlannerOptions options_;
