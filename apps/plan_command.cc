@@ -27,8 +27,11 @@ struct PlanArgs {
   bool shortest{false};
 };
 
-void DrawPlan(const terrain::HeightMap& map, const planner::PlanResult& r, const std::string& path,
-              const std::string& title) {
+// Colours of the query markers (BGR), drawn whatever the status.
+const cv::Scalar kStartColour(60, 200, 60), kGoalColour(200, 40, 200);
+
+void DrawPlan(const terrain::HeightMap& map, const planner::PlanResult& r, const planner::Pose2D& start,
+              const std::vector<planner::Pose2D>& goals, const std::string& path, const std::string& title) {
   terrain::HeightMap shown = map;
   shown.SetLayer("steppable", r.foothold);  // hatch what is not a foothold
   terrain::RenderOptions o;
@@ -54,6 +57,17 @@ void DrawPlan(const terrain::HeightMap& map, const planner::PlanResult& r, const
     const cv::Point h(c.x + static_cast<int>(10 * std::cos(p.yaw)), c.y - static_cast<int>(10 * std::sin(p.yaw)));
     cv::arrowedLine(im, c, h, cv::Scalar(200, 60, 20), 2, cv::LINE_AA, 0, 0.4);
   }
+  // Start and goal as asked (the path's ends may be snapped poses; a failed
+  // plan has no path but still needs them to be read).
+  const auto marker = [&](const planner::Pose2D& q, const cv::Scalar& colour) {
+    const cv::Point c = px(Eigen::Vector3d(q.x, q.y, 0));
+    const cv::Point h(c.x + static_cast<int>(14 * std::cos(q.yaw)), c.y - static_cast<int>(14 * std::sin(q.yaw)));
+    cv::circle(im, c, 7, cv::Scalar(255, 255, 255), 4, cv::LINE_AA);
+    cv::circle(im, c, 7, colour, 2, cv::LINE_AA);
+    cv::arrowedLine(im, c, h, colour, 2, cv::LINE_AA, 0, 0.4);
+  };
+  for (const auto& g : goals) marker(g, kGoalColour);
+  marker(start, kStartColour);
   terrain::WritePng(path, im);
 }
 
@@ -125,7 +139,7 @@ void Run(const PlanArgs& a) {
     std::snprintf(title, sizeof(title), "%s: %s, cost %.3f, max risk %.2f, %d vertices, %lld edges (%lld pruned)",
                   a.map.c_str(), planner::PlanStatusName(r.status), r.cost, r.max_risk, s.vertices,
                   static_cast<long long>(s.edges), static_cast<long long>(s.pruned));
-    DrawPlan(map, r, a.png, title);
+    DrawPlan(map, r, start, goals, a.png, title);
   }
   std::printf("%s: %zu poses, cost %.3f (%.3f before refinement), max risk %.2f; %d vertices, %lld edges, %lld pruned; "
               "%.3f s (processing %.3f, sampling %.3f, cost query %.3f, search %.3f, refinement %.3f)\n",

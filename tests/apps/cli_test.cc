@@ -5,8 +5,12 @@
 
 #include <filesystem>
 #include <fstream>
+#include <limits>
+#include <opencv2/core.hpp>
+#include <opencv2/imgcodecs.hpp>
 #include <string>
 
+#include "stride/terrain/map_io.h"
 #include "test_util.h"
 
 namespace {
@@ -130,6 +134,51 @@ TEST_F(Cli, GalleryDrawsEveryType) {
   ASSERT_EQ(r.code, 0) << r.output;
   EXPECT_GT(fs::file_size(P("g.png")), 10000u);
   EXPECT_EQ(RunStride("terrain --gallery " + P("g.png") + " --out " + P("t.npz")).code, 2);
+}
+
+// Issue 16: maps no command can use fail at once, exit 2, naming the problem.
+TEST_F(Cli, InfiniteOrTooFineMapsAreExitTwoNamingTheProblem) {
+  const std::string robot = " --robot " STRIDE_SOURCE_DIR "/configs/robots/anymal_c.yaml";
+  stride::terrain::HeightMap inf(60, 60, 0.04, {0, 0}, 0.0f);
+  inf.elevation()(5, 6) = std::numeric_limits<float>::infinity();
+  stride::terrain::SaveHeightMap(inf, P("inf.npz"));
+  Result r = RunStride("map info " + P("inf.npz"));
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.output.find("cell (5, 6) is inf"), std::string::npos) << r.output;
+  r = RunStride("plan --shortest --map " + P("inf.npz") + " --start 1,1,0 --goal 2,2,0" + robot);
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.output.find("cell (5, 6) is inf"), std::string::npos) << r.output;
+  EXPECT_EQ(r.output.find("inpaint"), std::string::npos) << r.output;
+
+  stride::terrain::HeightMap fine(300, 300, 1e-4, {0, 0}, 0.0f);
+  stride::terrain::SaveHeightMap(fine, P("fine.npz"));
+  r = RunStride("plan --shortest --map " + P("fine.npz") + " --start 0.005,0.005,0 --goal 0.02,0.02,0" + robot);
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.output.find("resolution"), std::string::npos) << r.output;
+}
+
+// Issue 16: a failed plan's picture still shows where start and goal were.
+TEST_F(Cli, NoPathPictureHasStartAndGoalMarkers) {
+  stride::terrain::HeightMap map(100, 100, 0.04, {0, 0}, 0.0f);
+  map.AddLayer("steppable", 1.0f);
+  for (int i = 40; i < 61; ++i)  // a 0.84 m deep gap across the map
+    for (int j = 0; j < 100; ++j) map.elevation()(i, j) = -1.0f, map.layer("steppable")(i, j) = 0.0f;
+  stride::terrain::SaveHeightMap(map, P("gap.npz"));
+  const Result r = RunStride("plan --shortest --map " + P("gap.npz") + " --start 0.6,2,0 --goal 3.4,2,0 --png " +
+                             P("gap.png") + " --robot " STRIDE_SOURCE_DIR "/configs/robots/anymal_c.yaml");
+  ASSERT_EQ(r.code, 0) << r.output;
+  ASSERT_NE(r.output.find("no_path"), std::string::npos) << r.output;
+  const cv::Mat im = cv::imread(P("gap.png"), cv::IMREAD_COLOR);
+  ASSERT_FALSE(im.empty());
+  int start = 0, goal = 0;
+  for (int y = 0; y < im.rows; ++y)
+    for (int x = 0; x < im.cols; ++x) {
+      const cv::Vec3b p = im.at<cv::Vec3b>(y, x);
+      start += p == cv::Vec3b(60, 200, 60);
+      goal += p == cv::Vec3b(200, 40, 200);
+    }
+  EXPECT_GT(start, 10);
+  EXPECT_GT(goal, 10);
 }
 
 }  // namespace
