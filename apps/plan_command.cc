@@ -128,6 +128,7 @@ void Run(const PlanArgs& a) {
                           {"processing_s", s.processing_s}, {"sampling_s", s.sampling_s}, {"cost_query_s", s.cost_query_s},
                           {"search_s", s.search_s}, {"refine_s", s.refine_s}, {"total_s", s.total_s}}}};
   if (!a.exploration.empty()) out["reached"] = reached;
+  if (!r.reason.empty()) out["reason"] = r.reason;
   if (!a.out.empty()) {
     std::ofstream f(a.out);
     if (!f) STRIDE_THROW_INPUT(a.out << ": cannot write");
@@ -141,6 +142,7 @@ void Run(const PlanArgs& a) {
                   static_cast<long long>(s.edges), static_cast<long long>(s.pruned));
     DrawPlan(map, r, start, goals, a.png, title);
   }
+  if (!r.reason.empty()) std::printf("%s: %s at the query pose\n", planner::PlanStatusName(r.status), r.reason.c_str());
   std::printf("%s: %zu poses, cost %.3f (%.3f before refinement), max risk %.2f; %d vertices, %lld edges, %lld pruned; "
               "%.3f s (processing %.3f, sampling %.3f, cost query %.3f, search %.3f, refinement %.3f)\n",
               planner::PlanStatusName(r.status), r.path.size(), r.cost, r.cost_before_refinement, r.max_risk, s.vertices,

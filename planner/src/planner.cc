@@ -89,6 +89,16 @@ std::optional<Pose3> Snap(const Scene& scene, const Pose2D& q, double radius) {
   return std::nullopt;
 }
 
+// Why no pose at the query itself is valid, for invalid_start / invalid_goal.
+const char* InvalidReason(const terrain::HeightMap& raw, const Scene& scene, const Pose2D& q) {
+  const auto cell = raw.IndexAt({q.x, q.y});
+  if (!cell) return "off map";
+  if (std::isnan(raw.At(*cell))) return "unknown cell";
+  const auto p = LiftPose(scene.map, q.x, q.y, q.yaw, scene.lift);
+  if (!p) return "not steppable";
+  return scene.checker.Check(*p).torso_clear ? "not steppable" : "collision";
+}
+
 // Sampling distribution over cells: (traversability filter) x (inverse vertex
 // density), with the share of unknown cells capped (ArtPlanner's sampler).
 class CellSampler {
@@ -390,6 +400,7 @@ PlanResult Planner::PlanInMapFrame(const terrain::HeightMap& map, const Pose2D& 
   const auto start_pose = Snap(scene, start, options_.search.start_radius);
   if (!start_pose) {
     result.status = PlanStatus::kInvalidStart;
+    result.reason = InvalidReason(map, scene, start);
     result.stats.total_s = Seconds(t0, Clock::now());
     return result;
   }
@@ -413,6 +424,7 @@ PlanResult Planner::PlanInMapFrame(const terrain::HeightMap& map, const Pose2D& 
     if (const auto p = Snap(scene, goals[g], options_.search.goal_radius)) goal_ids[g] = graph.Add(*p, so.edge_length, so.neighbours);
   if (std::all_of(goal_ids.begin(), goal_ids.end(), [](int id) { return id < 0; })) {
     result.status = PlanStatus::kInvalidGoal;
+    result.reason = InvalidReason(map, scene, goals.back());
     result.stats.total_s = Seconds(t0, Clock::now());
     return result;
   }

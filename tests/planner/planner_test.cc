@@ -135,6 +135,18 @@ TEST(Planner, BadQueriesAreInputErrorsOrStatuses) {
   // Inside a 1.6 m block of 1.5 m: no valid pose within the snapping radii.
   EXPECT_EQ(planner.Plan(map, {-1.6, 0, 0}, {2, 0, 0}).status, PlanStatus::kInvalidStart);
   EXPECT_EQ(planner.Plan(map, {2, 0, 0}, {-1.6, 0, 0}).status, PlanStatus::kInvalidGoal);
+  // Issue 16: the status says why. On top of the block the feet are off
+  // the footholds; beside its wall the torso hits it; in a hole of unknown
+  // cells there is no height at all.
+  EXPECT_EQ(planner.Plan(map, {-1.6, 0, 0}, {2, 0, 0}).reason, "not steppable");
+  EXPECT_EQ(planner.Plan(map, {2, 0, 0}, {-1.6, 0, 0}).reason, "not steppable");
+  EXPECT_EQ(planner.Plan(map, {2, 0, 0}, {2, 0, 0}).reason, "");
+  HeightMap holed = FlatMap();
+  for (int i = 130; i < 160; ++i)
+    for (int j = 80; j < 120; ++j) holed.elevation()(i, j) = std::numeric_limits<float>::quiet_NaN();
+  const PlanResult in_hole = planner.Plan(holed, {-2, 0, 0}, {2.0, 0, 0});
+  EXPECT_EQ(in_hole.status, PlanStatus::kInvalidGoal);
+  EXPECT_EQ(in_hole.reason, "unknown cell");
   HeightMap unknown(200, 200, 0.04, {0, 0}, std::numeric_limits<float>::quiet_NaN());
   EXPECT_THROW(planner.Plan(unknown, {4, 4, 0}, {5, 5, 0}), InputError);
 }

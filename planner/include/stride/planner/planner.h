@@ -80,6 +80,10 @@ struct PlanStats {
 
 struct PlanResult {
   PlanStatus status{PlanStatus::kNoPath};
+  /// For invalid_start / invalid_goal, what is wrong at the query pose:
+  /// "unknown cell", "collision" (torso) or "not steppable" (no ground plane
+  /// or a foot off the footholds); for invalid_goal, that of the last goal.
+  std::string reason;
   std::vector<Pose3> path;
   std::vector<PlannedEdge> edges;  ///< path.size() - 1 of them
   double cost{0};                  ///< summed edge cost after refinement
