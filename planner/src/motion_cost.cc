@@ -42,11 +42,16 @@ const inference::CostModel& LearnedMotionCost::model() const { return impl_->mod
 double LearnedMotionCost::resolution() const { return impl_->model.info().resolution; }
 int LearnedMotionCost::patch_size() const { return impl_->model.info().patch_size; }
 
+void LearnedMotionCost::CheckResolution(double resolution) const {
+  const auto& info = impl_->model.info();
+  if (std::abs(resolution - info.resolution) > 1e-9 * info.resolution)
+    STRIDE_THROW_INPUT("map resolution " << resolution << " m differs from the " << info.resolution
+                                         << " m the weights were trained for");
+}
+
 void LearnedMotionCost::SetMap(const terrain::HeightMap& map) {
   const auto& info = impl_->model.info();
-  if (std::abs(map.resolution() - info.resolution) > 1e-9 * info.resolution)
-    STRIDE_THROW_INPUT("map resolution " << map.resolution() << " m differs from the " << info.resolution
-                                         << " m the weights were trained for");
+  CheckResolution(map.resolution());
   if (map.rows() < info.patch_size || map.cols() < info.patch_size)
     STRIDE_THROW_INPUT("map of " << map.rows() << " x " << map.cols() << " cells is smaller than the cost network's "
                                  << info.patch_size << " x " << info.patch_size << "-cell receptive field");
@@ -55,8 +60,9 @@ void LearnedMotionCost::SetMap(const terrain::HeightMap& map) {
   view.rows = map.rows();
   view.cols = map.cols();
   view.resolution = map.resolution();
-  view.origin_x = map.origin().x();
-  view.origin_y = map.origin().y();
+  // Queries come relative to the map origin (MotionCost::Query).
+  view.origin_x = 0.0;
+  view.origin_y = 0.0;
   impl_->features = impl_->model.ComputeFeatures(view);
   impl_->ready = true;
 }

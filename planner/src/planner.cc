@@ -10,6 +10,7 @@
 #include <queue>
 #include <unordered_map>
 
+#include "stride/core/angle.h"
 #include "stride/core/config.h"
 #include "stride/core/error.h"
 #include "stride/core/random.h"
@@ -86,6 +87,16 @@ std::optional<Pose3> Snap(const Scene& scene, const Pose2D& q, double radius) {
     }
   }
   return std::nullopt;
+}
+
+// Why no pose at the query itself is valid, for invalid_start / invalid_goal.
+const char* InvalidReason(const terrain::HeightMap& raw, const Scene& scene, const Pose2D& q) {
+  const auto cell = raw.IndexAt({q.x, q.y});
+  if (!cell) return "off map";
+  if (std::isnan(raw.At(*cell))) return "unknown cell";
+  const auto p = LiftPose(scene.map, q.x, q.y, q.yaw, scene.lift);
+  if (!p) return "not steppable";
+  return scene.checker.Check(*p).torso_clear ? "not steppable" : "collision";
 }
 
 // Sampling distribution over cells: (traversability filter) x (inverse vertex
@@ -182,17 +193,20 @@ class CellSampler {
   double known_total_{0}, unknown_total_{0}, total_{0};
 };
 
-void FillEdge(const Pose3& a, const Pose3& b, float* out) {
-  out[0] = static_cast<float>(a.position.x());
-  out[1] = static_cast<float>(a.position.y());
+// Edge coordinates go to the cost relative to the map origin, subtracted in
+// double: float32 of a UTM-frame coordinate (5e6 m) has a 0.5 m step.
+void FillEdge(const Pose3& a, const Pose3& b, const Eigen::Vector2d& origin, float* out) {
+  out[0] = static_cast<float>(a.position.x() - origin.x());
+  out[1] = static_cast<float>(a.position.y() - origin.y());
   out[2] = static_cast<float>(a.yaw);
-  out[3] = static_cast<float>(b.position.x());
-  out[4] = static_cast<float>(b.position.y());
+  out[3] = static_cast<float>(b.position.x() - origin.x());
+  out[4] = static_cast<float>(b.position.y() - origin.y());
   out[5] = static_cast<float>(b.yaw);
 }
 
 // Ceres residuals: sqrt(edge cost) between two planar poses, by numeric
 // differentiation through the cost network (the engine has no gradients).
+// Poses are relative to the map origin (Ceres' step is relative to |x|).
 struct EdgeCostResidual {
   const MotionCost* cost;
   PlannerOptions::Cost weights;
@@ -316,19 +330,56 @@ PlanResult Planner::Plan(const terrain::HeightMap& map, const Pose2D& start, con
   return PlanToFarthest(map, start, {goal}, &reached);
 }
 
-PlanResult Planner::PlanToFarthest(const terrain::HeightMap& map, const Pose2D& start,
-                                   const std::vector<Pose2D>& goals, int* reached) {
+PlanResult Planner::PlanToFarthest(const terrain::HeightMap& map, const Pose2D& query_start,
+                                   const std::vector<Pose2D>& query_goals, int* reached) {
   const auto t0 = Clock::now();
   *reached = -1;
   const auto finite = [](const Pose2D& p) { return std::isfinite(p.x) && std::isfinite(p.y) && std::isfinite(p.yaw); };
-  if (!finite(start)) STRIDE_THROW_INPUT("start pose must be finite (x, y, yaw)");
-  if (goals.empty()) STRIDE_THROW_INPUT("no goal pose given");
+  if (!finite(query_start)) STRIDE_THROW_INPUT("start pose must be finite (x, y, yaw)");
+  if (query_goals.empty()) STRIDE_THROW_INPUT("no goal pose given");
+  if (!(map.resolution() >= kMinResolution))
+    STRIDE_THROW_INPUT("map resolution " << map.resolution() << " m is finer than the " << kMinResolution
+                                         << " m the planner takes: resample the map");
+  cost_.CheckResolution(map.resolution());
+  // Yaw wrapped to (-pi, pi] (DESIGN.md): a yaw of 16 pi plans exactly as 0.
+  const auto wrapped = [](Pose2D p) {
+    p.yaw = WrapAngle(p.yaw);
+    return p;
+  };
+  const Pose2D start = wrapped(query_start);
+  std::vector<Pose2D> goals;
+  for (const auto& g : query_goals) goals.push_back(wrapped(g));
   if (!map.Contains({start.x, start.y}))
     STRIDE_THROW_INPUT("start (" << start.x << ", " << start.y << ") is off the map");
   for (const auto& g : goals) {
     if (!finite(g)) STRIDE_THROW_INPUT("goal pose must be finite (x, y, yaw)");
     if (!map.Contains({g.x, g.y})) STRIDE_THROW_INPUT("goal (" << g.x << ", " << g.y << ") is off the map");
   }
+
+  // Plan with the map's origin moved to 0: a UTM-frame map (origin near 5e6 m)
+  // then plans as the same map anywhere, as float32 edges and Ceres' relative
+  // steps see small coordinates. The result is moved back at the end.
+  const Eigen::Vector2d origin = map.origin();
+  terrain::HeightMap local(map.rows(), map.cols(), map.resolution());
+  local.SetLayer(terrain::HeightMap::kElevation, map.elevation());
+  for (const auto& name : map.LayerNames()) local.SetLayer(name, map.layer(name));
+  const auto to_local = [&](Pose2D p) {
+    p.x -= origin.x();
+    p.y -= origin.y();
+    return p;
+  };
+  std::vector<Pose2D> local_goals;
+  for (const auto& g : goals) local_goals.push_back(to_local(g));
+  PlanResult result = PlanInMapFrame(local, to_local(start), local_goals, reached);
+  for (auto& p : result.path) p.position.head<2>() += origin;
+  for (auto& v : result.vertices) v.head<2>() += origin;
+  result.stats.total_s = Seconds(t0, Clock::now());
+  return result;
+}
+
+PlanResult Planner::PlanInMapFrame(const terrain::HeightMap& map, const Pose2D& start,
+                                   const std::vector<Pose2D>& goals, int* reached) {
+  const auto t0 = Clock::now();
 
   PlanResult result;
   // Map processing.
@@ -349,6 +400,18 @@ PlanResult Planner::PlanToFarthest(const terrain::HeightMap& map, const Pose2D& 
   const auto start_pose = Snap(scene, start, options_.search.start_radius);
   if (!start_pose) {
     result.status = PlanStatus::kInvalidStart;
+    result.reason = InvalidReason(map, scene, start);
+    result.stats.total_s = Seconds(t0, Clock::now());
+    return result;
+  }
+  // Start already at the farthest goal: nothing to plan. The graph would
+  // have no edge between two coincident vertices and return an out-and-back.
+  const Pose2D& last = goals.back();
+  if (std::hypot(last.x - start.x, last.y - start.y) <= kSamePoseDistance &&
+      std::abs(WrapAngle(last.yaw - start.yaw)) <= kSamePoseYaw) {
+    result.path = {*start_pose};
+    result.status = PlanStatus::kSuccess;
+    *reached = static_cast<int>(goals.size()) - 1;
     result.stats.total_s = Seconds(t0, Clock::now());
     return result;
   }
@@ -361,6 +424,7 @@ PlanResult Planner::PlanToFarthest(const terrain::HeightMap& map, const Pose2D& 
     if (const auto p = Snap(scene, goals[g], options_.search.goal_radius)) goal_ids[g] = graph.Add(*p, so.edge_length, so.neighbours);
   if (std::all_of(goal_ids.begin(), goal_ids.end(), [](int id) { return id < 0; })) {
     result.status = PlanStatus::kInvalidGoal;
+    result.reason = InvalidReason(map, scene, goals.back());
     result.stats.total_s = Seconds(t0, Clock::now());
     return result;
   }
@@ -389,9 +453,10 @@ PlanResult Planner::PlanToFarthest(const terrain::HeightMap& map, const Pose2D& 
   result.stats.edges = static_cast<std::int64_t>(graph.edges.size());
 
   // One batched cost query for every directed edge, then risk pruning.
+  const Eigen::Vector2d origin = processed.origin();
   std::vector<float> edge_in(graph.edges.size() * 6), edge_out(graph.edges.size() * 3);
   for (std::size_t e = 0; e < graph.edges.size(); ++e)
-    FillEdge(graph.poses[graph.edges[e][0]], graph.poses[graph.edges[e][1]], &edge_in[6 * e]);
+    FillEdge(graph.poses[graph.edges[e][0]], graph.poses[graph.edges[e][1]], origin, &edge_in[6 * e]);
   if (!graph.edges.empty()) cost_.Query(edge_in.data(), static_cast<std::int64_t>(graph.edges.size()), edge_out.data());
   const auto t3 = Clock::now();
   result.stats.cost_query_s = Seconds(t2, t3);
@@ -470,7 +535,7 @@ PlanResult Planner::PlanToFarthest(const terrain::HeightMap& map, const Pose2D& 
   for (int v : best_path) path.push_back(graph.poses[v]);
   const auto evaluate = [&](const std::vector<Pose3>& poses, std::vector<PlannedEdge>* edges) {
     std::vector<float> in(6 * (poses.size() - 1)), out(3 * (poses.size() - 1));
-    for (std::size_t k = 0; k + 1 < poses.size(); ++k) FillEdge(poses[k], poses[k + 1], &in[6 * k]);
+    for (std::size_t k = 0; k + 1 < poses.size(); ++k) FillEdge(poses[k], poses[k + 1], origin, &in[6 * k]);
     cost_.Query(in.data(), static_cast<std::int64_t>(poses.size() - 1), out.data());
     double total = 0;
     edges->clear();
@@ -490,7 +555,8 @@ PlanResult Planner::PlanToFarthest(const terrain::HeightMap& map, const Pose2D& 
   // edge stays under the risk threshold, and the cost went down.
   if (options_.refinement.enabled && path.size() > 2 && options_.refinement.iterations > 0) {
     std::vector<std::array<double, 3>> x(path.size());
-    for (std::size_t k = 0; k < path.size(); ++k) x[k] = {path[k].position.x(), path[k].position.y(), path[k].yaw};
+    for (std::size_t k = 0; k < path.size(); ++k)
+      x[k] = {path[k].position.x() - origin.x(), path[k].position.y() - origin.y(), path[k].yaw};
     ceres::Problem problem;
     for (std::size_t k = 0; k + 1 < path.size(); ++k) {
       auto* f = new ceres::NumericDiffCostFunction<EdgeCostResidual, ceres::CENTRAL, 1, 3, 3>(
@@ -517,8 +583,8 @@ PlanResult Planner::PlanToFarthest(const terrain::HeightMap& map, const Pose2D& 
       std::vector<Pose3> refined = path;
       bool valid = true;
       for (std::size_t k = 1; k + 1 < path.size() && valid; ++k) {
-        const double px = path[k].position.x() + alpha * (x[k][0] - path[k].position.x());
-        const double py = path[k].position.y() + alpha * (x[k][1] - path[k].position.y());
+        const double px = path[k].position.x() + alpha * (x[k][0] + origin.x() - path[k].position.x());
+        const double py = path[k].position.y() + alpha * (x[k][1] + origin.y() - path[k].position.y());
         const double yaw = path[k].yaw + alpha * inference::WrapAngle(x[k][2] - path[k].yaw);
         const auto p = scene.ValidPose(px, py, inference::WrapAngle(yaw));
         valid = p.has_value();

@@ -2,7 +2,9 @@
 
 #include <gtest/gtest.h>
 
+#include <chrono>
 #include <cmath>
+#include <numbers>
 
 #include "stride/core/error.h"
 #include "stride/core/robot.h"
@@ -133,6 +135,18 @@ TEST(Planner, BadQueriesAreInputErrorsOrStatuses) {
   // Inside a 1.6 m block of 1.5 m: no valid pose within the snapping radii.
   EXPECT_EQ(planner.Plan(map, {-1.6, 0, 0}, {2, 0, 0}).status, PlanStatus::kInvalidStart);
   EXPECT_EQ(planner.Plan(map, {2, 0, 0}, {-1.6, 0, 0}).status, PlanStatus::kInvalidGoal);
+  // Issue 16: the status says why. On top of the block the feet are off
+  // the footholds; beside its wall the torso hits it; in a hole of unknown
+  // cells there is no height at all.
+  EXPECT_EQ(planner.Plan(map, {-1.6, 0, 0}, {2, 0, 0}).reason, "not steppable");
+  EXPECT_EQ(planner.Plan(map, {2, 0, 0}, {-1.6, 0, 0}).reason, "not steppable");
+  EXPECT_EQ(planner.Plan(map, {2, 0, 0}, {2, 0, 0}).reason, "");
+  HeightMap holed = FlatMap();
+  for (int i = 130; i < 160; ++i)
+    for (int j = 80; j < 120; ++j) holed.elevation()(i, j) = std::numeric_limits<float>::quiet_NaN();
+  const PlanResult in_hole = planner.Plan(holed, {-2, 0, 0}, {2.0, 0, 0});
+  EXPECT_EQ(in_hole.status, PlanStatus::kInvalidGoal);
+  EXPECT_EQ(in_hole.reason, "unknown cell");
   HeightMap unknown(200, 200, 0.04, {0, 0}, std::numeric_limits<float>::quiet_NaN());
   EXPECT_THROW(planner.Plan(unknown, {4, 4, 0}, {5, 5, 0}), InputError);
 }
@@ -149,6 +163,97 @@ TEST(Planner, ExplorationModeReachesTheFarthestReachablePose) {
   const PlanResult r = planner.PlanToFarthest(map, {-2.5, 0, 0}, {{-1, 0, 0}, {0.5, 0, 0}, {1.8, 0, 0}, {3.0, 0, 0}}, &reached);
   ASSERT_EQ(r.status, PlanStatus::kSuccess);
   EXPECT_EQ(reached, 2);
+}
+
+// Issue 16: yaw is wrapped before planning, so whole turns change nothing.
+TEST(Planner, StartAndGoalYawAreWrapped) {
+  const RobotDescription robot = Robot();
+  ShortestPathCost cost(robot.max_speed, robot.max_yaw_rate, 10.0);
+  PlannerOptions o = FastOptions();
+  o.sampling.max_vertices = 600;
+  Planner planner(robot, cost, o);
+  const HeightMap map = FlatMap();
+  const PlanResult base = planner.Plan(map, {-1.5, 0, 0}, {1.5, 0.5, 0});
+  const PlanResult turned = planner.Plan(map, {-1.5, 0, 16 * std::numbers::pi}, {1.5, 0.5, 2 * std::numbers::pi});
+  ASSERT_EQ(base.status, PlanStatus::kSuccess);
+  ASSERT_EQ(turned.status, PlanStatus::kSuccess);
+  ASSERT_EQ(base.path.size(), turned.path.size());
+  for (std::size_t k = 0; k < base.path.size(); ++k) {
+    EXPECT_EQ(base.path[k].position, turned.path[k].position) << k;
+    EXPECT_EQ(base.path[k].yaw, turned.path[k].yaw) << k;
+  }
+  EXPECT_EQ(base.cost, turned.cost);
+}
+
+// Issue 16: start equal to goal is a trivial success, not an out-and-back.
+TEST(Planner, StartEqualToGoalIsOnePosePath) {
+  const RobotDescription robot = Robot();
+  ShortestPathCost cost(robot.max_speed, robot.max_yaw_rate, 10.0);
+  Planner planner(robot, cost, FastOptions());
+  const HeightMap map = FlatMap();
+  for (const Pose2D goal : {Pose2D{0.5, 0.2, 0.3}, Pose2D{0.5 + 1e-4, 0.2, 0.3 + 2 * std::numbers::pi}}) {
+    const PlanResult r = planner.Plan(map, {0.5, 0.2, 0.3}, goal);
+    ASSERT_EQ(r.status, PlanStatus::kSuccess);
+    ASSERT_EQ(r.path.size(), 1u);
+    EXPECT_TRUE(r.edges.empty());
+    EXPECT_EQ(r.cost, 0.0);
+    EXPECT_NEAR(r.path[0].position.x(), 0.5, 1e-9);
+  }
+}
+
+// Issue 16: a UTM-frame map (origin far from 0) plans as the same map at the
+// origin: edges reach the cost relative to the map origin, not as float32
+// absolute coordinates.
+TEST(Planner, ShiftedOriginGivesTheSameEdgesAndPath) {
+  const RobotDescription robot = Robot();
+  ShortestPathCost cost(robot.max_speed, robot.max_yaw_rate, 10.0);
+  const HeightMap map = FlatMap();
+  const Eigen::Vector2d shift(5e5, 5e6);
+  HeightMap shifted(map.rows(), map.cols(), map.resolution(), map.origin() + shift, 0.0f);
+  shifted.AddLayer("steppable", 1.0f);
+  // The graph path and its edge times must agree to rounding; the refined
+  // path to the noise of numeric differentiation through a float32 cost
+  // (the shifted queries differ by 1e-10 m), far below the 0.5 m float32
+  // step at 5e6 m.
+  for (const bool refine : {false, true}) {
+    PlannerOptions o = FastOptions();
+    o.sampling.max_vertices = 600;
+    o.refinement.enabled = refine;
+    const double tolerance = refine ? 2e-3 : 1e-6;
+    Planner planner(robot, cost, o);
+    const PlanResult a = planner.Plan(map, {-1.5, 0, 0.2}, {1.5, 0.5, -0.4});
+    const PlanResult b =
+        planner.Plan(shifted, {-1.5 + shift.x(), shift.y(), 0.2}, {1.5 + shift.x(), 0.5 + shift.y(), -0.4});
+    ASSERT_EQ(a.status, PlanStatus::kSuccess);
+    ASSERT_EQ(b.status, PlanStatus::kSuccess);
+    ASSERT_EQ(a.path.size(), b.path.size());
+    for (std::size_t k = 0; k < a.path.size(); ++k)
+      EXPECT_LT((a.path[k].position.head<2>() + shift - b.path[k].position.head<2>()).norm(), tolerance) << k;
+    ASSERT_EQ(a.edges.size(), b.edges.size());
+    if (!refine) {
+      for (std::size_t k = 0; k < a.edges.size(); ++k) EXPECT_NEAR(a.edges[k].time, b.edges[k].time, 1e-6) << k;
+    }
+    EXPECT_NEAR(a.cost_before_refinement, b.cost_before_refinement, 1e-6);
+    EXPECT_NEAR(a.cost, b.cost, 1e-3 * a.cost);
+  }
+}
+
+// Issue 16: a map far finer than the planner takes fails at once, before the
+// map processing (which would run for minutes at 0.1 mm).
+TEST(Planner, TooFineAMapFailsBeforeProcessing) {
+  const RobotDescription robot = Robot();
+  ShortestPathCost cost(robot.max_speed, robot.max_yaw_rate, 10.0);
+  Planner planner(robot, cost, FastOptions());
+  HeightMap map(2000, 2000, 1e-4, {0, 0}, 0.0f);
+  map.AddLayer("steppable", 1.0f);
+  const auto t0 = std::chrono::steady_clock::now();
+  try {
+    planner.Plan(map, {0.05, 0.05, 0}, {0.15, 0.15, 0});
+    ADD_FAILURE() << "expected an InputError";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("resolution"), std::string::npos) << e.what();
+  }
+  EXPECT_LT(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(), 0.5);
 }
 
 }  // namespace

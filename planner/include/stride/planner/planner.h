@@ -80,6 +80,10 @@ struct PlanStats {
 
 struct PlanResult {
   PlanStatus status{PlanStatus::kNoPath};
+  /// For invalid_start / invalid_goal, what is wrong at the query pose:
+  /// "unknown cell", "collision" (torso) or "not steppable" (no ground plane
+  /// or a foot off the footholds); for invalid_goal, that of the last goal.
+  std::string reason;
   std::vector<Pose3> path;
   std::vector<PlannedEdge> edges;  ///< path.size() - 1 of them
   double cost{0};                  ///< summed edge cost after refinement
@@ -93,12 +97,23 @@ struct PlanResult {
   terrain::HeightMap::Layer foothold;  ///< of the processed map
 };
 
+/// A goal this close to the start (m, and rad of yaw) is reached already:
+/// the plan is the start pose alone, with no edge.
+inline constexpr double kSamePoseDistance = 1e-3;
+inline constexpr double kSamePoseYaw = 1e-3;
+/// m per cell, the finest map the planner takes: its filters and boxes are
+/// sized in cells, so a finer map costs (0.04 / resolution)^2 times the work
+/// of the 4 cm maps of the paper for no gain.
+inline constexpr double kMinResolution = 0.005;
+
 class Planner {
  public:
   /// @throws InputError on invalid options.
   Planner(const RobotDescription& robot, MotionCost& cost, PlannerOptions options);
 
-  /// One query. Bad input (start or goal off the map, NaN, a map the cost
+  /// One query. The map's resolution is checked first (kMinResolution, and
+  /// MotionCost::CheckResolution), before any processing. A goal within kSamePoseDistance and kSamePoseYaw of the start
+  /// succeeds at once with a path of one pose. Bad input (start or goal off the map, NaN, a map the cost
   /// cannot serve) throws InputError; unreachable poses give a status.
   PlanResult Plan(const terrain::HeightMap& map, const Pose2D& start, const Pose2D& goal);
 
@@ -108,6 +123,10 @@ class Planner {
                             int* reached);
 
  private:
+  // PlanToFarthest on checked queries, on a map whose origin is 0.
+  PlanResult PlanInMapFrame(const terrain::HeightMap& map, const Pose2D& start, const std::vector<Pose2D>& goals,
+                            int* reached);
+
   RobotDescription robot_;
   MotionCost& cost_;
   PlannerOptions options_;
