@@ -9,6 +9,7 @@
 #include <sstream>
 #include <thread>
 
+#include "smooth_step.h"
 #include "stride/core/error.h"
 #include "stride/core/random.h"
 
@@ -28,12 +29,6 @@ std::string Fixed(double v, int digits = 2) {
   s.precision(digits);
   s << v;
   return s.str();
-}
-
-// 0 below 0, 1 above 1, smooth in between.
-double SmoothBlend(double s) {
-  s = std::clamp(s, 0.0, 1.0);
-  return s * s * (3.0 - 2.0 * s);
 }
 
 }  // namespace
@@ -110,7 +105,7 @@ terrain::HeightMap BumpsTestMap(double height, double edge) {
       // long), blended in over the 0.2 m before the edge.
       const double bumps = 0.5 * height * std::sin(2.0 * M_PI * p.x() / 0.8 + 0.5) *
                            std::sin(2.0 * M_PI * p.y() / 1.0 + 0.3);
-      map.elevation()(i, j) = static_cast<float>(SmoothBlend((p.x() - edge + 0.2) / 0.2) * bumps);
+      map.elevation()(i, j) = static_cast<float>(SmoothStep((p.x() - edge + 0.2) / 0.2) * bumps);
     }
   return map;
 }
@@ -134,8 +129,12 @@ std::vector<AcceptanceCase> AcceptanceCases(AcceptanceSuite suite) {
     // the goal is the base centre 0.6 m past the feature's end.
     const double edge = 0.8;
     const auto add = [&](std::string name, terrain::HeightMap map, double feature_length) {
-      AcceptanceCase c{std::move(name), std::move(map), origin,
-                       {edge + feature_length + 0.6, 0.0, 0.0}, 0.0, false};
+      AcceptanceCase c{std::move(name),
+                       std::move(map),
+                       origin,
+                       {edge + feature_length + 0.6, 0.0, 0.0},
+                       0.0,
+                       false};
       c.lateral_jitter = 0.3;
       c.yaw_jitter = 0.15;
       cases.push_back(std::move(c));
@@ -275,8 +274,7 @@ double Median(std::vector<double> values) {
 }
 
 std::vector<AcceptanceCheck> CheckAcceptance(const std::vector<AcceptanceRow>& rows,
-                                             const RolloutOptions& options,
-                                             AcceptanceSuite suite) {
+                                             const RolloutOptions& options, AcceptanceSuite suite) {
   std::map<std::string, const AcceptanceRow*> by_name;
   for (const AcceptanceRow& r : rows) by_name[r.name] = &r;
   const auto row = [&](const std::string& name) -> const AcceptanceRow& {
@@ -295,8 +293,7 @@ std::vector<AcceptanceCheck> CheckAcceptance(const std::vector<AcceptanceRow>& r
     std::ostringstream measured;
     measured << Fixed(100 * r.success_rate, 1) << "% (" << r.labels.n_success << " of "
              << r.valid_trials() << " valid; " << r.invalid_spawns << " invalid spawns)";
-    const bool within =
-        at_most ? r.success_rate <= bound + 1e-12 : r.success_rate >= bound - 1e-12;
+    const bool within = at_most ? r.success_rate <= bound + 1e-12 : r.success_rate >= bound - 1e-12;
     add(requirement, measured.str(), r.valid_trials() > 0 && within);
   };
   const auto success = [&](const std::string& requirement, const std::string& name,

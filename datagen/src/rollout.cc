@@ -192,9 +192,8 @@ RolloutRunner::RolloutRunner(const terrain::HeightMap& map, const RobotDescripti
       legs_{LegKinematics(robot, model_, 0), LegKinematics(robot, model_, 1),
             LegKinematics(robot, model_, 2), LegKinematics(robot, model_, 3)},
       simulation_(map, robot, model_, options.simulation),
-      perception_(map),
       controller_(robot, model_, options.controller) {
-  controller_.SetTerrain(&perception_);
+  if (options_.controller.perception) controller_.SetTerrain(&perception_.emplace(map_));
 }
 
 void RolloutRunner::CheckPoses(const Pose2& start, const Pose2& goal) const {
@@ -491,9 +490,8 @@ TrialResult RolloutRunner::RunTrial(const Pose2& start, const Pose2& goal, Rando
     const BodyCommand command = standing ? BodyCommand{} : BodyCommand{v.x(), v.y(), w};
     const auto controller_begin = std::chrono::steady_clock::now();
     const JointVector tau = controller_.Compute(s, command, dt, !standing);
-    result.controller_time += std::chrono::duration<double>(std::chrono::steady_clock::now() -
-                                                            controller_begin)
-                                  .count();
+    result.controller_time +=
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - controller_begin).count();
 
     // Pushes at their drawn times, one at a time.
     if (next_push < pushes.size() && t >= pushes[next_push].time && t >= push_end) {

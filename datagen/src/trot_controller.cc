@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "plane_fit.h"
+#include "smooth_step.h"
 #include "stride/core/angle.h"
 #include "stride/core/config.h"
 #include "stride/core/error.h"
@@ -59,9 +60,15 @@ constexpr double kEvenGround = 0.1;
 // acceptable foothold within reach.
 constexpr double kBlockedSpeedFraction = 0.15;
 
-double SmoothStep(double s) {
-  s = std::clamp(s, 0.0, 1.0);
-  return s * s * (3.0 - 2.0 * s);
+// The swing's shape at phase u in [0, 1]. Across: the share of the
+// horizontal way done, moving between phases `begin` and `end`. Height: from
+// `start` up to `apex` in the first 30 %, held, down to `end_z` in the last 30 %.
+double SwingAcross(double u, double begin, double end) {
+  return SmoothStep((u - begin) / (end - begin));
+}
+double SwingHeight(double u, double start, double apex, double end_z) {
+  return u < 0.5 ? start + (apex - start) * SmoothStep(u / 0.3)
+                 : end_z + (apex - end_z) * SmoothStep((1.0 - u) / 0.3);
 }
 
 void CheckRange(const char* name, double v, double lo, double hi) {
@@ -145,8 +152,8 @@ void TrotController::PerceptiveSwing(int leg, double s, const Eigen::Vector2d& n
   // once the terrain moved it off the nominal spot, it is kept from
   // kFootholdCommit on: a foot does not switch sides of a trench, or chase
   // the body down a slope, late in its swing.
-  const bool committed = foothold_[leg] && s >= kFootholdCommit &&
-                         (displaced_[leg] || hardness_ > kEvenGround);
+  const bool committed =
+      foothold_[leg] && s >= kFootholdCommit && (displaced_[leg] || hardness_ > kEvenGround);
   if (!committed) {
     TerrainPerception::FootholdRule rule = rule_;
     rule.shin = shin_lead_[leg] * Eigen::Vector2d(std::cos(yaw_), std::sin(yaw_));
@@ -181,7 +188,8 @@ void TrotController::PerceptiveSwing(int leg, double s, const Eigen::Vector2d& n
     // a knee that points forward, behind for one that points back, along
     // the heading): the shin low above the foot meets an edge first.
     const Eigen::Vector2d lead = shin_lead_[leg] * Eigen::Vector2d(std::cos(yaw_), std::sin(yaw_));
-    std::vector<double> profile(n + 1);
+    std::vector<double>& profile = profile_;  // reused: no allocation per step
+    profile.assign(n + 1, 0.0);
     double highest = -std::numeric_limits<double>::infinity();
     bool edge = false;  // an edge under the path: lift before moving across
     for (int k = 0; k <= n; ++k) {
@@ -206,10 +214,8 @@ void TrotController::PerceptiveSwing(int leg, double s, const Eigen::Vector2d& n
       bool early = false, late = false;
       for (int k = 1; k < 20; ++k) {
         const double u = k / 20.0;
-        const double s_h = SmoothStep((u - shape.begin) / (shape.end - shape.begin));
-        const double z = u < 0.5 ? liftoff_[leg].z() +
-                                       (shape.apex - liftoff_[leg].z()) * SmoothStep(u / 0.3)
-                                 : *z_end + (shape.apex - *z_end) * SmoothStep((1.0 - u) / 0.3);
+        const double s_h = SwingAcross(u, shape.begin, shape.end);
+        const double z = SwingHeight(u, liftoff_[leg].z(), shape.apex, *z_end);
         const double floor = profile[std::clamp(static_cast<int>(std::lround(s_h * n)), 0, n)];
         if (z < floor + radius + 0.03) (u < 0.5 ? early : late) = true;
       }
@@ -276,10 +282,9 @@ JointVector TrotController::Compute(const RobotState& state, const BodyCommand& 
   // the direction of travel) sets the gait's top speed, 20 times a second.
   if (perceptive && walk && --hardness_countdown_ <= 0) {
     hardness_countdown_ = std::max(1, static_cast<int>(std::lround(0.05 / dt)));
-    const double direction =
-        yaw + (std::hypot(command.forward, command.lateral) > 1e-3
-                   ? std::atan2(command.lateral, command.forward)
-                   : 0.0);
+    const double direction = yaw + (std::hypot(command.forward, command.lateral) > 1e-3
+                                        ? std::atan2(command.lateral, command.forward)
+                                        : 0.0);
     const double hard =
         terrain_->Hardness(state.position.head<2>(), direction, last_ground_, 0.7, 0.3);
     hardness_ = hard;
@@ -294,8 +299,8 @@ JointVector TrotController::Compute(const RobotState& state, const BodyCommand& 
     // Side steps are slower than forward ones (legs swing inwards): the
     // velocity stays inside an ellipse of max_speed forward and
     // kLateralFraction of it sideways.
-    const double ellipse = std::hypot(command.forward / max_speed,
-                                      command.lateral / (kLateralFraction * max_speed));
+    const double ellipse =
+        std::hypot(command.forward / max_speed, command.lateral / (kLateralFraction * max_speed));
     if (ellipse > 1.0) {
       command.forward /= ellipse;
       command.lateral /= ellipse;
@@ -373,8 +378,8 @@ JointVector TrotController::Compute(const RobotState& state, const BodyCommand& 
     }
     if (stance_[leg]) {
       if (was_swinging[leg] && record_steps_)
-        steps_.push_back({leg, liftoff_[leg], foot[leg],
-                          !perceptive || !foothold_[leg] || foothold_ok_[leg]});
+        steps_.push_back(
+            {leg, liftoff_[leg], foot[leg], !perceptive || !foothold_[leg] || foothold_ok_[leg]});
       touchdown_[leg] = foot[leg];
     }
   }
@@ -547,8 +552,8 @@ JointVector TrotController::Compute(const RobotState& state, const BodyCommand& 
       // centre of mass stays over the middle of the support on a slope.
       const Eigen::Vector3d nominal_3d(nominal.x(), nominal.y(), 0.0);
       const Eigen::Vector2d posture_shift = ((r_des - heading) * nominal_3d).head<2>();
-      const Eigen::Vector2d hip_spot = state.position.head<2>() + posture_shift +
-                                       heading.topLeftCorner<2, 2>() * nominal;
+      const Eigen::Vector2d hip_spot =
+          state.position.head<2>() + posture_shift + heading.topLeftCorner<2, 2>() * nominal;
       Eigen::Vector2d target_xy = hip_spot + heading.topLeftCorner<2, 2>() * offset;
       // Lift first, move across high, set down last: a foot crossing an edge
       // does so near the apex. Vertically: rise to liftoff + swing height in
@@ -559,15 +564,13 @@ JointVector TrotController::Compute(const RobotState& state, const BodyCommand& 
       double z_apex = std::max(liftoff_[leg].z(), z_end) + options_.swing_height;
       double h_begin = 0.05, h_end = 0.9;
       if (perceptive) {
-        PerceptiveSwing(leg, s, target_xy, hip_spot, &target_xy, &z_end, &z_apex, &h_begin,
-                        &h_end);
+        PerceptiveSwing(leg, s, target_xy, hip_spot, &target_xy, &z_end, &z_apex, &h_begin, &h_end);
       }
       const auto path = [&](double u) {
-        const double s_h = SmoothStep((u - h_begin) / (h_end - h_begin));
+        const double s_h = SwingAcross(u, h_begin, h_end);
         Eigen::Vector3d p;
         p.head<2>() = (1.0 - s_h) * liftoff_[leg].head<2>() + s_h * target_xy;
-        p.z() = u < 0.5 ? liftoff_[leg].z() + (z_apex - liftoff_[leg].z()) * SmoothStep(u / 0.3)
-                        : z_end + (z_apex - z_end) * SmoothStep((1.0 - u) / 0.3);
+        p.z() = SwingHeight(u, liftoff_[leg].z(), z_apex, z_end);
         return p;
       };
       Eigen::Vector3d p = path(s);

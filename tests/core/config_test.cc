@@ -6,18 +6,10 @@
 #include <string>
 
 #include "stride/core/error.h"
+#include "test_util.h"
 
 namespace stride {
 namespace {
-
-std::string MessageOf(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const InputError& e) {
-    return e.what();
-  }
-  return "(no error)";
-}
 
 TEST(Config, ReadsValuesAndKeepsDefaults) {
   const Config c =
@@ -47,7 +39,7 @@ TEST(Config, UnknownKeyNamesFileAndPath) {
   const Config outer = c.Child("outer");
   double good = 0;
   outer.Read("good", &good);
-  const std::string msg = MessageOf([&] { outer.RejectUnknownKeys(); });
+  const std::string msg = testing::ErrorOf([&] { outer.RejectUnknownKeys(); });
   EXPECT_NE(msg.find("cfg.yaml"), std::string::npos) << msg;
   EXPECT_NE(msg.find("outer.typo"), std::string::npos) << msg;
   EXPECT_NE(msg.find("line 3"), std::string::npos) << msg;
@@ -59,15 +51,15 @@ TEST(Config, WrongTypeAndOutOfRangeNameKeyAndExpectation) {
   double v = 0, w = 0;
   int i = 0;
   bool b = false;
-  std::string msg = MessageOf([&] { s.Read("v", &v, 0, 1); });
+  std::string msg = testing::ErrorOf([&] { s.Read("v", &v, 0, 1); });
   EXPECT_NE(msg.find("c.yaml: s.v: expected a number in [0, 1], got 'high'"), std::string::npos)
       << msg;
-  msg = MessageOf([&] { s.Read("w", &w, 0, 1); });
+  msg = testing::ErrorOf([&] { s.Read("w", &w, 0, 1); });
   EXPECT_NE(msg.find("s.w"), std::string::npos) << msg;
   EXPECT_NE(msg.find("got '5'"), std::string::npos) << msg;
-  msg = MessageOf([&] { s.Read("i", &i); });
+  msg = testing::ErrorOf([&] { s.Read("i", &i); });
   EXPECT_NE(msg.find("expected an integer"), std::string::npos) << msg;
-  msg = MessageOf([&] { s.Read("b", &b); });
+  msg = testing::ErrorOf([&] { s.Read("b", &b); });
   EXPECT_NE(msg.find("expected true or false"), std::string::npos) << msg;
 }
 
@@ -77,28 +69,29 @@ TEST(Config, ListItemsAndChoicesAreChecked) {
   std::vector<std::string> t;
   std::string k = "a";
   std::array<double, 2> shortlist{};
-  EXPECT_NE(MessageOf([&] { c.Read("r", &r); }).find("r[1]"), std::string::npos);
-  EXPECT_NE(MessageOf([&] {
+  EXPECT_NE(testing::ErrorOf([&] { c.Read("r", &r); }).find("r[1]"), std::string::npos);
+  EXPECT_NE(testing::ErrorOf([&] {
               c.ReadStringList("t", &t, {"a", "b"});
             }).find("t[1]: expected one of a, b"),
             std::string::npos);
-  EXPECT_NE(MessageOf([&] {
+  EXPECT_NE(testing::ErrorOf([&] {
               c.ReadChoice("k", &k, {"a", "b"});
             }).find("expected one of a, b"),
             std::string::npos);
-  EXPECT_NE(MessageOf([&] { c.Read("short", &shortlist); }).find("a list of 2 numbers"),
+  EXPECT_NE(testing::ErrorOf([&] { c.Read("short", &shortlist); }).find("a list of 2 numbers"),
             std::string::npos);
 }
 
 TEST(Config, MalformedYamlAndMissingFileAreInputErrors) {
-  EXPECT_NE(MessageOf([] {
+  EXPECT_NE(testing::ErrorOf([] {
               Config::FromString("a: [1, 2\n", "bad.yaml");
             }).find("bad.yaml: invalid YAML"),
             std::string::npos);
-  EXPECT_NE(
-      MessageOf([] { Config::FromString("- 1\n- 2\n", "list.yaml"); }).find("expected a mapping"),
-      std::string::npos);
-  EXPECT_NE(MessageOf([] { Config::LoadFile("/nonexistent/x.yaml"); }).find("cannot read"),
+  EXPECT_NE(testing::ErrorOf([] {
+              Config::FromString("- 1\n- 2\n", "list.yaml");
+            }).find("expected a mapping"),
+            std::string::npos);
+  EXPECT_NE(testing::ErrorOf([] { Config::LoadFile("/nonexistent/x.yaml"); }).find("cannot read"),
             std::string::npos);
 }
 
@@ -115,7 +108,7 @@ TEST(Config, ChildListGivesIndexedPaths) {
   ASSERT_EQ(legs.size(), 2u);
   std::string name;
   legs[1].Read("name", &name);
-  const std::string msg = MessageOf([&] { legs[1].RejectUnknownKeys(); });
+  const std::string msg = testing::ErrorOf([&] { legs[1].RejectUnknownKeys(); });
   EXPECT_NE(msg.find("legs[1].typo"), std::string::npos) << msg;
 }
 

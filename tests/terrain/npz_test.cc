@@ -12,6 +12,7 @@
 
 #include "stride/core/error.h"
 #include "stride/terrain/map_io.h"
+#include "test_util.h"
 
 namespace stride::terrain {
 namespace {
@@ -35,14 +36,6 @@ class NpzTest : public ::testing::Test {
   }
   static void Write(const std::string& path, const std::string& bytes) {
     std::ofstream(path, std::ios::binary) << bytes;
-  }
-  static std::string MessageOf(const std::function<void()>& f) {
-    try {
-      f();
-    } catch (const InputError& e) {
-      return e.what();
-    }
-    return "(no error)";
   }
   fs::path dir_;
 };
@@ -117,10 +110,13 @@ TEST_F(NpzTest, NpyRoundTripAndHeaderIsNumpyShaped) {
 }
 
 TEST_F(NpzTest, BadFilesAreClearInputErrors) {
-  EXPECT_NE(MessageOf([&] { LoadHeightMap(Path("missing.npz")); }).find("cannot read"),
-            std::string::npos);
+  EXPECT_NE(
+      stride::testing::ErrorOf([&] { LoadHeightMap(Path("missing.npz")); }).find("cannot read"),
+      std::string::npos);
   Write(Path("text.npz"), "this is not a zip file");
-  EXPECT_NE(MessageOf([&] { LoadHeightMap(Path("text.npz")); }).find("not a readable .npz"),
+  EXPECT_NE(stride::testing::ErrorOf([&] {
+              LoadHeightMap(Path("text.npz"));
+            }).find("not a readable .npz"),
             std::string::npos);
   SaveHeightMap(SampleMap(), Path("good.npz"));
   const std::string good = Bytes(Path("good.npz"));
@@ -133,13 +129,14 @@ TEST_F(NpzTest, BadFilesAreClearInputErrors) {
   std::vector<std::uint8_t> enc = EncodeNpy(big_endian);
   std::string s(enc.begin(), enc.end());
   s.replace(s.find("<f4"), 3, ">f4");
-  EXPECT_NE(MessageOf([&] {
+  EXPECT_NE(stride::testing::ErrorOf([&] {
               DecodeNpy(reinterpret_cast<const std::uint8_t*>(s.data()), s.size(), "x");
             }).find("unsupported dtype"),
             std::string::npos);
   // Data shorter than the shape says.
-  EXPECT_NE(MessageOf([&] { DecodeNpy(enc.data(), enc.size() - 1, "x"); }).find("needs 8"),
-            std::string::npos);
+  EXPECT_NE(
+      stride::testing::ErrorOf([&] { DecodeNpy(enc.data(), enc.size() - 1, "x"); }).find("needs 8"),
+      std::string::npos);
 }
 
 TEST_F(NpzTest, MapFilesMissingOrMalformedFieldsNameTheField) {
@@ -156,38 +153,45 @@ TEST_F(NpzTest, MapFilesMissingOrMalformedFieldsNameTheField) {
   auto a = base();
   a.erase("resolution");
   WriteNpz(Path("nores.npz"), a);
-  EXPECT_NE(MessageOf([&] { LoadHeightMap(Path("nores.npz")); }).find("no 'resolution'"),
-            std::string::npos);
+  EXPECT_NE(
+      stride::testing::ErrorOf([&] { LoadHeightMap(Path("nores.npz")); }).find("no 'resolution'"),
+      std::string::npos);
   a = base();
   a["resolution"] = NpyArray::From(DType::kFloat64, {}, &neg);
   WriteNpz(Path("negres.npz"), a);
-  EXPECT_NE(MessageOf([&] { LoadHeightMap(Path("negres.npz")); }).find("'resolution' must be"),
+  EXPECT_NE(stride::testing::ErrorOf([&] {
+              LoadHeightMap(Path("negres.npz"));
+            }).find("'resolution' must be"),
             std::string::npos);
   a = base();
   a["elevation"] = NpyArray::From(DType::kFloat32, {4}, e);
   WriteNpz(Path("flat.npz"), a);
-  EXPECT_NE(MessageOf([&] { LoadHeightMap(Path("flat.npz")); }).find("2-D"), std::string::npos);
+  EXPECT_NE(stride::testing::ErrorOf([&] { LoadHeightMap(Path("flat.npz")); }).find("2-D"),
+            std::string::npos);
   a = base();
   a["steppable"] = NpyArray::From(DType::kFloat32, {4, 1}, e);
   WriteNpz(Path("layer.npz"), a);
-  EXPECT_NE(MessageOf([&] { LoadHeightMap(Path("layer.npz")); }).find("layer 'steppable'"),
-            std::string::npos);
+  EXPECT_NE(
+      stride::testing::ErrorOf([&] { LoadHeightMap(Path("layer.npz")); }).find("layer 'steppable'"),
+      std::string::npos);
   // Issue 16: an infinite height is bad input, not unknown.
   const float inf[4] = {0, 0, std::numeric_limits<float>::infinity(), 0};
   a = base();
   a["elevation"] = NpyArray::From(DType::kFloat32, {2, 2}, inf);
   WriteNpz(Path("inf.npz"), a);
-  EXPECT_NE(MessageOf([&] { LoadHeightMap(Path("inf.npz")); }).find("'elevation' cell (1, 0) is inf"),
+  EXPECT_NE(stride::testing::ErrorOf([&] {
+              LoadHeightMap(Path("inf.npz"));
+            }).find("'elevation' cell (1, 0) is inf"),
             std::string::npos);
   a = base();
   a["origin"] = NpyArray::From(DType::kFloat64, {1}, origin);
   WriteNpz(Path("origin.npz"), a);
-  EXPECT_NE(MessageOf([&] { LoadHeightMap(Path("origin.npz")); }).find("'origin'"),
+  EXPECT_NE(stride::testing::ErrorOf([&] { LoadHeightMap(Path("origin.npz")); }).find("'origin'"),
             std::string::npos);
 }
 
 TEST_F(NpzTest, UnwritablePathIsAnInputErrorAndLeavesNothing) {
-  EXPECT_NE(MessageOf([&] {
+  EXPECT_NE(stride::testing::ErrorOf([&] {
               SaveHeightMap(SampleMap(), Path("no/such/dir/m.npz"));
             }).find("cannot write"),
             std::string::npos);

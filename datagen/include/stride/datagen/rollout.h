@@ -15,6 +15,7 @@
 #include <cstdint>
 #include <functional>
 #include <numbers>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -123,7 +124,8 @@ struct RolloutOptions {
 
 /// The robot's state when a trial ended (what the settled-arrival rule judged).
 struct EndState {
-  double tilt{0.0};   ///< rad, base z axis from the vertical or the terrain plane's normal (RolloutRunner::Tilt)
+  double tilt{0.0};   ///< rad, base z axis from the vertical or the terrain plane's normal
+                      ///< (RolloutRunner::Tilt)
   double speed{0.0};  ///< m/s, horizontal base speed
   int feet_in_contact{0};
 };
@@ -223,7 +225,8 @@ class RolloutRunner {
   RobotModel model_;
   std::array<LegKinematics, RobotDescription::kLegs> legs_;
   RobotSimulation simulation_;
-  TerrainPerception perception_;  // what a perceptive controller reads of map_
+  // What a perceptive controller reads of map_; built only for one.
+  std::optional<TerrainPerception> perception_;
   TrotController controller_;
 };
 

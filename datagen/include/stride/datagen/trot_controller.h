@@ -50,6 +50,7 @@
 
 #include <array>
 #include <optional>
+#include <vector>
 
 #include "stride/core/robot.h"
 #include "stride/datagen/leg_kinematics.h"
@@ -163,13 +164,13 @@ class TrotController {
   std::array<LegKinematics, kLegs> legs_;
   std::array<double, kLegs> phase_offset_{};
   JointVector torque_limit_, velocity_limit_, lower_, upper_;
-  double mass_{0.0};    // kg
-  double foot_reach_{0.0};  // m, the farthest nominal foothold from the base centre
+  double mass_{0.0};              // kg
+  double foot_reach_{0.0};        // m, the farthest nominal foothold from the base centre
   double attitude_inertia_{0.0};  // kg·m², mass x foot_reach², scales the posture gains
 
   double clock_{0.0};                                   // s since Reset, gait time
   Eigen::Vector2d reference_{Eigen::Vector2d::Zero()};  // stance reference base position, world
-  double yaw_reference_{0.0};                            // rad, stance reference heading
+  double yaw_reference_{0.0};                           // rad, stance reference heading
   // The base's z axis (world) held since Reset: up on flat ground, the
   // terrain's normal where the robot was placed on a slope.
   Eigen::Vector3d up_reference_{Eigen::Vector3d::UnitZ()};
@@ -183,7 +184,7 @@ class TrotController {
   TerrainPerception::FootholdRule rule_;
   std::array<std::optional<Eigen::Vector2d>, kLegs> foothold_{};  // the swing's chosen foothold
   std::array<bool, kLegs> foothold_ok_{};
-  std::array<bool, kLegs> displaced_{};  // the foothold is not the nominal spot
+  std::array<bool, kLegs> displaced_{};          // the foothold is not the nominal spot
   std::array<double, kLegs> foothold_ground_{};  // m, the ground height there
   std::array<double, kLegs> shin_lead_{};  // m along base x from the foot to its knee (clamped)
   double yaw_{0.0};                        // rad, the heading of this step
@@ -194,9 +195,10 @@ class TrotController {
     double apex{0.0}, begin{0.05}, end{0.9};
   };
   std::array<SwingShape, kLegs> shape_{};
-  double hardness_{0.0};      // of the ground ahead, TerrainPerception::Hardness
-  double speed_scale_{1.0};   // gait top speed / robot's, from the hardness ahead
-  double last_ground_{0.0};   // m, mean foothold ground of the last step
+  std::vector<double> profile_;  // scratch: the terrain profile under a swing
+  double hardness_{0.0};         // of the ground ahead, TerrainPerception::Hardness
+  double speed_scale_{1.0};      // gait top speed / robot's, from the hardness ahead
+  double last_ground_{0.0};      // m, mean foothold ground of the last step
   double ground_filtered_{0.0};  // m, its low-passed value the base height follows
   int hardness_countdown_{0};
   bool record_steps_{false};
