@@ -38,6 +38,7 @@ struct BenchArgs {
   double sim_seconds{60.0};
   bool acceptance{false};
   std::string suite{"trials"};
+  bool randomised_friction{false};
   int trials{100};
   int threads{1};
   std::int64_t seed{0};
@@ -223,8 +224,9 @@ void RunAcceptanceTable(const BenchArgs& a, const RobotDescription& robot,
             terminal ? "\r[%zu/%zu] %-16s eta %4.0f s   " : "[%zu/%zu] %s done, eta %.0f s\n", done,
             cases, r.name.c_str(), eta);
       },
-      a.threads, suite);
+      a.threads, suite, a.randomised_friction);
   if (terminal) std::fprintf(stderr, "\n");
+  const bool nominal = suite == datagen::AcceptanceSuite::kTerrain && !a.randomised_friction;
   const auto checks = datagen::CheckAcceptance(rows, options, suite);
   bool all = true;
   for (const auto& c : checks) all = all && c.passed;
@@ -253,6 +255,7 @@ void RunAcceptanceTable(const BenchArgs& a, const RobotDescription& robot,
     PrintJson({{"benchmark", "rollout_acceptance"},
                {"suite", a.suite},
                {"seed", a.seed},
+               {"friction", nominal ? "nominal" : "randomised"},
                {"cases", jr},
                {"checks", jc},
                {"passed", all}});
@@ -282,7 +285,10 @@ void RunAcceptanceTable(const BenchArgs& a, const RobotDescription& robot,
   }
   std::printf(
       "(invalid: spawns that failed, neither success nor failure; success and risk are "
-      "over the valid trials; time and energy are means over successes)\n\n");
+      "over the valid trials; time and energy are means over successes)\n");
+  std::printf("(foot friction: %s)\n\n",
+              nominal ? "the robot's own in every trial; --randomised-friction draws it as configured"
+                      : "drawn per trial as configured (trial.friction_scale)");
   for (const auto& c : checks)
     std::printf("[%s] %s: %s\n", c.passed ? "pass" : "FAIL", c.requirement.c_str(),
                 c.measured.c_str());
@@ -310,6 +316,9 @@ void RegisterRolloutBench(CLI::App& root) {
                   "(issue 13: steps, stairs, gap, ramps, bumps)")
       ->check(CLI::IsMember({"trials", "terrain"}))
       ->capture_default_str();
+  cmd->add_flag("--randomised-friction", args->randomised_friction,
+                "Terrain suite: draw each trial's foot friction as the config says (default: the "
+                "robot's own friction, so the table judges the controller on geometry alone)");
   cmd->add_option("--trials", args->trials, "Trials K per acceptance case")
       ->check(CLI::Range(1, 100000))
       ->capture_default_str();

@@ -137,6 +137,7 @@ std::vector<AcceptanceCase> AcceptanceCases(AcceptanceSuite suite) {
                        false};
       c.lateral_jitter = 0.3;
       c.yaw_jitter = 0.15;
+      c.nominal_friction = true;
       cases.push_back(std::move(c));
     };
     add("step_up_0.15", StepTestMap(0.15, edge), 0.0);
@@ -193,8 +194,10 @@ std::pair<Pose2, Pose2> AcceptanceTrial(const AcceptanceCase& c, const RandomStr
 namespace {
 
 AcceptanceRow RunCase(const AcceptanceCase& c, std::size_t index, const RobotDescription& robot,
-                      RolloutOptions options, int trials, std::uint64_t seed) {
+                      RolloutOptions options, int trials, std::uint64_t seed,
+                      bool randomised_friction) {
   options.pushes.enabled = c.pushes;
+  if (c.nominal_friction && !randomised_friction) options.trial.friction_scale = {1.0, 1.0};
   RolloutRunner runner(c.map, robot, options);
   AcceptanceRow row;
   row.name = c.name;
@@ -233,7 +236,8 @@ std::vector<AcceptanceRow> RunAcceptance(const RobotDescription& robot,
                                          const RolloutOptions& options, int trials,
                                          std::uint64_t seed,
                                          const std::function<void(const AcceptanceRow&)>& progress,
-                                         int threads, AcceptanceSuite suite) {
+                                         int threads, AcceptanceSuite suite,
+                                         bool randomised_friction) {
   if (trials < 1) STRIDE_THROW_INPUT("trials: expected at least 1, got " << trials);
   if (threads < 1) STRIDE_THROW_INPUT("threads: expected at least 1, got " << threads);
   const std::vector<AcceptanceCase> cases = AcceptanceCases(suite);
@@ -244,7 +248,7 @@ std::vector<AcceptanceRow> RunAcceptance(const RobotDescription& robot,
   const auto work = [&] {
     for (std::size_t c; (c = next++) < cases.size();) {
       try {
-        rows[c] = RunCase(cases[c], c, robot, options, trials, seed);
+        rows[c] = RunCase(cases[c], c, robot, options, trials, seed, randomised_friction);
       } catch (...) {
         const std::lock_guard<std::mutex> lock(mutex);
         if (!error) error = std::current_exception();

@@ -159,6 +159,8 @@ TEST(Acceptance, TerrainSuiteJudgesEachFeatureAndItsUpperBounds) {
     EXPECT_FALSE(c.pushes) << c.name;
     EXPECT_GT(c.goal.x, 0.8 + 0.6 - 1e-9) << c.name;
     EXPECT_GT(c.lateral_jitter, 0.0) << c.name;
+    // Judged at the robot's own friction: the table is about geometry.
+    EXPECT_TRUE(c.nominal_friction) << c.name;
     const bool impossible = c.name == "step_up_0.45" || c.name == "slope_45_up";
     rows.push_back(MakeRow(c.name, 40, impossible ? 4 : 38));
   }

@@ -74,6 +74,12 @@ struct AcceptanceCase {
   /// uniform yaw in [-yaw_jitter, yaw_jitter] rad.
   double lateral_jitter{0.0};
   double yaw_jitter{0.0};
+  /// Every trial at the robot's own foot friction (friction_scale [1, 1])
+  /// unless the run asks for the configured randomisation: the terrain
+  /// table judges the controller on geometry. (On a 25 deg slope, tan 25 deg
+  /// = 0.47, the low end of the default randomisation, 0.48, leaves no
+  /// margin for any controller.)
+  bool nominal_friction{false};
 };
 
 /// Every case of `suite` the checks need, in table order.
@@ -120,7 +126,7 @@ struct AcceptanceCheck {
 std::vector<AcceptanceRow> RunAcceptance(
     const RobotDescription& robot, const RolloutOptions& options, int trials, std::uint64_t seed,
     const std::function<void(const AcceptanceRow&)>& progress = {}, int threads = 1,
-    AcceptanceSuite suite = AcceptanceSuite::kTrialRules);
+    AcceptanceSuite suite = AcceptanceSuite::kTrialRules, bool randomised_friction = false);
 
 /// The median of `values` (the mean of the middle two for an even count);
 /// NaN for none.
