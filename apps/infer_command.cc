@@ -39,10 +39,7 @@ struct InferArgs {
 // Edges file: float32 or float64 [B, 6].
 std::vector<float> LoadEdges(const std::string& path) {
   const terrain::NpyArray a = terrain::ReadNpy(path);
-  if (a.shape.size() != 2 || a.shape[1] != 6)
-    STRIDE_THROW_INPUT(
-        path << ": edges must be an array [B, 6] (start x, y, yaw, goal x, y, yaw), got "
-             << a.shape.size() << "-D");
+  inference::CheckEdgeShape(a.shape, path);
   if (a.dtype != terrain::DType::kFloat32 && a.dtype != terrain::DType::kFloat64)
     STRIDE_THROW_INPUT(path << ": edges must be float32 (or float64), got "
                             << terrain::DTypeName(a.dtype));

@@ -9,9 +9,8 @@
 #include "../bench/plan_bench.h"
 #include "commands.h"
 #include "stride/core/error.h"
-#include "stride/core/robot.h"
 #include "stride/datagen/dataset_files.h"
-#include "stride/inference/cost_model.h"
+#include "stride/planner/plan_query.h"
 #include "stride/planner/planner.h"
 #include "stride/terrain/map_io.h"
 #include "stride/terrain/render.h"
@@ -75,11 +74,14 @@ planner::Pose2D ToPose(const std::array<double, 3>& p) { return {p[0], p[1], p[2
 
 void Run(const PlanArgs& a) {
   const terrain::HeightMap map = terrain::LoadHeightMap(a.map);
-  const RobotDescription robot = LoadRobot(a.robot);
-  planner::PlannerOptions options = a.config.empty() ? planner::PlannerOptions{} : planner::PlannerOptions::LoadFile(a.config);
-  if (a.seed >= 0) options.sampling.seed = static_cast<std::uint64_t>(a.seed);
-  const planner::Pose2D start = ToPose(ParsePose(a.start, "--start"));
-  std::vector<planner::Pose2D> goals;
+  planner::PlanQuery query;
+  query.weights = a.weights;
+  query.shortest = a.shortest;
+  query.threads = a.threads > 0 ? a.threads : 2;
+  query.robot = a.robot;
+  query.config = a.config;
+  query.seed = a.seed;
+  query.start = ToPose(ParsePose(a.start, "--start"));
   if (!a.exploration.empty()) {
     const nlohmann::json poses = datagen::ReadJsonFile(a.exploration);
     if (!poses.is_array() || poses.empty())
@@ -87,67 +89,31 @@ void Run(const PlanArgs& a) {
     for (const auto& p : poses) {
       if (!p.is_array() || p.size() != 3 || !p[0].is_number() || !p[1].is_number() || !p[2].is_number())
         STRIDE_THROW_INPUT(a.exploration << ": every pose must be [x, y, yaw], got " << p.dump());
-      goals.push_back({p[0].get<double>(), p[1].get<double>(), p[2].get<double>()});
+      query.goals.push_back({p[0].get<double>(), p[1].get<double>(), p[2].get<double>()});
     }
   } else {
     if (a.goal.empty()) STRIDE_THROW_INPUT("--goal is required (or --exploration-path FILE)");
-    goals.push_back(ToPose(ParsePose(a.goal, "--goal")));
+    query.goals.push_back(ToPose(ParsePose(a.goal, "--goal")));
   }
-  if (!a.shortest && a.weights.empty()) STRIDE_THROW_INPUT("--weights is required (or --shortest for the no-cost baseline)");
-  std::unique_ptr<planner::MotionCost> cost;
-  double time_max = 1.0, energy_max = 1.0;
-  if (a.shortest) {
-    cost = std::make_unique<planner::ShortestPathCost>(robot.max_speed, robot.max_yaw_rate, 10.0);
-    time_max = 10.0;
-  } else {
-    auto learned = std::make_unique<planner::LearnedMotionCost>(a.weights, a.threads > 0 ? a.threads : 2);
-    time_max = learned->model().info().time_max;
-    energy_max = learned->model().info().energy_max;
-    cost = std::move(learned);
-  }
-  planner::Planner planner(robot, *cost, options);
-  int reached = 0;
-  const planner::PlanResult r = planner.PlanToFarthest(map, start, goals, &reached);
-
-  nlohmann::json path = nlohmann::json::array(), edges = nlohmann::json::array();
-  for (const auto& p : r.path)
-    path.push_back({{"x", p.position.x()}, {"y", p.position.y()}, {"z", p.position.z()}, {"roll", p.roll},
-                    {"pitch", p.pitch}, {"yaw", p.yaw}});
-  for (const auto& e : r.edges)
-    edges.push_back({{"time", e.time * time_max}, {"energy", e.energy * energy_max}, {"risk", e.risk}, {"cost", e.cost},
-                     {"time_normalized", e.time}, {"energy_normalized", e.energy}});
-  const auto& s = r.stats;
-  nlohmann::json out = {{"status", planner::PlanStatusName(r.status)},
-                        {"path", path},
-                        {"edges", edges},
-                        {"cost", r.cost},
-                        {"cost_before_refinement", r.cost_before_refinement},
-                        {"max_risk", r.max_risk},
-                        {"stats",
-                         {{"vertices", s.vertices}, {"edges", s.edges}, {"pruned", s.pruned}, {"samples", s.samples},
-                          {"processing_s", s.processing_s}, {"sampling_s", s.sampling_s}, {"cost_query_s", s.cost_query_s},
-                          {"search_s", s.search_s}, {"refine_s", s.refine_s}, {"total_s", s.total_s}}}};
-  if (!a.exploration.empty()) out["reached"] = reached;
-  if (!r.reason.empty()) out["reason"] = r.reason;
+  const planner::PlanAnswer answer = planner::RunPlanQuery(map, query);
+  const planner::PlanResult& r = answer.result;
+  const nlohmann::json out = planner::PlanJson(answer, !a.exploration.empty());
   if (!a.out.empty()) {
     std::ofstream f(a.out);
     if (!f) STRIDE_THROW_INPUT(a.out << ": cannot write");
     f << out.dump(1) << "\n";
     if (!f) STRIDE_THROW_INPUT(a.out << ": write failed");
   }
+  const auto& s = r.stats;
   if (!a.png.empty()) {
     char title[160];
     std::snprintf(title, sizeof(title), "%s: %s, cost %.3f, max risk %.2f, %d vertices, %lld edges (%lld pruned)",
                   a.map.c_str(), planner::PlanStatusName(r.status), r.cost, r.max_risk, s.vertices,
                   static_cast<long long>(s.edges), static_cast<long long>(s.pruned));
-    DrawPlan(map, r, start, goals, a.png, title);
+    DrawPlan(map, r, query.start, query.goals, a.png, title);
   }
   if (!r.reason.empty()) std::printf("%s: %s at the query pose\n", planner::PlanStatusName(r.status), r.reason.c_str());
-  std::printf("%s: %zu poses, cost %.3f (%.3f before refinement), max risk %.2f; %d vertices, %lld edges, %lld pruned; "
-              "%.3f s (processing %.3f, sampling %.3f, cost query %.3f, search %.3f, refinement %.3f)\n",
-              planner::PlanStatusName(r.status), r.path.size(), r.cost, r.cost_before_refinement, r.max_risk, s.vertices,
-              static_cast<long long>(s.edges), static_cast<long long>(s.pruned), s.total_s, s.processing_s, s.sampling_s,
-              s.cost_query_s, s.search_s, s.refine_s);
+  std::printf("%s\n", planner::PlanSummary(answer).c_str());
 }
 
 }  // namespace

@@ -15,6 +15,7 @@
 #include "stride/core/random.h"
 #include "stride/core/robot.h"
 #include "stride/datagen/rollout.h"
+#include "stride/datagen/rollout_report.h"
 #include "stride/terrain/map_io.h"
 #include "stride/terrain/render.h"
 
@@ -33,10 +34,6 @@ struct RolloutArgs {
   bool json{false};
   std::string png;
 };
-
-nlohmann::json NumberOrNull(double v) {
-  return std::isfinite(v) ? nlohmann::json(v) : nlohmann::json(nullptr);
-}
 
 // Draws the trial paths over the rendered map: successes white, failures red;
 // each swing as a blue line from lift-off to touchdown with its foothold a
@@ -113,36 +110,7 @@ void RunRollout(const RolloutArgs& a) {
   if (!a.png.empty()) SavePathsPng(map, r, goal, a.png);
   const double rtf = r.wall_time > 0 ? r.sim_time / r.wall_time : 0.0;
   if (a.json) {
-    nlohmann::json trials = nlohmann::json::array();
-    for (const datagen::TrialResult& t : r.trials)
-      trials.push_back({{"invalid_spawn", t.invalid_spawn},
-                        {"outcome", datagen::OutcomeName(t.outcome)},
-                        {"time", t.time},
-                        {"energy", t.energy},
-                        {"friction", t.friction},
-                        {"pushes", t.pushes},
-                        {"end",
-                         {{"tilt", t.end.tilt},
-                          {"speed", t.end.speed},
-                          {"feet_in_contact", t.end.feet_in_contact}}},
-                        {"max_joint_speed", t.max_joint_speed},
-                        {"settle_slide", t.settle_slide},
-                        {"steps", t.steps}});
-    // Everything but "sim"'s wall_s and real_time_factor is the same on
-    // every run with the same arguments.
-    PrintJson({{"invalid_spawn", r.invalid_spawn},
-               {"trials", trials},
-               {"labels",
-                {{"time", NumberOrNull(r.labels.time)},
-                 {"energy", NumberOrNull(r.labels.energy)},
-                 {"risk", r.labels.risk},
-                 {"n_success", r.labels.n_success}}},
-               {"time_limit", runner.TimeLimit(start, goal)},
-               {"sim",
-                {{"steps", r.steps},
-                 {"sim_s", r.sim_time},
-                 {"wall_s", r.wall_time},
-                 {"real_time_factor", rtf}}}});
+    PrintJson(datagen::RolloutReport(r, runner.TimeLimit(start, goal)));
     return;
   }
   for (std::size_t k = 0; k < r.trials.size(); ++k) {

@@ -9,7 +9,6 @@
 
 #include "commands.h"
 #include "stride/core/error.h"
-#include "stride/core/random.h"
 #include "stride/terrain/map_io.h"
 #include "stride/terrain/render.h"
 #include "stride/terrain/terrain_generator.h"
@@ -81,25 +80,9 @@ void Run(const TerrainArgs& a) {
     STRIDE_THROW_INPUT("--png: expected a path ending in .png, got '" << a.png << "'");
 
   // Type and difficulty not given: drawn from the seed, so a seed alone names a terrain.
-  RandomStream pick(a.seed, {0x7e77a1});
-  terrain::TerrainType type;
-  const auto& all = terrain::AllTerrainTypes();
-  const std::size_t drawn =
-      static_cast<std::size_t>(pick.UniformInt(0, static_cast<std::int64_t>(all.size()) - 1));
-  if (a.type.empty()) {
-    type = all[drawn];
-  } else {
-    const auto parsed = terrain::ParseTerrainType(a.type);
-    if (!parsed)
-      STRIDE_THROW_INPUT("--type: unknown terrain type '" << a.type << "' (expected one of "
-                                                          << terrain::TerrainTypeList() << ")");
-    type = *parsed;
-  }
-  const double drawn_d = pick.Uniform();
-  const double d = std::isnan(a.difficulty) ? drawn_d : a.difficulty;
-  if (!(d >= 0.0 && d <= 1.0))
-    STRIDE_THROW_INPUT("--difficulty: expected a number in [0, 1], got " << a.difficulty);
-
+  const terrain::TerrainChoice choice = terrain::ChooseTerrain(a.type, a.difficulty, a.seed);
+  const terrain::TerrainType type = choice.type;
+  const double d = choice.difficulty;
   const terrain::HeightMap map = terrain::GenerateTerrain(options, type, d, a.seed);
   terrain::SaveHeightMap(map, a.out);
   if (!a.png.empty()) {

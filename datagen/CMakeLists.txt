@@ -12,6 +12,7 @@ add_library(stride_datagen
   src/terrain_perception.cc
   src/trot_controller.cc
   src/rollout.cc
+  src/rollout_report.cc
   src/acceptance.cc
   src/dataset_files.cc
   src/dataset_info.cc
@@ -24,6 +25,6 @@ target_include_directories(stride_datagen SYSTEM PRIVATE ${BULLET_ROOT_DIR}/${BU
 target_include_directories(stride_datagen SYSTEM PRIVATE ${urdfdom_INCLUDE_DIRS})
 target_compile_definitions(stride_datagen PRIVATE ${BULLET_DEFINITIONS})
 target_link_libraries(stride_datagen
-  PUBLIC stride::core stride::terrain Eigen3::Eigen
+  PUBLIC stride::core stride::terrain Eigen3::Eigen nlohmann_json::nlohmann_json
   PRIVATE BulletDynamics BulletCollision LinearMath OpenSSL::Crypto ${urdfdom_LIBRARIES} console_bridge::console_bridge)
 

@@ -7,6 +7,7 @@ stride_find_opencv(core imgproc photo)
 add_library(stride_planner
   src/map_processing.cc
   src/motion_cost.cc
+  src/plan_query.cc
   src/planner.cc
   src/pose_lifting.cc
   src/reachability.cc
@@ -14,5 +15,5 @@ add_library(stride_planner
 add_library(stride::planner ALIAS stride_planner)
 target_include_directories(stride_planner PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
 target_link_libraries(stride_planner
-  PUBLIC stride::core stride::terrain stride::inference Eigen3::Eigen
+  PUBLIC stride::core stride::terrain stride::inference Eigen3::Eigen nlohmann_json::nlohmann_json
   PRIVATE fcl Ceres::ceres stride::opencv_core stride::opencv_imgproc stride::opencv_photo)

@@ -60,6 +60,14 @@ Workspace::~Workspace() = default;
 Workspace::Workspace(Workspace&&) noexcept = default;
 Workspace& Workspace::operator=(Workspace&&) noexcept = default;
 
+void CheckEdgeShape(const std::vector<std::size_t>& shape, const std::string& what) {
+  if (shape.size() == 2 && shape[1] == 6) return;
+  std::ostringstream got;
+  for (std::size_t k = 0; k < shape.size(); ++k) got << (k ? ", " : "") << shape[k];
+  STRIDE_THROW_INPUT(what << ": edges must be an array [B, 6] (start x, y, yaw, goal x, y, yaw), got "
+                          << "shape [" << got.str() << "]");
+}
+
 void MotionFeatures(const float edge[6], double out[10]) noexcept {
   const double dx = static_cast<double>(edge[3]) - edge[0];
   const double dy = static_cast<double>(edge[4]) - edge[1];

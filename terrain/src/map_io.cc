@@ -38,8 +38,9 @@ void SaveHeightMap(const HeightMap& map, const std::string& path) {
   WriteNpz(path, arrays, /*compress=*/true);
 }
 
-HeightMap LoadHeightMap(const std::string& path) {
-  const NpzArrays arrays = ReadNpz(path);
+HeightMap LoadHeightMap(const std::string& path) { return HeightMapFromArrays(ReadNpz(path), path); }
+
+HeightMap HeightMapFromArrays(const NpzArrays& arrays, const std::string& path) {
   const NpyArray& elevation = Require(arrays, HeightMap::kElevation, path);
   const NpyArray& resolution = Require(arrays, "resolution", path);
   const NpyArray& origin = Require(arrays, "origin", path);

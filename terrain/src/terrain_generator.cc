@@ -596,4 +596,27 @@ HeightMap::Layer ComputeSteppable(const HeightMap& map, const SteppableOptions& 
   return steppable;
 }
 
+TerrainChoice ChooseTerrain(const std::string& type, double difficulty, std::uint64_t seed) {
+  // Both draws are made whatever is given, so giving one never changes the other.
+  RandomStream pick(seed, {0x7e77a1});
+  const auto& all = AllTerrainTypes();
+  const std::size_t drawn =
+      static_cast<std::size_t>(pick.UniformInt(0, static_cast<std::int64_t>(all.size()) - 1));
+  const double drawn_difficulty = pick.Uniform();
+  TerrainChoice choice;
+  if (type.empty()) {
+    choice.type = all[drawn];
+  } else {
+    const auto parsed = ParseTerrainType(type);
+    if (!parsed)
+      STRIDE_THROW_INPUT("type: unknown terrain type '" << type << "' (expected one of "
+                                                         << TerrainTypeList() << ")");
+    choice.type = *parsed;
+  }
+  choice.difficulty = std::isnan(difficulty) ? drawn_difficulty : difficulty;
+  if (!(choice.difficulty >= 0.0 && choice.difficulty <= 1.0))
+    STRIDE_THROW_INPUT("difficulty: expected a number in [0, 1], got " << difficulty);
+  return choice;
+}
+
 }  // namespace stride::terrain

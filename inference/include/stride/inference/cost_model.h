@@ -170,6 +170,11 @@ class CostModel {
 /// yaw, its cos and sin. Computed in double.
 void MotionFeatures(const float edge[6], double out[10]) noexcept;
 
+/// Checks that an array of edges has the shape [B, 6] (start x, y, yaw, goal
+/// x, y, yaw); `what` names it in the message (a file, an argument).
+/// @throws InputError otherwise.
+void CheckEdgeShape(const std::vector<std::size_t>& shape, const std::string& what);
+
 using ::stride::WrapAngle;  // (-pi, pi], as the motion features wrap the yaw change
 
 }  // namespace stride::inference

@@ -7,6 +7,7 @@
 #include <string>
 
 #include "stride/terrain/height_map.h"
+#include "stride/terrain/npz.h"
 
 namespace stride::terrain {
 
@@ -20,5 +21,9 @@ void SaveHeightMap(const HeightMap& map, const std::string& path);
 ///         non-finite resolution, a non-finite origin, a non-2-D elevation, or
 ///         a layer whose shape differs from the elevation's.
 HeightMap LoadHeightMap(const std::string& path);
+
+/// The map of a map file's arrays (elevation, resolution, origin, layers),
+/// with the checks of LoadHeightMap; `source` names them in messages.
+HeightMap HeightMapFromArrays(const NpzArrays& arrays, const std::string& source);
 
 }  // namespace stride::terrain

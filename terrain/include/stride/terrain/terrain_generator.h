@@ -154,6 +154,18 @@ struct TerrainOptions {
 HeightMap GenerateTerrain(const TerrainOptions& options, TerrainType type, double difficulty,
                           std::uint64_t seed);
 
+/// The type and difficulty of one terrain query (`stride terrain`, the Python
+/// `stride.terrain`).
+struct TerrainChoice {
+  TerrainType type{TerrainType::kFlat};
+  double difficulty{0.0};
+};
+/// `type` by name and `difficulty` as given; an empty `type` or a NaN
+/// `difficulty` is drawn from the seed instead, so a seed alone names a terrain.
+/// @throws InputError naming `type` if the name is unknown, or `difficulty` if
+///         it is not in [0, 1].
+TerrainChoice ChooseTerrain(const std::string& type, double difficulty, std::uint64_t seed);
+
 /// The `steppable` layer of a map: 0 where the surface is steeper than
 /// max_slope, within edge_margin of a vertical edge (a 4-neighbour height
 /// jump above edge_height), unknown (NaN), or marked in `forbidden` (non-zero:

@@ -1,0 +1,51 @@
+#pragma once
+
+// One planning query as `stride plan` runs it, and as the Python
+// `stride.plan` runs it: the motion cost (learned, or the shortest-path
+// baseline), the planner on a map, and the result as path.json.
+
+#include <cstdint>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+#include "stride/planner/planner.h"
+
+namespace stride::planner {
+
+struct PlanQuery {
+  std::string weights;    ///< cost network (.safetensors); unused with `shortest`
+  bool shortest{false};   ///< no motion cost: the shortest valid path (the paper's baseline)
+  int threads{2};         ///< threads of the cost query, >= 1
+  std::string robot;      ///< robot file (reachability boxes, stance height)
+  std::string config;     ///< planner config (a `planner` section); "" = built-in defaults
+  std::int64_t seed{-1};  ///< sampling seed; < 0 keeps the config's
+  Pose2D start;
+  /// One goal, or an exploration path: then the plan goes to the farthest
+  /// reachable pose of it (Planner::PlanToFarthest).
+  std::vector<Pose2D> goals;
+};
+
+struct PlanAnswer {
+  PlanResult result;
+  int reached{-1};          ///< index of the goal planned to (-1: none)
+  double time_max{1.0};     ///< s, the cost's normaliser of time
+  double energy_max{1.0};   ///< J, the cost's normaliser of energy
+};
+
+/// Runs one query: loads the robot, the config and the weights, plans.
+/// @throws InputError if a file is bad, `weights` is empty without
+///         `shortest`, `goals` is empty, or the map or a pose is bad input
+///         for the planner (see Planner::Plan).
+PlanAnswer RunPlanQuery(const terrain::HeightMap& map, const PlanQuery& query);
+
+/// The content of path.json: status, path (x, y, z, roll, pitch, yaw), edges
+/// (time in s, energy in J, risk, cost and the normalised time and energy),
+/// cost, cost_before_refinement, max_risk, stats, "reason" for an invalid
+/// start or goal, and "reached" when `exploration` (a path of goals).
+nlohmann::json PlanJson(const PlanAnswer& answer, bool exploration);
+
+/// One line: status, poses, cost, risk, graph size and the time of each stage.
+std::string PlanSummary(const PlanAnswer& answer);
+
+}  // namespace stride::planner

@@ -1,0 +1,88 @@
+#include "stride/planner/plan_query.h"
+
+#include <cstdio>
+#include <memory>
+
+#include "stride/core/error.h"
+#include "stride/core/robot.h"
+#include "stride/inference/cost_model.h"
+
+namespace stride::planner {
+
+PlanAnswer RunPlanQuery(const terrain::HeightMap& map, const PlanQuery& query) {
+  const RobotDescription robot = LoadRobot(query.robot);
+  PlannerOptions options =
+      query.config.empty() ? PlannerOptions{} : PlannerOptions::LoadFile(query.config);
+  if (query.seed >= 0) options.sampling.seed = static_cast<std::uint64_t>(query.seed);
+  if (query.goals.empty()) STRIDE_THROW_INPUT("goal: at least one goal pose is required");
+  if (!query.shortest && query.weights.empty())
+    STRIDE_THROW_INPUT("weights: a weights file is required (or shortest, the no-cost baseline)");
+  if (query.threads < 1) STRIDE_THROW_INPUT("threads: expected at least 1, got " << query.threads);
+  PlanAnswer answer;
+  std::unique_ptr<MotionCost> cost;
+  if (query.shortest) {
+    answer.time_max = 10.0;
+    cost = std::make_unique<ShortestPathCost>(robot.max_speed, robot.max_yaw_rate, answer.time_max);
+  } else {
+    auto learned = std::make_unique<LearnedMotionCost>(query.weights, query.threads);
+    answer.time_max = learned->model().info().time_max;
+    answer.energy_max = learned->model().info().energy_max;
+    cost = std::move(learned);
+  }
+  Planner planner(robot, *cost, options);
+  answer.result = planner.PlanToFarthest(map, query.start, query.goals, &answer.reached);
+  return answer;
+}
+
+nlohmann::json PlanJson(const PlanAnswer& answer, bool exploration) {
+  const PlanResult& r = answer.result;
+  nlohmann::json path = nlohmann::json::array(), edges = nlohmann::json::array();
+  for (const auto& p : r.path)
+    path.push_back({{"x", p.position.x()}, {"y", p.position.y()}, {"z", p.position.z()},
+                    {"roll", p.roll}, {"pitch", p.pitch}, {"yaw", p.yaw}});
+  for (const auto& e : r.edges)
+    edges.push_back({{"time", e.time * answer.time_max},
+                     {"energy", e.energy * answer.energy_max},
+                     {"risk", e.risk},
+                     {"cost", e.cost},
+                     {"time_normalized", e.time},
+                     {"energy_normalized", e.energy}});
+  const auto& s = r.stats;
+  nlohmann::json out = {{"status", PlanStatusName(r.status)},
+                        {"path", path},
+                        {"edges", edges},
+                        {"cost", r.cost},
+                        {"cost_before_refinement", r.cost_before_refinement},
+                        {"max_risk", r.max_risk},
+                        {"stats",
+                         {{"vertices", s.vertices},
+                          {"edges", s.edges},
+                          {"pruned", s.pruned},
+                          {"samples", s.samples},
+                          {"processing_s", s.processing_s},
+                          {"sampling_s", s.sampling_s},
+                          {"cost_query_s", s.cost_query_s},
+                          {"search_s", s.search_s},
+                          {"refine_s", s.refine_s},
+                          {"total_s", s.total_s}}}};
+  if (exploration) out["reached"] = answer.reached;
+  if (!r.reason.empty()) out["reason"] = r.reason;
+  return out;
+}
+
+std::string PlanSummary(const PlanAnswer& answer) {
+  const PlanResult& r = answer.result;
+  const auto& s = r.stats;
+  char line[512];
+  std::snprintf(line, sizeof(line),
+                "%s: %zu poses, cost %.3f (%.3f before refinement), max risk %.2f; %d vertices, "
+                "%lld edges, %lld pruned; %.3f s (processing %.3f, sampling %.3f, cost query %.3f, "
+                "search %.3f, refinement %.3f)",
+                PlanStatusName(r.status), r.path.size(), r.cost, r.cost_before_refinement,
+                r.max_risk, s.vertices, static_cast<long long>(s.edges),
+                static_cast<long long>(s.pruned), s.total_s, s.processing_s, s.sampling_s,
+                s.cost_query_s, s.search_s, s.refine_s);
+  return line;
+}
+
+}  // namespace stride::planner
