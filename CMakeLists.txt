@@ -38,6 +38,8 @@ message(STATUS "stride: Python with numpy: ${STRIDE_PYTHON}")
 
 list(APPEND CMAKE_MODULE_PATH ${PROJECT_SOURCE_DIR}/cmake)
 include(StrideOpenCV)
+# Shared libraries, install rules and rpaths of the installed package (cmake --install).
+include(StrideLibrary)
 
 # Dependencies used by several modules, found once so their targets are visible everywhere.
 find_package(Eigen3 3.3 REQUIRED NO_MODULE)
@@ -56,6 +58,8 @@ add_subdirectory(apps)
 if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/bench/CMakeLists.txt)
   add_subdirectory(bench)
 endif()
+
+stride_install_package()
 
 include(CTest)
 if(BUILD_TESTING)

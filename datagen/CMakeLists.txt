@@ -19,12 +19,14 @@ add_library(stride_datagen
   src/dataset_job.cc
 )
 add_library(stride::datagen ALIAS stride_datagen)
-target_include_directories(stride_datagen PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+set_target_properties(stride_datagen PROPERTIES EXPORT_NAME datagen)
+target_include_directories(stride_datagen PUBLIC
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 # Debian's BulletConfig gives paths relative to BULLET_ROOT_DIR.
 target_include_directories(stride_datagen SYSTEM PRIVATE ${BULLET_ROOT_DIR}/${BULLET_INCLUDE_DIR})
 target_include_directories(stride_datagen SYSTEM PRIVATE ${urdfdom_INCLUDE_DIRS})
 target_compile_definitions(stride_datagen PRIVATE ${BULLET_DEFINITIONS})
 target_link_libraries(stride_datagen
-  PUBLIC stride::core stride::terrain Eigen3::Eigen nlohmann_json::nlohmann_json
+  PUBLIC stride::core stride::config stride::terrain Eigen3::Eigen nlohmann_json::nlohmann_json
   PRIVATE BulletDynamics BulletCollision LinearMath OpenSSL::Crypto ${urdfdom_LIBRARIES} console_bridge::console_bridge)
 

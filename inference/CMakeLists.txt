@@ -19,7 +19,9 @@ add_library(stride_inference
   src/cost_model.cc
 )
 add_library(stride::inference ALIAS stride_inference)
-target_include_directories(stride_inference PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+set_target_properties(stride_inference PROPERTIES EXPORT_NAME inference)
+target_include_directories(stride_inference PUBLIC
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_link_libraries(stride_inference
   PUBLIC stride::core Eigen3::Eigen
   PRIVATE nlohmann_json::nlohmann_json Threads::Threads)

@@ -14,7 +14,9 @@ add_library(stride_terrain
   src/terrain_generator.cc
 )
 add_library(stride::terrain ALIAS stride_terrain)
-target_include_directories(stride_terrain PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+set_target_properties(stride_terrain PROPERTIES EXPORT_NAME terrain)
+target_include_directories(stride_terrain PUBLIC
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_link_libraries(stride_terrain
-  PUBLIC stride::core Eigen3::Eigen
+  PUBLIC stride::core stride::config Eigen3::Eigen
   PRIVATE PkgConfig::LIBZIP stride::opencv_core stride::opencv_imgproc stride::opencv_imgcodecs)

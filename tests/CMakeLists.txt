@@ -17,7 +17,7 @@ function(stride_add_test name)
   gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300)
 endfunction()
 
-foreach(module ${STRIDE_MODULES} apps slurm)
+foreach(module ${STRIDE_MODULES} apps slurm install)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${module}/CMakeLists.txt)
     add_subdirectory(${module})
   endif()
@@ -29,7 +29,7 @@ if(STRIDE_PYTHON)
     COMMAND ${STRIDE_PYTHON} -m pytest -q -p no:cacheprovider ${CMAKE_CURRENT_SOURCE_DIR}/python
     WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
   set_tests_properties(python.pytest PROPERTIES
-    ENVIRONMENT "STRIDE_EXE=$<TARGET_FILE:stride>;STRIDE_BINARY_DIR=${PROJECT_BINARY_DIR}"
+    ENVIRONMENT "STRIDE_EXE=$<TARGET_FILE:stride>;STRIDE_BINARY_DIR=${PROJECT_BINARY_DIR};STRIDE_PYTHON_MODULE_DIR=${STRIDE_PYTHON_MODULE_DIR}"
     TIMEOUT 900)
 else()
   message(WARNING "stride: no python3 with numpy found; Python tests are not registered (run scripts/install-deps.sh)")

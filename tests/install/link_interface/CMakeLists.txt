@@ -1,0 +1,61 @@
+# Configured against an installed stride (CMAKE_PREFIX_PATH): fails unless
+# the engine, stride::inference, reaches nothing but stride::core, Eigen and
+# the C++ standard library, through its exported link interface and in the
+# shared library's own dependencies (DT_NEEDED). The engine alone is asked
+# for, so its package config must not need yaml-cpp to be found either.
+cmake_minimum_required(VERSION 3.22)
+project(stride_link_interface LANGUAGES CXX)
+
+find_package(stride CONFIG REQUIRED COMPONENTS inference)
+if(TARGET yaml-cpp)
+  message(FATAL_ERROR "find_package(stride COMPONENTS inference) looked for yaml-cpp")
+endif()
+
+set(forbidden "yaml|opencv|Bullet|ceres|Ceres|fcl|glog|gflags|urdf|console_bridge|zip|ssl|crypto")
+
+# Every target reachable through INTERFACE_LINK_LIBRARIES.
+set(queue stride::inference)
+set(seen "")
+while(queue)
+  list(POP_FRONT queue t)
+  if(t IN_LIST seen)
+    continue()
+  endif()
+  list(APPEND seen ${t})
+  if(TARGET ${t})
+    get_target_property(libs ${t} INTERFACE_LINK_LIBRARIES)
+    if(libs)
+      foreach(l ${libs})
+        string(REGEX REPLACE "^\\$<LINK_ONLY:(.*)>$" "\\1" l "${l}")
+        list(APPEND queue ${l})
+      endforeach()
+    endif()
+  endif()
+endwhile()
+foreach(t ${seen})
+  if(t MATCHES "${forbidden}")
+    message(FATAL_ERROR "stride::inference's link interface reaches ${t}: ${seen}")
+  endif()
+  if(NOT t MATCHES "^(stride::inference|stride::core|Eigen3::Eigen)$")
+    message(FATAL_ERROR "stride::inference's link interface reaches ${t}, beyond stride::core and Eigen: ${seen}")
+  endif()
+endforeach()
+
+# The libraries themselves: what the dynamic loader will be asked for.
+foreach(t stride::inference stride::core)
+  get_target_property(location ${t} LOCATION)
+  find_program(OBJDUMP objdump REQUIRED)
+  execute_process(COMMAND ${OBJDUMP} -p ${location} OUTPUT_VARIABLE dump RESULT_VARIABLE rc)
+  if(NOT rc EQUAL 0)
+    message(FATAL_ERROR "objdump -p ${location} failed")
+  endif()
+  string(REGEX MATCHALL "NEEDED +[^\n]+" needed "${dump}")
+  string(REGEX REPLACE "NEEDED +" "" needed "${needed}")
+  foreach(n ${needed})
+    if(n MATCHES "${forbidden}" OR NOT n MATCHES "^(libstride_core|libstdc\\+\\+|libm|libgcc_s|libc|libpthread|ld-linux)")
+      message(FATAL_ERROR "${location} needs ${n}: ${needed}")
+    endif()
+  endforeach()
+  message(STATUS "${t} (${location}) needs: ${needed}")
+endforeach()
+message(STATUS "stride::inference links: ${seen}")
