@@ -55,6 +55,7 @@ foreach(module ${STRIDE_MODULES})
 endforeach()
 
 add_subdirectory(apps)
+add_subdirectory(python)  # the `stride` Python module (pybind11)
 if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/bench/CMakeLists.txt)
   add_subdirectory(bench)
 endif()

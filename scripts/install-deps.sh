@@ -21,6 +21,7 @@ packages=(
   libfcl-dev               # reference collision checks (planner)
   libssl-dev               # sha256 of dataset chunks
   libgtest-dev libgmock-dev
+  pybind11-dev python3-dev  # the `stride` Python module
   # Python side: training, export, reference computations, tests
   python3 python3-numpy python3-torch python3-pytest python3-matplotlib
 )
