@@ -27,10 +27,20 @@ endforeach()
 if(STRIDE_PYTHON)
   add_test(NAME python.pytest
     COMMAND ${STRIDE_PYTHON} -m pytest -q -p no:cacheprovider ${CMAKE_CURRENT_SOURCE_DIR}/python
+      --ignore=${CMAKE_CURRENT_SOURCE_DIR}/python/test_bindings.py
     WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
   set_tests_properties(python.pytest PROPERTIES
-    ENVIRONMENT "STRIDE_EXE=$<TARGET_FILE:stride>;STRIDE_BINARY_DIR=${PROJECT_BINARY_DIR};STRIDE_PYTHON_MODULE_DIR=${STRIDE_PYTHON_MODULE_DIR}"
+    ENVIRONMENT "STRIDE_EXE=$<TARGET_FILE:stride>;STRIDE_BINARY_DIR=${PROJECT_BINARY_DIR}"
     TIMEOUT 900)
+  # The Python module against the program: its own test, so it runs beside the others.
+  if(STRIDE_PYTHON_MODULE_DIR)
+    add_test(NAME python.bindings
+      COMMAND ${STRIDE_PYTHON} -m pytest -q -p no:cacheprovider ${CMAKE_CURRENT_SOURCE_DIR}/python/test_bindings.py
+      WORKING_DIRECTORY ${PROJECT_SOURCE_DIR})
+    set_tests_properties(python.bindings PROPERTIES
+      ENVIRONMENT "STRIDE_EXE=$<TARGET_FILE:stride>;STRIDE_PYTHON_MODULE_DIR=${STRIDE_PYTHON_MODULE_DIR}"
+      TIMEOUT 600)
+  endif()
 else()
   message(WARNING "stride: no python3 with numpy found; Python tests are not registered (run scripts/install-deps.sh)")
 endif()
