@@ -87,7 +87,7 @@ TEST_F(Cli, BadInputIsExitTwoWithAClearMessage) {
 
   r = RunStride("terrain --type rough --difficulty 1.5 --seed 1 --out " + P("t.npz"));
   EXPECT_EQ(r.code, 2);
-  EXPECT_NE(r.output.find("--difficulty"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("difficulty: expected a number in [0, 1], got 1.5"), std::string::npos) << r.output;
 
   r = RunStride("terrain --type rough --difficulty -0.1 --seed 1 --out " + P("t.npz"));
   EXPECT_EQ(r.code, 2);
