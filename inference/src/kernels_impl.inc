@@ -250,8 +250,14 @@ inline DVec DRound(DVec x) {
 constexpr double kPi = 3.141592653589793238462643383279502884;
 
 // sin and cos of x, |x| <= 1e5 (callers check): x = q pi/2 + r, |r| <= pi/4,
-// pi/2 in three parts (fdlibm's) so r is exact to ~1e-16.
-inline void DSinCos(DVec x, DVec& s, DVec& c) {
+// pi/2 in three parts (fdlibm's) so r is exact to ~1e-16. Returned by value:
+// clang (14) stores through a `DVec&` with the vector's natural alignment,
+// not the typedef's 8, which faults on an 8-aligned stack slot (seen under
+// ASan, whose stack layout honours the 8).
+struct DSinCosResult {
+  DVec s, c;
+};
+inline DSinCosResult DSinCos(DVec x) {
   const DVec q = DRound(x * DSplat(0.63661977236758134308));
   const DVec r =
       ((x - q * DSplat(1.57079632673412561417e+00)) - q * DSplat(6.07710050630396597660e-11)) -
@@ -279,8 +285,7 @@ inline void DSinCos(DVec x, DVec& s, DVec& c) {
   const LVec zero{};
   const DVec s0 = (quadrant & 1) != zero ? cr : sr;  // sin: sr, cr, -sr, -cr
   const DVec c0 = (quadrant & 1) != zero ? sr : cr;  // cos: cr, -sr, -cr, sr
-  s = (quadrant & 2) != zero ? -s0 : s0;
-  c = ((quadrant + 1) & 2) != zero ? -c0 : c0;
+  return {(quadrant & 2) != zero ? -s0 : s0, ((quadrant + 1) & 2) != zero ? -c0 : c0};
 }
 
 // atan2(y, x) with atan2(+-0, +0) = +-0 and atan2(+-0, x < 0) = +-pi, as libm.
@@ -335,9 +340,11 @@ void MotionFeaturesBatch(const float* edges, std::int64_t n, float* out,
     for (int i = 0; i < kDLanes; ++i) f[2][i] = std::sqrt(f[2][i]);
     f[3] = DAtan2(dy, dx);
     f[4] = dyaw;
-    DSinCos(dyaw, f[6], f[5]);
+    const DSinCosResult dyaw_sc = DSinCos(dyaw);
+    f[6] = dyaw_sc.s, f[5] = dyaw_sc.c;
     f[7] = yaw;
-    DSinCos(yaw, f[9], f[8]);
+    const DSinCosResult yaw_sc = DSinCos(yaw);
+    f[9] = yaw_sc.s, f[8] = yaw_sc.c;
     for (int c = 0; c < 10; ++c)
       for (int i = 0; i < lanes; ++i) out[c * plane + b0 + i] = static_cast<float>(f[c][i]);
   }
