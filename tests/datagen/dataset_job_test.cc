@@ -363,5 +363,35 @@ TEST_F(DatasetJob, InfoOnADatasetFromBeforeRedrawsSaysUnknown) {
   EXPECT_NE(r.output.find("physics version: 1 (not recorded"), std::string::npos) << r.output;
 }
 
+TEST_F(DatasetJob, InfoRefusesAHostileManifestNamingTheKey) {
+  DatagenOptions o = DatagenOptions::LoadFile(Config("plain", "", /*settle_time=*/0.0));
+  o.samples = kChunkSize;
+  o.Resolve();
+  JobOptions job;
+  job.quiet = true;
+  const fs::path out = dir_ / "hostile";
+  RunDatagen(o, out.string(), job);
+  const nlohmann::json good = ReadJsonFile((out / "manifest.json").string());
+  // Each edit of the manifest is bad input (exit 2) naming what is wrong,
+  // never an internal error, a read outside the dataset or a huge listing.
+  const auto expect_refused = [&](nlohmann::json m, const std::string& found) {
+    WriteJsonFileAtomic((out / "manifest.json").string(), m);
+    const Result r = RunStride("dataset info " + Quote(out));
+    EXPECT_EQ(r.code, 2) << found << ": " << r.output;
+    EXPECT_NE(r.output.find(found), std::string::npos) << r.output;
+  };
+  nlohmann::json m = good;
+  m.erase("chunks_planned");
+  expect_refused(m, "chunks_planned");
+  m = good;
+  m["chunks_planned"] = 1e12;
+  expect_refused(m, "chunks_planned");
+  m = good;
+  m["chunks"][0]["file"] = "../../../etc/passwd";
+  expect_refused(m, "'file' must be");
+  WriteJsonFileAtomic((out / "manifest.json").string(), good);
+  EXPECT_EQ(RunStride("dataset info " + Quote(out)).code, 0);
+}
+
 }  // namespace
 }  // namespace stride::datagen
