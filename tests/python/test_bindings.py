@@ -57,14 +57,6 @@ def random_edges(rng, n, rows, cols, origin=(-1.5, 2.25), resolution=0.04):
 
 
 @pytest.fixture(scope="module")
-def small_weights(tmp_path_factory):
-    out = tmp_path_factory.mktemp("w") / "small.safetensors"
-    subprocess.run([sys.executable, os.path.join(ROOT, "weights", "export.py"), "--arch", "stride_small", "--random",
-                    "--seed", "3", "--out", str(out)], check=True, capture_output=True)
-    return out
-
-
-@pytest.fixture(scope="module")
 def flat_map(tmp_path_factory):
     path = tmp_path_factory.mktemp("m") / "flat.npz"
     assert cli("terrain", "--type", "flat", "--seed", "1", "--out", path).returncode == 0

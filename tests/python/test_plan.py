@@ -2,7 +2,6 @@
 import json
 import os
 import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -15,21 +14,13 @@ def run(*args):
     return subprocess.run([STRIDE, *map(str, args)], capture_output=True, text=True, cwd=ROOT)
 
 
-@pytest.fixture(scope="module")
-def weights(tmp_path_factory):
-    out = tmp_path_factory.mktemp("w") / "small.safetensors"
-    subprocess.run([sys.executable, os.path.join(ROOT, "weights", "export.py"), "--arch", "stride_small", "--random",
-                    "--seed", "3", "--out", str(out)], check=True, capture_output=True)
-    return out
-
-
-def test_plan_on_flat_ground_writes_path_json_and_png(weights, tmp_path):
+def test_plan_on_flat_ground_writes_path_json_and_png(small_weights, tmp_path):
     m = tmp_path / "flat.npz"
     assert run("terrain", "--type", "flat", "--seed", "1", "--out", m).returncode == 0
     config = tmp_path / "planner.yaml"
     config.write_text("planner:\n  cost:\n    risk_threshold: 1.0\n  sampling:\n    max_vertices: 1500\n")
     out, png = tmp_path / "path.json", tmp_path / "plan.png"
-    r = run("plan", "--weights", weights, "--map", m, "--start", "-2,0,0", "--goal", "2,1,1.5", "--config", config,
+    r = run("plan", "--weights", small_weights, "--map", m, "--start", "-2,0,0", "--goal", "2,1,1.5", "--config", config,
             "--out", out, "--png", png, "--seed", "4")
     assert r.returncode == 0, r.stderr
     result = json.loads(out.read_text())
@@ -50,29 +41,29 @@ def test_plan_on_flat_ground_writes_path_json_and_png(weights, tmp_path):
     assert png.read_bytes()[:4] == b"\x89PNG"
     # Same seed, same path.
     out2 = tmp_path / "path2.json"
-    run("plan", "--weights", weights, "--map", m, "--start", "-2,0,0", "--goal", "2,1,1.5", "--config", config,
+    run("plan", "--weights", small_weights, "--map", m, "--start", "-2,0,0", "--goal", "2,1,1.5", "--config", config,
         "--out", out2, "--seed", "4")
     assert json.loads(out2.read_text())["path"] == result["path"]
 
 
-def test_bad_input_is_exit_two_or_a_status(weights, tmp_path):
+def test_bad_input_is_exit_two_or_a_status(small_weights, tmp_path):
     m = tmp_path / "flat.npz"
     run("terrain", "--type", "flat", "--seed", "1", "--out", m)
-    r = run("plan", "--weights", weights, "--map", m, "--start", "-9,0,0", "--goal", "2,0,0")
+    r = run("plan", "--weights", small_weights, "--map", m, "--start", "-9,0,0", "--goal", "2,0,0")
     assert r.returncode == 2 and "off the map" in r.stderr
-    r = run("plan", "--weights", weights, "--map", m, "--start", "nan,0,0", "--goal", "2,0,0")
+    r = run("plan", "--weights", small_weights, "--map", m, "--start", "nan,0,0", "--goal", "2,0,0")
     assert r.returncode == 2 and "--start" in r.stderr
     coarse = tmp_path / "coarse.npz"
     np.savez(coarse, elevation=np.zeros((160, 160), np.float32), resolution=0.05, origin=np.array([-4.0, -4.0]))
-    r = run("plan", "--weights", weights, "--map", coarse, "--start", "-2,0,0", "--goal", "2,0,0")
+    r = run("plan", "--weights", small_weights, "--map", coarse, "--start", "-2,0,0", "--goal", "2,0,0")
     assert r.returncode == 2 and "resolution" in r.stderr
     small = tmp_path / "small.npz"
     np.savez(small, elevation=np.zeros((30, 30), np.float32), resolution=0.04, origin=np.array([0.0, 0.0]))
-    r = run("plan", "--weights", weights, "--map", small, "--start", "0.5,0.5,0", "--goal", "0.6,0.6,0")
+    r = run("plan", "--weights", small_weights, "--map", small, "--start", "0.5,0.5,0", "--goal", "0.6,0.6,0")
     assert r.returncode == 2 and "receptive field" in r.stderr
     unknown = tmp_path / "unknown.npz"
     np.savez(unknown, elevation=np.full((100, 100), np.nan, np.float32), resolution=0.04, origin=np.array([0.0, 0.0]))
-    r = run("plan", "--weights", weights, "--map", unknown, "--start", "1,1,0", "--goal", "2,2,0")
+    r = run("plan", "--weights", small_weights, "--map", unknown, "--start", "1,1,0", "--goal", "2,2,0")
     assert r.returncode == 2 and "unknown" in r.stderr
     out = tmp_path / "p.json"
     walls = tmp_path / "walls.npz"
@@ -80,7 +71,7 @@ def test_bad_input_is_exit_two_or_a_status(weights, tmp_path):
     e[:, 95:105] = 1.5
     np.savez(walls, elevation=e, resolution=0.04, origin=np.array([-3.98, -3.98]))
     # Across the top of a 0.4 m wide, 1.5 m high wall: the feet hang in the air.
-    r = run("plan", "--weights", weights, "--map", walls, "--start", "0,0,1.5708", "--goal", "2,2,0", "--out", out)
+    r = run("plan", "--weights", small_weights, "--map", walls, "--start", "0,0,1.5708", "--goal", "2,2,0", "--out", out)
     assert r.returncode == 0 and json.loads(out.read_text())["status"] == "invalid_start"
 
 
