@@ -1,4 +1,5 @@
 find_package(CLI11 REQUIRED)
+stride_find_opencv(photo)
 
 add_executable(stride
   main.cc
@@ -13,10 +14,12 @@ add_executable(stride
   ${PROJECT_SOURCE_DIR}/bench/rollout_bench.cc
   ${PROJECT_SOURCE_DIR}/bench/datagen_bench.cc
   ${PROJECT_SOURCE_DIR}/bench/plan_bench.cc
+  ${PROJECT_SOURCE_DIR}/bench/inpaint_bench.cc
 )
 target_link_libraries(stride PRIVATE
   stride::core stride::terrain stride::datagen stride::inference stride::planner
   stride::opencv_core stride::opencv_imgproc
+  stride::opencv_photo  # stride bench inpaint's peer (Telea)
   CLI11::CLI11 nlohmann_json::nlohmann_json)
 
 # stride bench infer runs the PyTorch peer through Debian's Python.

@@ -37,6 +37,10 @@ void RegisterRolloutCommands(CLI::App& root);
 /// adds itself as a subcommand of it (`stride bench infer`, ...).
 CLI::App& BenchCommand(CLI::App& root);
 
+/// The CPU (first "model name" of /proc/cpuinfo), "unknown" elsewhere: every
+/// benchmark figure names the CPU it was measured on.
+std::string CpuModel();
+
 /// Prints `value` as one line of JSON on stdout.
 void PrintJson(const nlohmann::json& value);
 

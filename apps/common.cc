@@ -1,7 +1,9 @@
 #include <cmath>
 #include <cstdlib>
+#include <fstream>
 #include <iostream>
 #include <sstream>
+#include <string>
 
 #include "commands.h"
 #include "stride/core/error.h"
@@ -34,6 +36,18 @@ std::array<double, 3> ParsePose(const std::string& text, const std::string& flag
   if (n != 3)
     STRIDE_THROW_INPUT(flag << ": expected x,y,yaw (three finite numbers), got '" << text << "'");
   return pose;
+}
+
+std::string CpuModel() {
+  std::ifstream in("/proc/cpuinfo");
+  for (std::string line; std::getline(in, line);) {
+    if (line.rfind("model name", 0) != 0) continue;
+    const std::size_t colon = line.find(':');
+    if (colon == std::string::npos) break;
+    const std::size_t begin = line.find_first_not_of(" \t", colon + 1);
+    return begin == std::string::npos ? "unknown" : line.substr(begin);
+  }
+  return "unknown";
 }
 
 }  // namespace stride::app

@@ -6,6 +6,7 @@
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include "../bench/inpaint_bench.h"
 #include "../bench/plan_bench.h"
 #include "commands.h"
 #include "stride/core/error.h"
@@ -136,6 +137,7 @@ void RegisterPlanCommand(CLI::App& root) {
   cmd->callback([a] { Run(*a); });
 
   RegisterPlanBench(root);
+  RegisterInpaintBench(root);
 }
 
 }  // namespace stride::app

@@ -55,19 +55,6 @@ struct SpeedResult {
   int trials{0};
 };
 
-// The CPU (first "model name" of /proc/cpuinfo), "unknown" elsewhere.
-std::string CpuModel() {
-  std::ifstream in("/proc/cpuinfo");
-  for (std::string line; std::getline(in, line);) {
-    if (line.rfind("model name", 0) != 0) continue;
-    const std::size_t colon = line.find(':');
-    if (colon == std::string::npos) break;
-    const std::size_t begin = line.find_first_not_of(" \t", colon + 1);
-    return begin == std::string::npos ? "unknown" : line.substr(begin);
-  }
-  return "unknown";
-}
-
 // CPU seconds this thread has used: on a shared machine it tells scaling
 // losses from time the thread spent waiting for a core.
 double ThreadCpuSeconds() {

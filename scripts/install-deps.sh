@@ -13,7 +13,7 @@ packages=(
   nlohmann-json3-dev       # JSON output, manifests, safetensors headers
   libcli11-dev             # command-line parsing (apps)
   libzip-dev zlib1g-dev    # .npz map and dataset files (terrain)
-  libopencv-core-dev libopencv-imgproc-dev libopencv-imgcodecs-dev libopencv-photo-dev
+  libopencv-core-dev libopencv-imgproc-dev libopencv-imgcodecs-dev libopencv-photo-dev  # photo: bench inpaint peer
   libbullet-dev            # physics rollouts (datagen)
   liburdfdom-dev           # the robot model from its URDF (datagen)
   libconsole-bridge-dev    # urdfdom's logger (datagen silences it)

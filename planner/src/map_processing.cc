@@ -1,9 +1,11 @@
 #include "stride/planner/map_processing.h"
 
+#include <algorithm>
 #include <cmath>
+#include <utility>
+#include <vector>
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
-#include <opencv2/photo.hpp>
 
 #include "stride/core/error.h"
 
@@ -17,7 +19,104 @@ cv::Mat Disc(double radius_m, double resolution) {
   return cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(2 * r + 1, 2 * r + 1));
 }
 
+// Gauss-Seidel sweeps over the free cells of each pyramid level, from the
+// coarsest to the finest (cascadic multigrid): each level starts from the
+// coarser level's solution, so a few sweeps make it near-harmonic.
+constexpr int kSweepsPerLevel = 8, kMaxSweeps = 128;  // twice as many a level coarser
+
+using Grid = terrain::HeightMap::Layer;
+
+// Sweeps of Laplace's equation, u = mean of the neighbours inside the grid,
+// over the cells `free` (row, column) of `v`.
+void Relax(Grid* v, const std::vector<std::pair<int, int>>& free, int sweeps) {
+  const int rows = static_cast<int>(v->rows()), cols = static_cast<int>(v->cols());
+  float* d = v->data();
+  for (int sweep = 0; sweep < sweeps; ++sweep)
+    for (const auto& [i, j] : free) {
+      const int index = i * cols + j;
+      float sum = 0.0f, n = 0.0f;
+      if (i > 0) sum += d[index - cols], n += 1.0f;
+      if (i + 1 < rows) sum += d[index + cols], n += 1.0f;
+      if (j > 0) sum += d[index - 1], n += 1.0f;
+      if (j + 1 < cols) sum += d[index + 1], n += 1.0f;
+      d[index] = sum / n;
+    }
+}
+
 }  // namespace
+
+int FillUnknownHeights(terrain::HeightMap::Layer* elevation) {
+  Grid& h = *elevation;
+  const int rows = static_cast<int>(h.rows()), cols = static_cast<int>(h.cols());
+  int unknown = 0;
+  for (int k = 0; k < rows * cols; ++k) unknown += std::isnan(h.data()[k]) ? 1 : 0;
+  if (unknown == 0) return 0;
+  if (unknown == rows * cols) STRIDE_THROW_INPUT("map processing: every cell of the map is unknown (NaN)");
+
+  // Pull: level k+1 holds the weighted means of 2 x 2 blocks of level k. Its
+  // weight is the share of known area, saturating at 1; a cell of weight 0
+  // knows nothing.
+  std::vector<Grid> value, weight;
+  value.reserve(40);  // levels: about log2 of the larger side
+  weight.reserve(40);
+  value.emplace_back(rows, cols);
+  weight.emplace_back(rows, cols);
+  for (int k = 0; k < rows * cols; ++k) {
+    const bool known = !std::isnan(h.data()[k]);
+    value[0].data()[k] = known ? h.data()[k] : 0.0f;
+    weight[0].data()[k] = known ? 1.0f : 0.0f;
+  }
+  while (value.back().rows() > 1 || value.back().cols() > 1) {
+    const Grid& v = value.back();
+    const Grid& w = weight.back();
+    const int r = static_cast<int>(v.rows()), c = static_cast<int>(v.cols());
+    Grid v2 = Grid::Zero((r + 1) / 2, (c + 1) / 2), w2 = Grid::Zero((r + 1) / 2, (c + 1) / 2);
+    for (int i = 0; i < r; ++i)
+      for (int j = 0; j < c; ++j) {
+        w2(i / 2, j / 2) += w(i, j);
+        v2(i / 2, j / 2) += w(i, j) * v(i, j);
+      }
+    for (int k = 0; k < v2.size(); ++k) {
+      if (w2.data()[k] > 0.0f) v2.data()[k] /= w2.data()[k];
+      w2.data()[k] = std::min(1.0f, w2.data()[k]);
+    }
+    value.push_back(std::move(v2));
+    weight.push_back(std::move(w2));
+  }
+  // Push, coarse to fine: a cell of weight w < 1 takes the share 1 - w of
+  // its value from the coarser level, interpolated bilinearly at its centre;
+  // then the cells that knew nothing are relaxed towards harmonic.
+  std::vector<std::pair<int, int>> free;
+  for (int k = static_cast<int>(value.size()) - 2; k >= 0; --k) {
+    const Grid& coarse = value[k + 1];
+    const int rc = static_cast<int>(coarse.rows()), cc = static_cast<int>(coarse.cols());
+    Grid& v = value[k];
+    const Grid& w = weight[k];
+    const int r = static_cast<int>(v.rows()), c = static_cast<int>(v.cols());
+    free.clear();
+    for (int i = 0; i < r; ++i) {
+      // Fine cell centres in coarse cell coordinates.
+      const float y = std::clamp(0.5f * static_cast<float>(i) - 0.25f, 0.0f, rc - 1.0f);
+      const int i0 = std::min(static_cast<int>(y), rc - 1), i1 = std::min(i0 + 1, rc - 1);
+      const float fy = y - static_cast<float>(i0);
+      for (int j = 0; j < c; ++j) {
+        const float wij = w(i, j);
+        if (wij >= 1.0f) continue;
+        const float x = std::clamp(0.5f * static_cast<float>(j) - 0.25f, 0.0f, cc - 1.0f);
+        const int j0 = std::min(static_cast<int>(x), cc - 1), j1 = std::min(j0 + 1, cc - 1);
+        const float fx = x - static_cast<float>(j0);
+        const float up = (1 - fy) * ((1 - fx) * coarse(i0, j0) + fx * coarse(i0, j1)) +
+                         fy * ((1 - fx) * coarse(i1, j0) + fx * coarse(i1, j1));
+        v(i, j) = wij * v(i, j) + (1.0f - wij) * up;
+        if (wij == 0.0f) free.emplace_back(i, j);
+      }
+    }
+    Relax(&v, free, std::min(kMaxSweeps, kSweepsPerLevel << std::min(k, 8)));
+  }
+  for (int k = 0; k < rows * cols; ++k)
+    if (std::isnan(h.data()[k])) h.data()[k] = value[0].data()[k];
+  return unknown;
+}
 
 void MapProcessingOptions::Validate() const {
   const auto check = [](double v, const char* name) {
@@ -35,38 +134,17 @@ terrain::HeightMap ProcessMap(const terrain::HeightMap& input, const MapProcessi
   const double res = input.resolution();
   terrain::HeightMap out = input;
 
-  // 1. Unknown cells: inpainted (OpenCV Telea) so the map pass sees a full map.
+  // 1. Unknown cells: filled so the map pass sees a full map.
   cv::Mat unknown(rows, cols, CV_8UC1);
-  int known = 0;
   for (int i = 0; i < rows; ++i)
     for (int j = 0; j < cols; ++j) {
-      if (std::isinf(input.elevation()(i, j)))
-        STRIDE_THROW_INPUT("map processing: elevation cell (" << i << ", " << j << ") is " << input.elevation()(i, j)
+      const float v = input.elevation()(i, j);
+      if (std::isinf(v))
+        STRIDE_THROW_INPUT("map processing: elevation cell (" << i << ", " << j << ") is " << v
                                                               << "; heights must be finite, or NaN for unknown");
-      const bool nan = std::isnan(input.elevation()(i, j));
-      unknown.at<uchar>(i, j) = nan ? 255 : 0;
-      known += !nan;
+      unknown.at<uchar>(i, j) = std::isnan(v) ? 255 : 0;
     }
-  if (known == 0) STRIDE_THROW_INPUT("map processing: every cell of the map is unknown (NaN)");
-  if (known < rows * cols) {
-    // OpenCV 4.6's Telea inpainting returns garbage for CV_32F input; heights
-    // go through CV_16U instead (at most range / 65535 of rounding: 0.06 mm
-    // on a 4 m range).
-    const auto [lo, hi] = input.ElevationRange();
-    const double scale = hi > lo ? 65535.0 / (hi - lo) : 0.0;
-    cv::Mat h(rows, cols, CV_16UC1);
-    for (int i = 0; i < rows; ++i)
-      for (int j = 0; j < cols; ++j) {
-        const float v = input.elevation()(i, j);
-        h.at<std::uint16_t>(i, j) = std::isnan(v) ? 0 : cv::saturate_cast<std::uint16_t>((v - lo) * scale);
-      }
-    cv::Mat filled;
-    cv::inpaint(h, unknown, filled, 3.0, cv::INPAINT_TELEA);
-    for (int i = 0; i < rows; ++i)
-      for (int j = 0; j < cols; ++j)
-        if (unknown.at<uchar>(i, j))
-          out.elevation()(i, j) = static_cast<float>(lo + (scale > 0 ? filled.at<std::uint16_t>(i, j) / scale : 0.0));
-  }
+  FillUnknownHeights(&out.elevation());
   Layer unknown_layer(rows, cols);
   for (int i = 0; i < rows; ++i)
     for (int j = 0; j < cols; ++j) unknown_layer(i, j) = unknown.at<uchar>(i, j) ? 1.0f : 0.0f;

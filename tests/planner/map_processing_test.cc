@@ -7,6 +7,7 @@
 #include <string>
 
 #include "stride/core/error.h"
+#include "stride/core/random.h"
 #include "stride/planner/pose_lifting.h"
 
 namespace stride::planner {
@@ -53,8 +54,74 @@ TEST(MapProcessing, InpaintingFollowsASlope) {
   for (int i = 30; i < 36; ++i)
     for (int j = 30; j < 36; ++j) m.elevation()(i, j) = std::numeric_limits<float>::quiet_NaN();
   const HeightMap p = ProcessMap(m, {});
-  // Telea is first order: on a 27 deg slope, within 4 cm across a 24 cm hole.
-  for (int i = 30; i < 36; ++i) EXPECT_NEAR(p.elevation()(i, 33), 0.02f * i, 0.04f) << i;
+  // A plane is harmonic: a small hole in a 27 deg slope is filled to within
+  // 2 mm (Telea, the fill before issue 16, was 4 cm off across this 24 cm hole).
+  for (int i = 30; i < 36; ++i) EXPECT_NEAR(p.elevation()(i, 33), 0.02f * i, 0.002f) << i;
+}
+
+namespace {
+
+// A 27 deg plane along rows, 14 deg along columns, at 4 cm cells.
+HeightMap::Layer Plane(int n) {
+  HeightMap::Layer g(n, n);
+  for (int i = 0; i < n; ++i)
+    for (int j = 0; j < n; ++j) g(i, j) = 0.02f * i + 0.01f * j;
+  return g;
+}
+
+// The largest error of `filled` against `truth` at least 8 cells inside
+// the border (at the border the fill extrapolates flat).
+float InnerError(const HeightMap::Layer& filled, const HeightMap::Layer& truth) {
+  const int n = static_cast<int>(truth.rows());
+  return (filled - truth).block(8, 8, n - 16, n - 16).cwiseAbs().maxCoeff();
+}
+
+}  // namespace
+
+// Issue 16: 60% scattered unknown cells, the case Telea took 36 s for on
+// 500 x 500; known cells are untouched, the rest close to the plane.
+TEST(FillUnknownHeights, ScatteredUnknownOnAPlaneIsFilledClosely) {
+  const HeightMap::Layer truth = Plane(200);
+  HeightMap::Layer h = truth;
+  RandomStream rng(3);
+  int unknown = 0;
+  for (int k = 0; k < h.size(); ++k)
+    if (rng.Uniform(0.0, 1.0) < 0.6) h.data()[k] = std::numeric_limits<float>::quiet_NaN(), ++unknown;
+  const HeightMap::Layer input = h;
+  EXPECT_EQ(FillUnknownHeights(&h), unknown);
+  EXPECT_TRUE(h.allFinite());
+  for (int k = 0; k < h.size(); ++k)
+    if (!std::isnan(input.data()[k])) {
+      ASSERT_EQ(h.data()[k], input.data()[k]) << k;
+    }
+  EXPECT_LT(InnerError(h, truth), 0.005f);
+}
+
+// A hole 2.4 m across in the same plane: pull-push plus relaxation on every
+// level keeps it within a few centimetres of the plane (Telea: about 1 m).
+TEST(FillUnknownHeights, LargeBlockOnAPlaneStaysCloseToIt) {
+  const HeightMap::Layer truth = Plane(120);
+  HeightMap::Layer h = truth;
+  h.block(30, 30, 60, 60).setConstant(std::numeric_limits<float>::quiet_NaN());
+  EXPECT_EQ(FillUnknownHeights(&h), 3600);
+  EXPECT_LT(InnerError(h, truth), 0.08f);
+  // Smooth: no step between neighbouring filled cells beyond the slope's.
+  for (int i = 30; i < 90; ++i)
+    for (int j = 31; j < 90; ++j) ASSERT_LT(std::abs(h(i, j) - h(i, j - 1)), 0.03f) << i << ", " << j;
+}
+
+TEST(FillUnknownHeights, OneKnownCellFillsEverythingAndNoneIsAnError) {
+  HeightMap::Layer h(7, 5);
+  h.setConstant(std::numeric_limits<float>::quiet_NaN());
+  h(6, 4) = 1.5f;
+  EXPECT_EQ(FillUnknownHeights(&h), 34);
+  for (int k = 0; k < h.size(); ++k) EXPECT_FLOAT_EQ(h.data()[k], 1.5f) << k;
+  HeightMap::Layer known(3, 3);
+  known.setConstant(0.25f);
+  EXPECT_EQ(FillUnknownHeights(&known), 0);
+  HeightMap::Layer none(3, 4);
+  none.setConstant(std::numeric_limits<float>::quiet_NaN());
+  EXPECT_THROW(FillUnknownHeights(&none), InputError);
 }
 
 TEST(MapProcessing, NarrowRailsAreClosedAndTinyIslandsRemoved) {

@@ -1,8 +1,8 @@
 #pragma once
 
 // Height-map processing before planning (paper, "Height Map Processing"):
-// unknown cells filled by inpainting (the cost network's map pass needs a
-// full map), a foothold layer (the map's `steppable` layer, or a geometric
+// unknown cells filled (FillUnknownHeights; the cost network's map pass
+// needs a full map), a foothold layer (the map's `steppable` layer, or a geometric
 // one), holes closed, a safety margin around dangerous drops, and tiny
 // steppable islands removed.
 
@@ -27,6 +27,17 @@ struct MapProcessingOptions {
   /// @throws InputError naming the bad field.
   void Validate() const;
 };
+
+/// Fills the NaN cells of `elevation` in place from the known ones and
+/// returns how many it filled; known cells are left as they are. Pull-push
+/// (a pyramid of weighted averages, coarse levels filling the finer ones,
+/// bilinearly) gives every unknown cell a smooth first guess from its known
+/// surroundings at any distance; a few Gauss-Seidel sweeps of Laplace's
+/// equation over the unknown cells then make small holes exact on planes and
+/// smooth across their borders. Linear in the cells whatever the pattern of
+/// unknown cells (scattered or in blocks).
+/// @throws InputError if every cell is unknown.
+int FillUnknownHeights(terrain::HeightMap::Layer* elevation);
 
 /// The processed map: elevation with unknown cells filled, and layers
 /// `foothold` (1 where feet may stand), `unknown` (1 where the input was NaN).
