@@ -26,14 +26,19 @@ target_link_libraries(stride_inference
   PUBLIC stride::core Eigen3::Eigen
   PRIVATE nlohmann_json::nlohmann_json Threads::Threads)
 
-# Fused multiply-add contraction is wanted in the kernels (vector extensions).
-set_source_files_properties(src/kernels_generic.cc PROPERTIES COMPILE_OPTIONS "-ffp-contract=fast")
+# No floating-point contraction anywhere in the engine: whether a compiler
+# fuses a * b + c into one FMA depends on the compiler, its optimisation level
+# and the sanitizers, so paths written alike (the batched and the single-edge
+# query) could round differently. The kernels write the FMAs they mean
+# (MulAdd in kernels_impl.inc); the engine's numbers then depend only on the
+# kernel unit chosen, not on how it was compiled.
+target_compile_options(stride_inference PRIVATE -ffp-contract=off)
 
 if(CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64|amd64")
   target_sources(stride_inference PRIVATE src/kernels_avx2.cc src/kernels_avx512.cc)
   target_compile_definitions(stride_inference PRIVATE STRIDE_INFERENCE_X86=1)
   set_source_files_properties(src/kernels_avx2.cc PROPERTIES
-    COMPILE_OPTIONS "-mavx2;-mfma;-ffp-contract=fast")
+    COMPILE_OPTIONS "-mavx2;-mfma")
   set_source_files_properties(src/kernels_avx512.cc PROPERTIES
-    COMPILE_OPTIONS "-mavx512f;-mavx2;-mfma;-ffp-contract=fast")
+    COMPILE_OPTIONS "-mavx512f;-mavx2;-mfma")
 endif()

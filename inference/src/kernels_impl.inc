@@ -5,6 +5,10 @@
 
 #include <algorithm>
 #include <cmath>
+#include <type_traits>
+#if defined(__x86_64__) && (defined(__FMA__) || defined(__AVX512F__))
+#include <immintrin.h>
+#endif
 
 #include "kernels.h"
 #include "stride/inference/cost_model.h"
@@ -21,6 +25,60 @@ inline Vec Load(const float* p) { return *reinterpret_cast<const Vec*>(p); }
 inline void Store(float* p, Vec v) { *reinterpret_cast<Vec*>(p) = v; }
 // x - 0 is x for every x (-0 and NaN included), so this folds to a broadcast.
 inline Vec Splat(float x) { return x - Vec{}; }
+
+// ---- Multiply-add ---------------------------------------------------------
+//
+// The engine is compiled with -ffp-contract=off (inference/CMakeLists.txt):
+// no compiler fuses a * b + c on its own. Whether one does depends on the
+// compiler, its optimisation level and how it laid out a loop (Clang fuses
+// only within a basic block, and -O1 or sanitizer checks split them), so two
+// paths written alike, ConvTile and ConvPixel, could round differently.
+// Where a fused multiply-add is meant it is written MulAdd(a, b, c) = a * b + c:
+// one FMA instruction, one rounding, in units that have FMA (AVX2, AVX-512,
+// ARM64), and a multiply then an add, two roundings, in those that do not
+// (x86-64 baseline SSE2). Either way every path of a unit gets the same bits
+// from every compiler.
+template <typename V>
+__attribute__((always_inline)) inline V MulAdd(V a, V b, V c) {
+  using Lane = std::remove_cv_t<std::remove_reference_t<decltype(a[0])>>;
+  static_assert(std::is_same_v<Lane, float> || std::is_same_v<Lane, double>);
+  constexpr bool kFloat = std::is_same_v<Lane, float>;
+#if defined(__x86_64__) && defined(__AVX512F__)
+  if constexpr (sizeof(V) == 64) {
+    if constexpr (kFloat) {
+      return (V)_mm512_fmadd_ps((__m512)a, (__m512)b, (__m512)c);
+    } else {
+      return (V)_mm512_fmadd_pd((__m512d)a, (__m512d)b, (__m512d)c);
+    }
+  }
+#endif
+#if defined(__x86_64__) && defined(__FMA__)
+  if constexpr (sizeof(V) == 32) {
+    if constexpr (kFloat) {
+      return (V)_mm256_fmadd_ps((__m256)a, (__m256)b, (__m256)c);
+    } else {
+      return (V)_mm256_fmadd_pd((__m256d)a, (__m256d)b, (__m256d)c);
+    }
+  }
+  if constexpr (sizeof(V) == 16) {
+    if constexpr (kFloat) {
+      return (V)_mm_fmadd_ps((__m128)a, (__m128)b, (__m128)c);
+    } else {
+      return (V)_mm_fmadd_pd((__m128d)a, (__m128d)b, (__m128d)c);
+    }
+  }
+#endif
+#if defined(__aarch64__) && defined(__ARM_FEATURE_FMA)
+  // Per lane; each lane is one fmla, and the loop vectorises.
+  V r;
+  for (int i = 0; i < static_cast<int>(sizeof(V) / sizeof(Lane)); ++i)
+    r[i] = kFloat ? __builtin_fmaf(a[i], b[i], c[i]) : __builtin_fma(a[i], b[i], c[i]);
+  return r;
+#else
+  (void)kFloat;
+  return a * b + c;  // no FMA in this unit
+#endif
+}
 
 // ---- Activations ----------------------------------------------------------
 //
@@ -46,17 +104,17 @@ __attribute__((always_inline)) inline ExpParts SplitExp(Vec x) {
   // Round x / ln2 to an integer by adding 1.5 * 2^23: the integer lands in
   // the low mantissa bits.
   const Vec shifter = Splat(12582912.0f);
-  const Vec t = x * Splat(1.44269504088896341f) + shifter;
+  const Vec t = MulAdd(x, Splat(1.44269504088896341f), shifter);
   const Vec n = t - shifter;
-  const Vec r = (x - n * Splat(0.693359375f)) - n * Splat(-2.12194440e-4f);
+  const Vec r = MulAdd(-n, Splat(-2.12194440e-4f), MulAdd(-n, Splat(0.693359375f), x));
   Vec q = Splat(1.0f / 5040.0f);
-  q = q * r + Splat(1.0f / 720.0f);
-  q = q * r + Splat(1.0f / 120.0f);
-  q = q * r + Splat(1.0f / 24.0f);
-  q = q * r + Splat(1.0f / 6.0f);
-  q = q * r + Splat(0.5f);
+  q = MulAdd(q, r, Splat(1.0f / 720.0f));
+  q = MulAdd(q, r, Splat(1.0f / 120.0f));
+  q = MulAdd(q, r, Splat(1.0f / 24.0f));
+  q = MulAdd(q, r, Splat(1.0f / 6.0f));
+  q = MulAdd(q, r, Splat(0.5f));
   ExpParts e;
-  e.p = (q * r) * r + r;
+  e.p = MulAdd(q * r, r, r);
   const IVec bits = (reinterpret_cast<const IVec&>(t) - 0x4B400000 + 127) << 23;
   e.scale = reinterpret_cast<const Vec&>(bits);
   return e;
@@ -64,12 +122,12 @@ __attribute__((always_inline)) inline ExpParts SplitExp(Vec x) {
 
 inline Vec Exp(Vec x) {
   const ExpParts e = SplitExp(x);
-  return e.scale * e.p + e.scale;
+  return MulAdd(e.scale, e.p, e.scale);
 }
 
 inline Vec Expm1(Vec x) {
   const ExpParts e = SplitExp(x);
-  return e.scale * e.p + (e.scale - Splat(1.0f));
+  return MulAdd(e.scale, e.p, e.scale - Splat(1.0f));
 }
 
 // log1p(t) for t in [0, 1]: 2 atanh(s), s = t / (2 + t) in [0, 1/3], by its
@@ -78,13 +136,14 @@ inline Vec Log1pUnit(Vec t) {
   const Vec s = t / (Splat(2.0f) + t);
   const Vec z = s * s;
   Vec q = Splat(1.0f / 15.0f);
-  q = q * z + Splat(1.0f / 13.0f);
-  q = q * z + Splat(1.0f / 11.0f);
-  q = q * z + Splat(1.0f / 9.0f);
-  q = q * z + Splat(1.0f / 7.0f);
-  q = q * z + Splat(1.0f / 5.0f);
-  q = q * z + Splat(1.0f / 3.0f);
-  return Splat(2.0f) * s + (Splat(2.0f) * s) * (q * z);
+  q = MulAdd(q, z, Splat(1.0f / 13.0f));
+  q = MulAdd(q, z, Splat(1.0f / 11.0f));
+  q = MulAdd(q, z, Splat(1.0f / 9.0f));
+  q = MulAdd(q, z, Splat(1.0f / 7.0f));
+  q = MulAdd(q, z, Splat(1.0f / 5.0f));
+  q = MulAdd(q, z, Splat(1.0f / 3.0f));
+  const Vec s2 = Splat(2.0f) * s;
+  return MulAdd(s2, q * z, s2);
 }
 
 inline Vec Abs(Vec x) { return x < Vec{} ? -x : x; }
@@ -151,7 +210,7 @@ inline void ConvTile(const ConvArgs& a, int block, int c0, std::int64_t p) noexc
       for (int j = 0; j < NP; ++j) x[j] = Load(s + j * kLanes);
       for (int c = 0; c < NC; ++c) {
         const Vec b = Splat(w[c]);
-        for (int j = 0; j < NP; ++j) acc[c][j] += x[j] * b;
+        for (int j = 0; j < NP; ++j) acc[c][j] = MulAdd(x[j], b, acc[c][j]);
       }
     }
   }
@@ -246,6 +305,11 @@ inline DVec DRound(DVec x) {
   const DVec shifter = DSplat(6755399441055744.0);
   return (x + shifter) - shifter;
 }
+// DRound(a * b), the product unrounded (one FMA where the unit has it).
+inline DVec DRoundProduct(DVec a, DVec b) {
+  const DVec shifter = DSplat(6755399441055744.0);
+  return MulAdd(a, b, shifter) - shifter;
+}
 
 constexpr double kPi = 3.141592653589793238462643383279502884;
 
@@ -258,29 +322,29 @@ struct DSinCosResult {
   DVec s, c;
 };
 inline DSinCosResult DSinCos(DVec x) {
-  const DVec q = DRound(x * DSplat(0.63661977236758134308));
-  const DVec r =
-      ((x - q * DSplat(1.57079632673412561417e+00)) - q * DSplat(6.07710050630396597660e-11)) -
-      q * DSplat(2.02226624879595063154e-21);
+  const DVec q = DRoundProduct(x, DSplat(0.63661977236758134308));
+  const DVec r = MulAdd(
+      -q, DSplat(2.02226624879595063154e-21),
+      MulAdd(-q, DSplat(6.07710050630396597660e-11), MulAdd(-q, DSplat(1.57079632673412561417e+00), x)));
   const DVec z = r * r;
   // sin r = r (1 - z/3! + z^2/5! - ... - z^7/15!), cos r = 1 - z/2! + ... + z^8/16!
   DVec ps = DSplat(-1.0 / 1307674368000.0);
-  ps = ps * z + DSplat(1.0 / 6227020800.0);
-  ps = ps * z + DSplat(-1.0 / 39916800.0);
-  ps = ps * z + DSplat(1.0 / 362880.0);
-  ps = ps * z + DSplat(-1.0 / 5040.0);
-  ps = ps * z + DSplat(1.0 / 120.0);
-  ps = ps * z + DSplat(-1.0 / 6.0);
-  const DVec sr = r + r * (ps * z);
+  ps = MulAdd(ps, z, DSplat(1.0 / 6227020800.0));
+  ps = MulAdd(ps, z, DSplat(-1.0 / 39916800.0));
+  ps = MulAdd(ps, z, DSplat(1.0 / 362880.0));
+  ps = MulAdd(ps, z, DSplat(-1.0 / 5040.0));
+  ps = MulAdd(ps, z, DSplat(1.0 / 120.0));
+  ps = MulAdd(ps, z, DSplat(-1.0 / 6.0));
+  const DVec sr = MulAdd(r, ps * z, r);
   DVec pc = DSplat(1.0 / 20922789888000.0);
-  pc = pc * z + DSplat(-1.0 / 87178291200.0);
-  pc = pc * z + DSplat(1.0 / 479001600.0);
-  pc = pc * z + DSplat(-1.0 / 3628800.0);
-  pc = pc * z + DSplat(1.0 / 40320.0);
-  pc = pc * z + DSplat(-1.0 / 720.0);
-  pc = pc * z + DSplat(1.0 / 24.0);
-  pc = pc * z + DSplat(-0.5);
-  const DVec cr = DSplat(1.0) + pc * z;
+  pc = MulAdd(pc, z, DSplat(-1.0 / 87178291200.0));
+  pc = MulAdd(pc, z, DSplat(1.0 / 479001600.0));
+  pc = MulAdd(pc, z, DSplat(-1.0 / 3628800.0));
+  pc = MulAdd(pc, z, DSplat(1.0 / 40320.0));
+  pc = MulAdd(pc, z, DSplat(-1.0 / 720.0));
+  pc = MulAdd(pc, z, DSplat(1.0 / 24.0));
+  pc = MulAdd(pc, z, DSplat(-0.5));
+  const DVec cr = MulAdd(pc, z, DSplat(1.0));
   const LVec quadrant = __builtin_convertvector(q, LVec) & 3;
   const LVec zero{};
   const DVec s0 = (quadrant & 1) != zero ? cr : sr;  // sin: sr, cr, -sr, -cr
@@ -298,8 +362,8 @@ inline DVec DAtan2(DVec y, DVec x) {
   const DVec t = big ? (a - DSplat(1.0)) / (a + DSplat(1.0)) : a;
   const DVec z = t * t;
   DVec p = DSplat(-1.0 / 31.0);
-  for (int k = 14; k >= 1; --k) p = p * z + DSplat((k % 2 ? -1.0 : 1.0) / (2 * k + 1));
-  DVec r = (big ? DSplat(kPi / 4) : DVec{}) + (t + t * (p * z));
+  for (int k = 14; k >= 1; --k) p = MulAdd(p, z, DSplat((k % 2 ? -1.0 : 1.0) / (2 * k + 1)));
+  DVec r = (big ? DSplat(kPi / 4) : DVec{}) + MulAdd(t, p * z, t);
   r = ay > ax ? DSplat(kPi / 2) - r : r;
   r = x < DVec{} ? DSplat(kPi) - r : r;
   // The sign of y, -0 included (y == 0 && 1/y < 0 is -0).
@@ -331,12 +395,12 @@ void MotionFeaturesBatch(const float* edges, std::int64_t n, float* out,
     // (-pi, pi].
     const DVec d = e[5] - e[2];
     const DVec two_pi = DSplat(2.0 * kPi);
-    DVec dyaw = d - DRound(d * DSplat(1.0 / (2.0 * kPi))) * two_pi;
+    DVec dyaw = MulAdd(-DRoundProduct(d, DSplat(1.0 / (2.0 * kPi))), two_pi, d);
     dyaw = dyaw > DSplat(kPi) ? dyaw - two_pi : dyaw;
     dyaw = dyaw <= DSplat(-kPi) ? dyaw + two_pi : dyaw;
     DVec f[10];
     f[0] = dx, f[1] = dy;
-    f[2] = dx * dx + dy * dy;
+    f[2] = MulAdd(dx, dx, dy * dy);
     for (int i = 0; i < kDLanes; ++i) f[2][i] = std::sqrt(f[2][i]);
     f[3] = DAtan2(dy, dx);
     f[4] = dyaw;
@@ -357,16 +421,33 @@ void MotionFeaturesBatch(const float* edges, std::int64_t n, float* out,
 typedef float Vec8 __attribute__((vector_size(kBlock * 4), aligned(4), may_alias));
 
 inline void ConvPixel(const ConvArgs& a, int block, std::int64_t p) noexcept {
-  Vec8 acc = *reinterpret_cast<const Vec8*>(a.bias + block * kBlock);
   const float* w =
       a.weights + static_cast<std::int64_t>(block) * a.in_channels * a.num_taps * kBlock;
+  float v[kLanes > kBlock ? kLanes : kBlock] = {};
+#if STRIDE_VECTOR_BYTES >= 32
+  Vec8 acc = *reinterpret_cast<const Vec8*>(a.bias + block * kBlock);
   for (int ci = 0; ci < a.in_channels; ++ci) {
     const float* src = a.in + ci * a.in_plane + p;
     for (int t = 0; t < a.num_taps; ++t, w += kBlock)
-      acc += src[a.taps[t]] * *reinterpret_cast<const Vec8*>(w);
+      acc = MulAdd(src[a.taps[t]] - Vec8{}, *reinterpret_cast<const Vec8*>(w), acc);
   }
-  float v[kLanes > kBlock ? kLanes : kBlock] = {};
   *reinterpret_cast<Vec8*>(v) = acc;
+#else
+  // Vectors narrower than the 8 channels (and a Vec8 would be passed by value
+  // unlike the ABI without AVX says): the block in Vec pieces, lane by lane
+  // the same arithmetic.
+  constexpr int kPieces = kBlock / kLanes;
+  Vec acc[kPieces];
+  for (int i = 0; i < kPieces; ++i) acc[i] = Load(a.bias + block * kBlock + i * kLanes);
+  for (int ci = 0; ci < a.in_channels; ++ci) {
+    const float* src = a.in + ci * a.in_plane + p;
+    for (int t = 0; t < a.num_taps; ++t, w += kBlock) {
+      const Vec x = Splat(src[a.taps[t]]);
+      for (int i = 0; i < kPieces; ++i) acc[i] = MulAdd(x, Load(w + i * kLanes), acc[i]);
+    }
+  }
+  for (int i = 0; i < kPieces; ++i) Store(v + i * kLanes, acc[i]);
+#endif
   for (int i = 0; i < kBlock; i += kLanes)
     Store(v + i, Activate(a.epilogue, Load(v + i), Splat(a.alpha)));
   float* dst = a.out + static_cast<std::int64_t>(block * kBlock) * a.out_plane + p;
