@@ -2,6 +2,7 @@
 
 #include <zip.h>
 
+#include <algorithm>
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
@@ -270,20 +271,10 @@ void WriteNpz(const std::string& path, const NpzArrays& arrays, bool compress) {
   }
 }
 
-NpzArrays ReadNpz(const std::string& path) {
-  {
-    std::ifstream probe(path, std::ios::binary);
-    if (!probe) STRIDE_THROW_INPUT(path << ": cannot read file");
-  }
-  int err = 0;
-  zip_t* archive = zip_open(path.c_str(), ZIP_RDONLY | ZIP_CHECKCONS, &err);
-  if (!archive) {
-    zip_error_t error;
-    zip_error_init_with_code(&error, err);
-    const std::string why = zip_error_strerror(&error);
-    zip_error_fini(&error);
-    STRIDE_THROW_INPUT(path << ": not a readable .npz (zip) file: " << why);
-  }
+namespace {
+
+// Every member of an open archive; `what` names it in messages.
+NpzArrays ReadMembers(zip_t* archive, const std::string& what) {
   std::unique_ptr<zip_t, decltype(&zip_discard)> guard(archive, zip_discard);
   NpzArrays arrays;
   const zip_int64_t n = zip_get_num_entries(archive, 0);
@@ -292,24 +283,73 @@ NpzArrays ReadNpz(const std::string& path) {
     zip_stat_init(&st);
     if (zip_stat_index(archive, k, 0, &st) != 0 || !(st.valid & ZIP_STAT_NAME) ||
         !(st.valid & ZIP_STAT_SIZE))
-      STRIDE_THROW_INPUT(path << ": corrupt zip entry " << k);
+      STRIDE_THROW_INPUT(what << ": corrupt zip entry " << k);
     std::string name = st.name;
     if (name.size() < 4 || name.substr(name.size() - 4) != ".npy")
-      STRIDE_THROW_INPUT(path << ": member '" << name << "' is not an .npy array");
+      STRIDE_THROW_INPUT(what << ": member '" << name << "' is not an .npy array");
     name.resize(name.size() - 4);
     constexpr zip_uint64_t kMaxMember = 1ULL << 34;
-    if (st.size > kMaxMember) STRIDE_THROW_INPUT(path << ": member '" << name << "' is too large");
-    std::vector<std::uint8_t> bytes(st.size);
+    if (st.size > kMaxMember) STRIDE_THROW_INPUT(what << ": member '" << name << "' is too large");
     zip_file_t* file = zip_fopen_index(archive, k, 0);
     if (!file)
-      STRIDE_THROW_INPUT(path << ": cannot open member '" << name << "': " << ZipMessage(archive));
-    const zip_int64_t got = zip_fread(file, bytes.data(), bytes.size());
-    zip_fclose(file);
-    if (got < 0 || static_cast<zip_uint64_t>(got) != st.size)
-      STRIDE_THROW_INPUT(path << ": member '" << name << "' is truncated or corrupt");
-    arrays[name] = DecodeNpy(bytes.data(), bytes.size(), path + ":" + name);
+      STRIDE_THROW_INPUT(what << ": cannot open member '" << name << "': " << ZipMessage(archive));
+    std::unique_ptr<zip_file_t, decltype(&zip_fclose)> file_guard(file, zip_fclose);
+    // Read in steps, growing with what really arrives: the size in the zip
+    // directory is the file's claim, and a few hostile bytes can claim 16 GB.
+    std::vector<std::uint8_t> bytes;
+    constexpr zip_uint64_t kStep = 1 << 20;
+    while (bytes.size() < st.size) {
+      const std::size_t have = bytes.size();
+      const std::size_t want = static_cast<std::size_t>(std::min<zip_uint64_t>(kStep, st.size - have));
+      bytes.resize(have + want);
+      const zip_int64_t got = zip_fread(file, bytes.data() + have, want);
+      if (got < 0 || static_cast<zip_uint64_t>(got) != want)
+        STRIDE_THROW_INPUT(what << ": member '" << name << "' is truncated or corrupt");
+    }
+    arrays[name] = DecodeNpy(bytes.data(), bytes.size(), what + ":" + name);
   }
   return arrays;
+}
+
+std::string ZipErrorText(int code) {
+  zip_error_t error;
+  zip_error_init_with_code(&error, code);
+  const std::string why = zip_error_strerror(&error);
+  zip_error_fini(&error);
+  return why;
+}
+
+}  // namespace
+
+NpzArrays ReadNpz(const std::string& path) {
+  {
+    std::ifstream probe(path, std::ios::binary);
+    if (!probe) STRIDE_THROW_INPUT(path << ": cannot read file");
+  }
+  int err = 0;
+  zip_t* archive = zip_open(path.c_str(), ZIP_RDONLY | ZIP_CHECKCONS, &err);
+  if (!archive)
+    STRIDE_THROW_INPUT(path << ": not a readable .npz (zip) file: " << ZipErrorText(err));
+  return ReadMembers(archive, path);
+}
+
+NpzArrays DecodeNpz(const std::uint8_t* data, std::size_t size, const std::string& what) {
+  zip_error_t error;
+  zip_error_init(&error);
+  zip_source_t* source = zip_source_buffer_create(data, size, 0, &error);
+  if (!source) {
+    zip_error_fini(&error);
+    STRIDE_THROW_INPUT(what << ": cannot read the .npz bytes");
+  }
+  zip_t* archive = zip_open_from_source(source, ZIP_RDONLY | ZIP_CHECKCONS, &error);
+  if (!archive) {
+    zip_source_free(source);  // not taken over by a failed open
+    const std::string why = zip_error_strerror(&error);
+    zip_error_fini(&error);
+    STRIDE_THROW_INPUT(what << ": not a readable .npz (zip) file: " << why);
+  }
+  zip_error_fini(&error);
+  return ReadMembers(archive, what);
 }
 
 }  // namespace stride::terrain

@@ -70,5 +70,8 @@ void WriteNpz(const std::string& path, const NpzArrays& arrays, bool compress = 
 /// Reads every member of an .npz archive.
 /// @throws InputError if unreadable, not a zip archive, or a member is malformed.
 NpzArrays ReadNpz(const std::string& path);
+/// Reads every member of an .npz archive held in memory; `what` names it in
+/// messages. @throws InputError as ReadNpz.
+NpzArrays DecodeNpz(const std::uint8_t* data, std::size_t size, const std::string& what);
 
 }  // namespace stride::terrain
