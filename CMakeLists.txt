@@ -37,6 +37,8 @@ endforeach()
 message(STATUS "stride: Python with numpy: ${STRIDE_PYTHON}")
 
 list(APPEND CMAKE_MODULE_PATH ${PROJECT_SOURCE_DIR}/cmake)
+# Sanitizer builds (STRIDE_SANITIZE, STRIDE_FUZZ): before any target exists.
+include(StrideSanitizers)
 include(StrideOpenCV)
 # Shared libraries, install rules and rpaths of the installed package (cmake --install).
 include(StrideLibrary)
@@ -65,4 +67,5 @@ stride_install_package()
 include(CTest)
 if(BUILD_TESTING)
   add_subdirectory(tests)
+  add_subdirectory(fuzz)  # the fuzz targets, and their corpus replays as tests
 endif()

@@ -1,34 +1,33 @@
-// Fuzz target: the safetensors reader and the model loader behind it.
-// Any input must either load or throw stride::InputError; anything else (a
-// crash, a sanitizer report, another exception) is a bug.
-//
-// libFuzzer:  clang++ -std=c++20 -g -O1 -fsanitize=fuzzer,address,undefined
-//               -DSTRIDE_LIBFUZZER fuzz/*.cc inference/src/*.cc ... (see fuzz/README.md)
-// Otherwise standalone_driver.cc supplies main(): a seeded random mutator
-// that the test suite runs for a few seconds.
+// Fuzz target: the safetensors reader, the `stride.arch` graph behind it and
+// the model's load-time self-check (the stored reference map recomputed),
+// with the library's default options, so under the engine's work caps (see
+// ModelLimitsTest in tests/inference/model_limits_test.cc): a hostile file
+// can not make one load take minutes.
 
-#include <cstddef>
-#include <cstdint>
-#include <cstdio>
-#include <cstdlib>
-#include <exception>
-
-#include "stride/core/error.h"
+#include "fuzz_target.h"
 #include "stride/inference/cost_model.h"
 #include "stride/inference/safetensors.h"
+#include "tiny_model.h"
 
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   using namespace stride::inference;
-  try {
+  StrideFuzzRun("safetensors_fuzz", [&] {
     const SafetensorsFile file = ParseSafetensors(data, size, "fuzz");
-    CostModel::Options options;
-    const CostModel model = CostModel::FromFile(file, "fuzz", options);
+    const CostModel model = CostModel::FromFile(file, "fuzz", CostModel::Options{});
     (void)model;
-  } catch (const stride::InputError&) {
-    // The expected outcome for a bad file.
-  } catch (const std::exception& e) {
-    std::fprintf(stderr, "fuzz: unexpected exception: %s\n", e.what());
-    std::abort();
-  }
+  });
   return 0;
+}
+
+std::vector<std::vector<std::uint8_t>> StrideFuzzBuiltinSeeds() {
+  std::vector<std::vector<std::uint8_t>> seeds;
+  for (const SeedModel& spec : SeedModels()) {
+    seeds.push_back(BuildSeedModel(spec, 1));
+    // A seed must load, or its mutations test only the reader: a throw here
+    // ends the driver.
+    const auto& bytes = seeds.back();
+    (void)stride::inference::CostModel::FromFile(
+        stride::inference::ParseSafetensors(bytes.data(), bytes.size(), "seed"), "seed", {});
+  }
+  return seeds;
 }

@@ -117,7 +117,7 @@ int main(int argc, char** argv) {
       fs::create_directories(dir);
       int k = 0;
       for (const auto& bytes : StrideFuzzBuiltinSeeds())
-        std::ofstream(dir / ("builtin-" + std::to_string(k++)), std::ios::binary)
+        std::ofstream(dir / ("builtin-" + std::to_string(k++) + ".bin"), std::ios::binary)
             .write(reinterpret_cast<const char*>(bytes.data()),
                    static_cast<std::streamsize>(bytes.size()));
       return 0;

@@ -1,0 +1,2 @@
+planner:
+  no_such_key: 1

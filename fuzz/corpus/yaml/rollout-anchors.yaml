@@ -1,0 +1,2 @@
+pushes: &p {enabled: false}
+trial: {settle_time: 0.0}
