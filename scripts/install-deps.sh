@@ -7,6 +7,9 @@ set -euo pipefail
 packages=(
   # toolchain
   build-essential cmake pkg-config git
+  # sanitizer builds and libFuzzer (scripts/sanitize.sh, scripts/fuzz.sh): the
+  # compiler-rt runtimes are only a Recommends of clang, so named here
+  clang-14 libclang-rt-14-dev llvm-14
   # libraries of the C++ modules
   libeigen3-dev            # core, terrain, inference
   libyaml-cpp-dev          # strict config loading (core)

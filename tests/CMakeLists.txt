@@ -14,7 +14,7 @@ function(stride_add_test name)
     STRIDE_BINARY_DIR="${PROJECT_BINARY_DIR}"
     STRIDE_EXE="$<TARGET_FILE:stride>"
     STRIDE_PYTHON="${STRIDE_PYTHON}")
-  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT 300)
+  gtest_discover_tests(${name} DISCOVERY_TIMEOUT 60 PROPERTIES TIMEOUT ${STRIDE_TEST_TIMEOUT})
 endfunction()
 
 foreach(module ${STRIDE_MODULES} apps slurm install)
