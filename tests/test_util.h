@@ -6,6 +6,7 @@
 
 #include <array>
 #include <cstdio>
+#include <cstdlib>
 #include <functional>
 #include <string>
 
@@ -21,6 +22,14 @@ inline std::string ErrorOf(const std::function<void()>& f) {
     return e.what();
   }
   return "(no error)";
+}
+
+/// True when STRIDE_TEST_REDUCED is set to anything but 0 or nothing: the
+/// sanitizer runs (scripts/sanitize.sh), where the slowest tests run a reduced
+/// form (README, "Tests").
+inline bool Reduced() {
+  const char* v = std::getenv("STRIDE_TEST_REDUCED");
+  return v != nullptr && *v != '\0' && std::string(v) != "0";
 }
 
 struct CommandResult {

@@ -180,9 +180,14 @@ TEST_F(DatasetJob, InvalidSpawnsAreRedrawnTheSameWhateverThreadsAndShards) {
   const std::string config = Config("redraw");
   const JobSummary one = Run(config, dir_ / "one", 1);
   Run(config, dir_ / "two", 2);
-  for (int shard = 0; shard < 3; ++shard) Run(config, dir_ / "sharded", 2, shard, 3);
   ExpectSameBytes(dir_ / "one", dir_ / "two");
-  ExpectSameBytes(dir_ / "one", dir_ / "sharded");
+  // Reduced (sanitizer runs): the threads only; the shards are another three
+  // datagen runs and no more threads.
+  const fs::path sharded = stride::testing::Reduced() ? dir_ / "two" : dir_ / "sharded";
+  if (!stride::testing::Reduced()) {
+    for (int shard = 0; shard < 3; ++shard) Run(config, sharded, 2, shard, 3);
+    ExpectSameBytes(dir_ / "one", sharded);
+  }
 
   // The setting provokes redraws (else this test would test nothing), and
   // the chunks, records, manifest and `dataset info` count them alike.
@@ -215,7 +220,7 @@ TEST_F(DatasetJob, InvalidSpawnsAreRedrawnTheSameWhateverThreadsAndShards) {
   EXPECT_EQ(info["invalid_spawns"]["redraws"], redraws);
   EXPECT_EQ(info["invalid_spawns"]["samples"], redrawn);
   EXPECT_EQ(info["invalid_spawns"]["saturated"], false);
-  Result r = RunStride("dataset info " + Quote(dir_ / "sharded") + " --json");
+  Result r = RunStride("dataset info " + Quote(sharded) + " --json");
   ASSERT_EQ(r.code, 0) << r.output;
   const nlohmann::json cli = nlohmann::json::parse(r.output);
   EXPECT_EQ(cli["physics_version"], kPhysicsVersion);

@@ -1,1 +1,3 @@
-stride_add_test(planner_test SOURCES map_processing_test.cc planner_test.cc reachability_test.cc LIBS stride::planner)
+stride_add_test(planner_test
+  SOURCES map_processing_test.cc planner_test.cc reachability_test.cc shared_cost_model_test.cc
+  LIBS stride::planner)
