@@ -9,7 +9,9 @@
 //   <target> [--seconds S] [--seed N] [FILE|DIR ...]
 //   <target> --write-seeds DIR     (the built-in seeds, as files)
 //
-// Exits 0 when nothing crashed; a crash aborts (the sanitizers say where).
+// Exits 0 when nothing crashed. A crash aborts (the sanitizers say where);
+// the input that crashed is written first to crash-<target>-<run> in the
+// working directory, as libFuzzer does, to become a regression input.
 
 #include <algorithm>
 #include <chrono>
@@ -25,11 +27,45 @@
 #include <string>
 #include <vector>
 
+#include <fcntl.h>
+#include <unistd.h>
+
+#include <csignal>
+
 #include "fuzz_target.h"
 
 namespace {
 
 namespace fs = std::filesystem;
+
+// The input being run, for the abort handler.
+const std::vector<std::uint8_t>* g_current = nullptr;
+char g_crash_path[512] = "crash";
+
+extern "C" void WriteCrashingInput(int sig) {
+  if (g_current != nullptr) {
+    const int fd = ::open(g_crash_path, O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    if (fd >= 0) {
+      ssize_t ignored = ::write(fd, g_current->data(), g_current->size());
+      (void)ignored;
+      ::close(fd);
+      const char note[] = "standalone driver: crashing input written to ";
+      ignored = ::write(2, note, sizeof note - 1);
+      ignored = ::write(2, g_crash_path, std::strlen(g_crash_path));
+      ignored = ::write(2, "\n", 1);
+    }
+  }
+  std::signal(sig, SIG_DFL);
+  std::raise(sig);
+}
+
+void Run(const std::vector<std::uint8_t>& input, const char* argv0, std::uint64_t run) {
+  g_current = &input;
+  std::snprintf(g_crash_path, sizeof g_crash_path, "crash-%s-%llu",
+                fs::path(argv0).filename().c_str(), static_cast<unsigned long long>(run));
+  LLVMFuzzerTestOneInput(input.data(), input.size());
+  g_current = nullptr;
+}
 
 std::vector<std::uint8_t> ReadBytes(const fs::path& path) {
   std::ifstream in(path, std::ios::binary);
@@ -134,28 +170,31 @@ int main(int argc, char** argv) {
       return 2;
     }
   }
+  std::signal(SIGABRT, WriteCrashingInput);
+  std::signal(SIGSEGV, WriteCrashingInput);
   // Every given input first, each once: the corpora and the regression inputs.
   std::vector<std::vector<std::uint8_t>> corpus;
+  std::uint64_t runs = 0;
   for (const fs::path& p : inputs) {
     corpus.push_back(ReadBytes(p));
-    LLVMFuzzerTestOneInput(corpus.back().data(), corpus.back().size());
+    Run(corpus.back(), argv[0], runs++);
   }
   for (auto& s : StrideFuzzBuiltinSeeds()) {
-    LLVMFuzzerTestOneInput(s.data(), s.size());
+    Run(s, argv[0], runs++);
     corpus.push_back(std::move(s));
   }
   std::printf("%s: replayed %zu inputs, no crash\n", argv[0], corpus.size());
   if (seconds <= 0 || corpus.empty()) return 0;
   std::mt19937_64 rng(seed);
   const auto start = std::chrono::steady_clock::now();
-  std::uint64_t runs = 0;
+  const std::uint64_t replayed = runs;
   while (std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count() <
          seconds) {
     std::vector<std::uint8_t> input = corpus[rng() % corpus.size()];
     Mutate(input, rng);
-    LLVMFuzzerTestOneInput(input.data(), input.size());
-    ++runs;
+    Run(input, argv[0], runs++);
   }
+  runs -= replayed;
   std::printf("%s: %llu mutated inputs in %.0f s, no crash (seed %llu)\n", argv[0],
               static_cast<unsigned long long>(runs), seconds,
               static_cast<unsigned long long>(seed));

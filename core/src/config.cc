@@ -113,10 +113,18 @@ YAML::Node Config::Lookup(std::string_view key) const {
 
 bool Config::Has(std::string_view key) const { return node_.IsMap() && Lookup(key).IsDefined(); }
 
+std::string Config::KeyName(const YAML::Node& key) const {
+  // YAML allows any node as a key ("? [a, b]: 1", "? {a: 1}: 2"); stride's keys are names.
+  if (!key.IsScalar())
+    STRIDE_THROW_INPUT(Where() << ": expected a name as key, got " << Describe(key)
+                               << LineOf(key));
+  return key.Scalar();
+}
+
 std::vector<std::string> Config::Keys() const {
   std::vector<std::string> keys;
   if (!node_.IsMap()) return keys;
-  for (const auto& kv : node_) keys.push_back(kv.first.as<std::string>());
+  for (const auto& kv : node_) keys.push_back(KeyName(kv.first));
   return keys;
 }
 
@@ -269,7 +277,7 @@ void Config::MarkUsed(std::string_view key) const { used_->insert(std::string(ke
 void Config::RejectUnknownKeys() const {
   std::string unknown;
   for (const auto& kv : node_) {
-    const std::string k = kv.first.as<std::string>();
+    const std::string k = KeyName(kv.first);
     if (!used_->count(k))
       unknown += (unknown.empty() ? "'" : ", '") + KeyPath(k) + "'" + LineOf(kv.first);
   }

@@ -38,7 +38,11 @@ constexpr std::uint64_t kTrialTag = 0x7b1a15;
 nlohmann::json YamlToJson(const YAML::Node& node) {
   if (node.IsMap()) {
     nlohmann::json j = nlohmann::json::object();
-    for (const auto& kv : node) j[kv.first.as<std::string>()] = YamlToJson(kv.second);
+    for (const auto& kv : node) {
+      // The loaders have refused non-name keys (Config::KeyName); this is the last word.
+      if (!kv.first.IsScalar()) STRIDE_THROW_INPUT("config: a key is not a name (a list or mapping)");
+      j[kv.first.Scalar()] = YamlToJson(kv.second);
+    }
     return j;
   }
   if (node.IsSequence()) {

@@ -4,6 +4,7 @@
 
 #include <functional>
 #include <string>
+#include <vector>
 
 #include "stride/core/error.h"
 #include "test_util.h"
@@ -43,6 +44,20 @@ TEST(Config, UnknownKeyNamesFileAndPath) {
   EXPECT_NE(msg.find("cfg.yaml"), std::string::npos) << msg;
   EXPECT_NE(msg.find("outer.typo"), std::string::npos) << msg;
   EXPECT_NE(msg.find("line 3"), std::string::npos) << msg;
+}
+
+TEST(Config, AKeyThatIsNotANameIsAnInputErrorNamingThePath) {
+  // YAML allows a list or a mapping as a key; yaml-cpp's conversion of one
+  // to a string threw its own exception (found by fuzz/yaml_fuzz.cc).
+  for (const std::string text : {"outer:\n  ? [a, b]\n  : 1\n", "outer:\n  ? {a: 1}\n  : 2\n"}) {
+    const Config outer = Config::FromString(text, "cfg.yaml").Child("outer");
+    for (const auto& f : std::vector<std::function<void()>>{[&] { outer.Keys(); },
+                                                            [&] { outer.RejectUnknownKeys(); }}) {
+      const std::string msg = testing::ErrorOf(f);
+      EXPECT_NE(msg.find("cfg.yaml: outer: expected a name as key"), std::string::npos) << msg;
+      EXPECT_NE(msg.find("line 2"), std::string::npos) << msg;
+    }
+  }
 }
 
 TEST(Config, WrongTypeAndOutOfRangeNameKeyAndExpectation) {

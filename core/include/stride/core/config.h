@@ -97,6 +97,8 @@ class Config {
  private:
   Config(YAML::Node node, std::string source, std::string path);
   YAML::Node Lookup(std::string_view key) const;
+  /// A mapping key's text. @throws InputError if the key is not a scalar.
+  std::string KeyName(const YAML::Node& key) const;
   std::string KeyPath(std::string_view key) const;
 
   YAML::Node node_;

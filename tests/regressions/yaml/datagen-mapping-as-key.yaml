@@ -1,0 +1,28 @@
+# The training set of the shipped cost network: the shipped defaults
+# (datagen.yaml) at scale. A long job: run it in the background, it resumes
+# (same command, same directory), and it shards (scripts/slurm/datagen.sbatch).
+#   stride datagen --config configs/datagen_train.yaml --out data/train
+# Held-out data for evaluation: the same file with another seed (other terrains):
+#   stride datagen --config configs/datagen_train.yaml --seed 2002 --samples 1024 --out data/heldout
+# More data: raise `samples` (or pass --samples) and run the same command on the
+# same directory; the chunks already there are kept.
+datagen:
+  se:d: 1001
+  samples: 8192          # ~1 h at ~2.3 samples/s on 2 cores; minutes on a cluster
+  chunk_size: 256        # ~2 min per chunk on 2 cores: a kill loses little
+  trials: 12
+  robot: robots/anymal_c.yaml
+  rollout: r rollout.yaml
+  terrain:
+  ? config: terrain.yaml
+    samples_per_terrain: 8
+    difficulty: [0.0, 1.0]
+    mix: {flat: 1, slope: 1, rough: 2, steps: 1, stairs: 1, obstacles: 1, rails: 1, gaps: 1, pits: 1,
+          walls: 1, stepping_stones: 1, mixed: 2}
+  sampling:
+    goal_radius: 0.6
+    start_attempts: 200
+    spawn_redraws: 20    # redraws of a sample whose spawn did not settle, ]hen an error
+  patch:
+    size: 50
+    feature_stride: 2
