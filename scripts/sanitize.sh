@@ -29,6 +29,12 @@ case "$mode" in
   tsan)
     bash scripts/build.sh tsan stride dataset_test inference_test planner_test
     export TSAN_OPTIONS=halt_on_error=1:second_deadlock_stack=1
+    # OpenCV's parallel loops run on TBB workers inside uninstrumented
+    # libraries, whose synchronisation TSan cannot see: it reported a "race"
+    # between a worker's allocation and the caller's free inside
+    # libopencv_imgproc (map processing). This stage checks stride's own
+    # threads, so OpenCV runs its loops on the calling thread here.
+    export OPENCV_FOR_THREADS_NUM=1
     ctest --test-dir build-tsan --output-on-failure -j"$jobs" \
       -R '^(DatasetJob\.|ThreadPoolTest\.|CostModelParityTest\.MatchesPyTorchOn200x200MapWithTwoThreads$|PlannerThreads\.)'
     ;;
