@@ -41,6 +41,10 @@ CLI::App& BenchCommand(CLI::App& root);
 /// benchmark figure names the CPU it was measured on.
 std::string CpuModel();
 
+/// CPU seconds this thread has used: on a shared machine it tells a
+/// benchmark's own work from the time it spent waiting for a core.
+double ThreadCpuSeconds();
+
 /// Prints `value` as one line of JSON on stdout.
 void PrintJson(const nlohmann::json& value);
 

@@ -1,3 +1,5 @@
+#include <time.h>
+
 #include <cmath>
 #include <cstdlib>
 #include <fstream>
@@ -48,6 +50,12 @@ std::string CpuModel() {
     return begin == std::string::npos ? "unknown" : line.substr(begin);
   }
   return "unknown";
+}
+
+double ThreadCpuSeconds() {
+  timespec t{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &t);
+  return static_cast<double>(t.tv_sec) + 1e-9 * static_cast<double>(t.tv_nsec);
 }
 
 }  // namespace stride::app

@@ -8,7 +8,6 @@
 #include <unistd.h>
 
 #include <algorithm>
-#include <ctime>
 #include <cmath>
 #include <cstdio>
 #include <limits>
@@ -94,14 +93,6 @@ double InnerError(const Grid& filled, const Grid& truth) {
   return (filled - truth).block(8, 8, n - 16, n - 16).cwiseAbs().maxCoeff();
 }
 
-// CPU seconds of this thread: both fills are single-threaded, and on a
-// shared machine CPU time does not count the waits for a core.
-double ThreadSeconds() {
-  timespec t{};
-  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &t);
-  return static_cast<double>(t.tv_sec) + 1e-9 * static_cast<double>(t.tv_nsec);
-}
-
 void Run(const InpaintArgs& a) {
   if (a.size < 32 || a.size > 4000) STRIDE_THROW_INPUT("--size: expected 32 to 4000 cells, got " << a.size);
   if (a.repeats < 1) STRIDE_THROW_INPUT("--repeats: expected >= 1, got " << a.repeats);
@@ -117,9 +108,9 @@ void Run(const InpaintArgs& a) {
     Grid ours;
     for (int r = 0; r < a.repeats; ++r) {
       ours = input;
-      const double begin = ThreadSeconds();
+      const double begin = ThreadCpuSeconds();
       planner::FillUnknownHeights(&ours);
-      times.push_back(ThreadSeconds() - begin);
+      times.push_back(ThreadCpuSeconds() - begin);
     }
     std::sort(times.begin(), times.end());
     nlohmann::json row = {{"case", c.name},
@@ -127,9 +118,9 @@ void Run(const InpaintArgs& a) {
                           {"fill_error_m", InnerError(ours, truth)}};
     if (a.peer) {
       if (tty) std::fprintf(stderr, "\rbench inpaint: %s, Telea (slow) ...   ", c.name.c_str());
-      const double begin = ThreadSeconds();
+      const double begin = ThreadCpuSeconds();
       const Grid telea = Telea(input);
-      row["telea_s"] = ThreadSeconds() - begin;
+      row["telea_s"] = ThreadCpuSeconds() - begin;
       row["telea_error_m"] = InnerError(telea, truth);
       row["speedup"] = row["telea_s"].get<double>() / row["fill_s"].get<double>();
     }
@@ -154,6 +145,7 @@ void Run(const InpaintArgs& a) {
                   r["speedup"].get<double>());
     std::printf("\n");
   }
+  // Both fills are single-threaded: thread CPU time leaves out waits for a core.
   std::printf("(thread CPU time; fill: median of %d runs; errors: largest over cells 8 or more from the border)\n",
               a.repeats);
 }

@@ -6,14 +6,12 @@
 
 #include "rollout_bench.h"
 
-#include <time.h>
 #include <unistd.h>
 
 #include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
-#include <fstream>
 #include <iostream>
 #include <string>
 #include <thread>
@@ -54,14 +52,6 @@ struct SpeedResult {
   int successes{0};
   int trials{0};
 };
-
-// CPU seconds this thread has used: on a shared machine it tells scaling
-// losses from time the thread spent waiting for a core.
-double ThreadCpuSeconds() {
-  timespec t{};
-  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &t);
-  return static_cast<double>(t.tv_sec) + 1e-9 * static_cast<double>(t.tv_nsec);
-}
 
 int CountColliders(const datagen::RobotModel& model) {
   int n = static_cast<int>(model.base.shapes.size());
