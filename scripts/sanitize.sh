@@ -12,7 +12,8 @@
 #       engine's thread pool and its 2-thread parity test, and two planners
 #       sharing one cost network from two threads (PlannerThreads.*).
 #
-# Any report fails the run (halt_on_error); no suppressions. The slowest
+# Any report fails the run (halt_on_error). TSan's only suppressions are
+# for OpenCV and TBB internals (scripts/tsan.supp). The slowest
 # tests run reduced (STRIDE_TEST_REDUCED=1; README, "Tests").
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -28,13 +29,9 @@ case "$mode" in
     ;;
   tsan)
     bash scripts/build.sh tsan stride dataset_test inference_test planner_test
-    export TSAN_OPTIONS=halt_on_error=1:second_deadlock_stack=1
-    # OpenCV's parallel loops run on TBB workers inside uninstrumented
-    # libraries, whose synchronisation TSan cannot see: it reported a "race"
-    # between a worker's allocation and the caller's free inside
-    # libopencv_imgproc (map processing). This stage checks stride's own
-    # threads, so OpenCV runs its loops on the calling thread here.
-    export OPENCV_FOR_THREADS_NUM=1
+    # OpenCV's loops run on TBB workers that TSan cannot see into: their
+    # reports are suppressed, and why is in scripts/tsan.supp.
+    export TSAN_OPTIONS="halt_on_error=1:second_deadlock_stack=1:suppressions=$PWD/scripts/tsan.supp"
     ctest --test-dir build-tsan --output-on-failure -j"$jobs" \
       -R '^(DatasetJob\.|ThreadPoolTest\.|CostModelParityTest\.MatchesPyTorchOn200x200MapWithTwoThreads$|PlannerThreads\.)'
     ;;
