@@ -10,6 +10,7 @@ add_library(stride_datagen
   src/leg_kinematics.cc
   src/robot_simulation.cc
   src/terrain_perception.cc
+  src/stance_forces.cc
   src/trot_controller.cc
   src/rollout.cc
   src/rollout_report.cc

@@ -13,6 +13,7 @@
 #include "stride/core/angle.h"
 #include "stride/core/config.h"
 #include "stride/core/error.h"
+#include "stride/datagen/stance_forces.h"
 
 namespace stride::datagen {
 namespace {
@@ -461,8 +462,7 @@ JointVector TrotController::Compute(const RobotState& state, const BodyCommand& 
 
   // Stance forces: the wrench that drives the base to its reference (a
   // spring-damper on position, height and posture, plus its weight), shared
-  // by the stance feet in the least-squares sense, each kept inside a
-  // friction cone so that it does not ask a foot to slip.
+  // by the stance feet so that none is asked to slip.
   std::array<Eigen::Vector3d, kLegs> f_foot{};
   if (stance_count > 0) {
     const double g = 9.81;
@@ -479,38 +479,27 @@ JointVector TrotController::Compute(const RobotState& state, const BodyCommand& 
     wrench.tail<3>() = attitude_inertia_ * (kAttitudeKp * rot_err + kAttitudeKd * w_err);
     // Yaw: the commanded rate, tracked more firmly than the posture damps.
     wrench[5] += attitude_inertia_ * (kYawKd - kAttitudeKd) * w_err.z();
-    Eigen::Matrix<double, 6, Eigen::Dynamic> a(6, 3 * stance_count);
+    // The stance feet share it inside friction pyramids about the ground's
+    // normal under each (perceptive; blind: the vertical), wide enough for
+    // the slope's own share of the weight.
+    std::array<StanceContact, kLegs> contacts;
+    std::array<Eigen::Vector3d, kLegs> forces;
     int c = 0;
     for (int leg = 0; leg < kLegs; ++leg) {
       if (!stance_[leg]) continue;
-      const Eigen::Vector3d rel = foot[leg] - state.position;
-      Eigen::Matrix3d cross;
-      cross << 0, -rel.z(), rel.y(), rel.z(), 0, -rel.x(), -rel.y(), rel.x(), 0;
-      a.block<3, 3>(0, 3 * c) = Eigen::Matrix3d::Identity();
-      a.block<3, 3>(3, 3 * c) = cross;
-      ++c;
-    }
-    const Eigen::Matrix<double, 6, 6> aat =
-        a * a.transpose() + 1e-4 * Eigen::Matrix<double, 6, 6>::Identity();
-    const Eigen::VectorXd f = a.transpose() * aat.ldlt().solve(wrench);
-    c = 0;
-    for (int leg = 0; leg < kLegs; ++leg) {
-      if (!stance_[leg]) continue;
-      Eigen::Vector3d fi = f.segment<3>(3 * c++);
-      // The friction cone about the ground's normal under the foot
-      // (perceptive; blind: the vertical), wide enough for the slope's own
-      // share of the weight.
-      Eigen::Vector3d n = Eigen::Vector3d::UnitZ();
+      StanceContact& contact = contacts[c++];
+      contact.offset = foot[leg] - state.position;
+      contact.normal = Eigen::Vector3d::UnitZ();
       if (perceptive && terrain_->Clearance(foot[leg].head<2>()) >= rule_.min_clearance)
-        n = terrain_->Normal(foot[leg].head<2>());
+        contact.normal = terrain_->Normal(foot[leg].head<2>());
+      const Eigen::Vector3d& n = contact.normal;
       const double slope_ratio = std::sqrt(std::max(0.0, 1.0 - n.z() * n.z())) / n.z();
-      const double mu = std::max(kFrictionMargin, std::min(0.9, slope_ratio + 0.1));
-      const double fn = std::max(fi.dot(n), 0.0);
-      Eigen::Vector3d ft = fi - fi.dot(n) * n;
-      const double tangential = ft.norm(), cap = mu * fn;
-      if (tangential > cap) ft *= cap / tangential;
-      f_foot[leg] = fn * n + ft;
+      contact.friction = std::max(kFrictionMargin, std::min(0.9, slope_ratio + 0.1));
     }
+    DistributeStanceForces(wrench, contacts.data(), c, foot_reach_, forces.data());
+    c = 0;
+    for (int leg = 0; leg < kLegs; ++leg)
+      if (stance_[leg]) f_foot[leg] = forces[c++];
   }
 
   JointVector torque;

@@ -1,6 +1,6 @@
 stride_add_test(datagen_test
   SOURCES robot_model_test.cc leg_kinematics_test.cc robot_simulation_test.cc trot_controller_test.cc rollout_test.cc
-          terrain_perception_test.cc
+          terrain_perception_test.cc stance_forces_test.cc
   LIBS stride::datagen)
 # Its own executable: it does not wait for the other datagen tests to build,
 # and it runs the stride binary (RolloutCommand.*).

@@ -31,8 +31,9 @@ namespace stride::datagen {
 /// one dataset never mixes labels of two physics. 1 is what datasets written
 /// before the field existed hold (they do not record it); 2: a spawn that does
 /// not settle is redrawn, not labelled (RolloutResult::invalid_spawn); 3: the
-/// perceptive trot, the held heading, tilt from the vertical or the terrain.
-inline constexpr int kPhysicsVersion = 3;
+/// perceptive trot, the held heading, tilt from the vertical or the terrain;
+/// 4: stance forces from a QP inside friction pyramids.
+inline constexpr int kPhysicsVersion = 4;
 
 struct DatagenOptions {
   std::uint64_t seed{1};     ///< every random draw comes from (seed, index)

@@ -18,8 +18,9 @@
 //    in the second half of swing stands at once (step up), one that has not
 //    touched at the end keeps reaching down briefly (step down).
 //  - Stance legs: a base wrench (spring-damper on the reference position,
-//    height, held posture and commanded yaw rate, plus the weight) shared by
-//    the stance feet in least squares, each force inside a friction cone,
+//    height, held posture and commanded yaw rate, plus the weight) met in
+//    least squares by stance forces that each stay inside a friction pyramid
+//    (a small QP: each force a nonnegative mix of the pyramid's edges),
 //    applied as −Jᵀ f; on top, joint PD towards the inverse kinematics of the
 //    desired base pose, clamped at the torque limits; a joint at its speed
 //    limit gets no torque that would speed it up further.
