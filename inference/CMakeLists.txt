@@ -3,7 +3,8 @@
 #
 # Portable by default: the compute kernels are compiled three times, for the
 # build's baseline ISA, for x86-64 AVX2+FMA and for AVX-512F, and chosen at
-# run time (STRIDE_INFERENCE_ISA=generic|avx2|avx512 forces one).
+# run time (STRIDE_INFERENCE_ISA=generic|avx2|avx512 forces one). A fourth
+# unit adds AVX512-BF16 dot products, used when bf16 precision is asked for.
 
 find_package(Threads REQUIRED)
 
@@ -35,10 +36,14 @@ target_link_libraries(stride_inference
 target_compile_options(stride_inference PRIVATE -ffp-contract=off)
 
 if(CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64|amd64")
-  target_sources(stride_inference PRIVATE src/kernels_avx2.cc src/kernels_avx512.cc)
+  target_sources(stride_inference PRIVATE src/kernels_avx2.cc src/kernels_avx512.cc
+    src/kernels_avx512bf16.cc)
   target_compile_definitions(stride_inference PRIVATE STRIDE_INFERENCE_X86=1)
   set_source_files_properties(src/kernels_avx2.cc PROPERTIES
     COMPILE_OPTIONS "-mavx2;-mfma")
   set_source_files_properties(src/kernels_avx512.cc PROPERTIES
     COMPILE_OPTIONS "-mavx512f;-mavx2;-mfma")
+  # Used only where cpuid and XCR0 say AVX512-BF16 (Options::precision "bf16").
+  set_source_files_properties(src/kernels_avx512bf16.cc PROPERTIES
+    COMPILE_OPTIONS "-mavx512f;-mavx512bw;-mavx512bf16;-mavx2;-mfma")
 endif()

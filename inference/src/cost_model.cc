@@ -91,13 +91,31 @@ void CostModel::Options::Validate() const {
   if (!isa.empty() && isa != "generic" && isa != "avx2" && isa != "avx512")
     STRIDE_THROW_INPUT("CostModel::Options: isa must be '', generic, avx2 or avx512, got '" << isa
                                                                                             << "'");
+  if (precision != "fp32" && precision != "bf16")
+    STRIDE_THROW_INPUT("CostModel::Options: precision must be fp32 or bf16, got '" << precision
+                                                                                   << "'");
 }
 
 CostModel::CostModel(std::shared_ptr<const Impl> impl, Options options)
     : impl_(std::move(impl)), options_(std::move(options)), info_(impl_->info) {
   options_.Validate();
-  kernels_ = &kernels::SelectKernels(options_.isa);
+  const kernels::PrecisionChoice choice =
+      kernels::SelectPrecision(kernels::SelectKernels(options_.isa), options_.precision);
+  kernels_ = choice.kernels;
+  bf16_ = choice.bf16;
   info_.isa = kernels_->name;
+  info_.precision = bf16_ ? "bf16" : "fp32";
+  info_.precision_note = choice.note;
+  if (bf16_) {
+    // The bf16 weights, once per loaded model; a model made with other
+    // options shares them (Impl is immutable but for this one-time fill,
+    // which no reader of the fp32 weights touches).
+    std::call_once(impl_->bf16_packed, [this] {
+      Impl& m = const_cast<Impl&>(*impl_);
+      for (Step& st : m.map.steps)
+        if (st.bf16) PackBf16(st);
+    });
+  }
 }
 
 const ModelInfo& CostModel::info() const { return info_; }
@@ -188,11 +206,26 @@ CostModel CostModel::FromFile(const SafetensorsFile& file, const std::string& wh
   for (const auto& [name, tensor] : file.tensors)
     if (name.rfind(kCheckPrefix, 0) != 0 && tensor.dtype[0] == 'F')
       info.parameters += tensor.Count();
-  for (Step& st : impl->map.steps) Pack(st, options.fft_convolution);
+  // A conv that reads the heights (directly or through pools, affine steps
+  // and concats) stays fp32: raw heights of a real map (hundreds of metres)
+  // lose a fraction of a metre in bf16. The convs after it run in bf16.
+  std::vector<bool> heights(impl->map.num_values, false);
+  heights[impl->map_input] = true;
+  for (Step& st : impl->map.steps) {
+    Pack(st, options.fft_convolution);
+    const bool reads_heights =
+        std::any_of(st.in.begin(), st.in.end(), [&](int v) { return heights[v]; });
+    st.bf16 = st.kind == Kind::kConv && !reads_heights;
+    heights[st.out] = reads_heights && st.kind != Kind::kConv;
+  }
   for (Step& st : impl->head.steps) Pack(st, false);
   CheckWorkCaps(*impl, what);
 
-  CostModel model(impl, options);
+  // The reference check holds fp32 to 1e-4; bf16 is checked against fp32
+  // by the tests (inference/README.md, "bf16").
+  Options fp32 = options;
+  fp32.precision = "fp32";
+  CostModel model(impl, fp32);
   if (options.verify_reference) {
     // The stored reference: a map at the model's resolution with origin (0, 0),
     // edges on it, and the normalised outputs PyTorch computed.
@@ -233,7 +266,7 @@ CostModel CostModel::FromFile(const SafetensorsFile& file, const std::string& wh
     impl->info.check_max_error = worst;
     model.info_.check_max_error = worst;
   }
-  return model;
+  return options.precision == fp32.precision ? model : CostModel(impl, options);
 }
 
 FeatureMap CostModel::ComputeFeatures(const MapView& map, Workspace* workspace) const {
@@ -271,7 +304,7 @@ void CostModel::ComputeFeatures(const MapView& map, FeatureMap* features,
   in = Allocate(ws, 0, 1, map.rows, map.cols, map.cols, n);
   std::memcpy(in.data, map.heights, sizeof(float) * n);
   const kernels::KernelTable& k = *kernels_;
-  RunSection(m.map, ws, k, options_.num_threads, nullptr, 0, -1);
+  RunSection(m.map, ws, k, options_.num_threads, nullptr, 0, -1, bf16_);
   const Image& out = ws.images[m.map_output];
   if (out.h < 1 || out.w < 1) STRIDE_THROW_INPUT("map pass: the map is too small for this network");
   FeatureMap& f = *features;

@@ -28,12 +28,49 @@ Image Allocate(Workspace::Impl& ws, int id, int c, int h, int w, std::int64_t rs
 
 namespace {
 
+// The input of a bf16 conv as channel pairs, every plane whole (slack
+// included: the taps and the last vector block read past the pixels).
+const std::uint32_t* Bf16Pairs(const Step& st, const Image& src, Workspace::Impl& ws,
+                               const kernels::KernelTable& k, int threads) {
+  const int pairs = (st.cin + 1) / 2;
+  const std::int64_t words = pairs * src.ps + kSlack;
+  if (static_cast<std::int64_t>(ws.pairs.size()) < words) ws.pairs.assign(words, 0u);
+  std::uint32_t* const out = ws.pairs.data();
+  constexpr std::int64_t kPiece = 8192;
+  const std::int64_t per = (src.ps + kPiece - 1) / kPiece;
+  ParallelFor(threads, pairs * per, 1, [&](std::int64_t b, std::int64_t e) {
+    for (std::int64_t i = b; i < e; ++i) {
+      const std::int64_t cp = i / per, p0 = (i % per) * kPiece, p1 = std::min(src.ps, p0 + kPiece);
+      const float* lo = src.data + 2 * cp * src.ps;
+      const float* hi = 2 * cp + 1 < st.cin ? lo + src.ps : nullptr;
+      k.pack_bf16_pairs(lo + p0, hi != nullptr ? hi + p0 : nullptr, p1 - p0,
+                        out + cp * src.ps + p0);
+    }
+  });
+  return out;
+}
+
+// The operands of conv step `st` on `src` from its flat index `first` on:
+// bf16 pairs when `pairs` is set (Bf16Pairs), else fp32.
+kernels::ConvArgs ConvOperands(const Step& st, const Image& src, const std::uint32_t* pairs,
+                               std::int64_t first, const std::vector<std::int64_t>& taps) {
+  kernels::ConvArgs a;
+  a.in = src.data + first, a.in_plane = src.ps, a.in_channels = st.cin;
+  a.taps = taps.data(), a.num_taps = static_cast<int>(taps.size());
+  a.weights = st.packed.data(), a.bias = st.packed_bias.data(), a.blocks = st.blocks;
+  a.channels = st.cout;
+  a.epilogue = st.epilogue, a.alpha = st.alpha;
+  if (pairs != nullptr) a.in_pairs = pairs + first, a.weight_pairs = st.packed_bf16.data();
+  return a;
+}
+
 // A conv with its pool fused (Step::pooled): bands of kBandRows pooled rows,
 // each computed as conv rows into this thread's band buffer (a few hundred
 // KB, so it stays in L2) and pooled from there. Every conv output is the
 // same sum as in the unfused conv, so the results are the same bits.
-void RunConvPooled(const Step& st, const Image& src, int oh, int ow, Image& out,
-                   Workspace::Impl& ws, int id, const kernels::KernelTable& k, int threads) {
+void RunConvPooled(const Step& st, const Image& src, const std::uint32_t* pairs, int oh, int ow,
+                   Image& out, Workspace::Impl& ws, int id, const kernels::KernelTable& k,
+                   int threads) {
   constexpr int kBandRows = 8;
   const int pk = st.pool_k, s = st.pool_s;
   const int poh = (oh - pk) / s + 1, pow_cols = (ow - pk) / s + 1;
@@ -51,20 +88,17 @@ void RunConvPooled(const Step& st, const Image& src, int oh, int ow, Image& out,
       ws.bands[i].assign(band_floats, 0.0f);
   ParallelForIndexed(t, bands, 1, [&](std::int64_t b0, std::int64_t b1, int slot) {
     float* band = ws.bands[slot].data();
-    kernels::ConvArgs a;
-    a.in_plane = src.ps, a.in_channels = st.cin;
-    a.taps = ws.taps.data(), a.num_taps = static_cast<int>(ws.taps.size());
-    a.weights = st.packed.data(), a.bias = st.packed_bias.data(), a.blocks = st.blocks;
-    a.channels = st.cout;
-    a.out = band, a.out_plane = bps, a.epilogue = st.epilogue, a.alpha = st.alpha;
     kernels::PoolArgs pa;
     pa.in_rs = src.rs, pa.ow = pow_cols, pa.k = pk, pa.stride = s, pa.max = st.pool_max;
     pa.epilogue = st.pool_epilogue, pa.alpha = st.pool_alpha;
     for (std::int64_t b = b0; b < b1; ++b) {
       const int y0 = static_cast<int>(b) * kBandRows, y1 = std::min(poh, y0 + kBandRows);
       const int r0 = y0 * s, r1 = (y1 - 1) * s + pk;  // conv rows [r0, r1)
-      a.in = src.data + static_cast<std::int64_t>(r0) * src.rs;
-      k.conv(a, 0, static_cast<std::int64_t>(r1 - r0 - 1) * src.rs + ow);
+      kernels::ConvArgs a =
+          ConvOperands(st, src, pairs, static_cast<std::int64_t>(r0) * src.rs, ws.taps);
+      a.out = band, a.out_plane = bps;
+      (pairs != nullptr ? k.conv_bf16 : k.conv)(
+          a, 0, static_cast<std::int64_t>(r1 - r0 - 1) * src.rs + ow);
       for (int c = 0; c < st.cout; ++c)
         for (int y = y0; y < y1; ++y) {
           pa.in = band + c * bps + static_cast<std::int64_t>(y * s - r0) * src.rs;
@@ -76,7 +110,7 @@ void RunConvPooled(const Step& st, const Image& src, int oh, int ow, Image& out,
 }
 
 void RunConv(const Step& st, const Image& src_in, Image& out, Workspace::Impl& ws, int id,
-             const kernels::KernelTable& k, int threads) {
+             const kernels::KernelTable& k, int threads, bool bf16) {
   Image src = src_in;
   if (st.ph > 0 || st.pw > 0) {  // zero padding: a padded copy
     const int h = src.h + 2 * st.ph, w = src.w + 2 * st.pw;
@@ -98,8 +132,9 @@ void RunConv(const Step& st, const Image& src_in, Image& out, Workspace::Impl& w
   for (int y = 0; y < st.kh; ++y)
     for (int x = 0; x < st.kw; ++x) ws.taps.push_back(y * st.dh * src.rs + x * st.dw);
   const std::int64_t npix = (oh - 1) * src.rs + ow;
+  const std::uint32_t* pairs = bf16 ? Bf16Pairs(st, src, ws, k, threads) : nullptr;
   if (st.pooled) {
-    RunConvPooled(st, src, oh, ow, out, ws, id, k, threads);
+    RunConvPooled(st, src, pairs, oh, ow, out, ws, id, k, threads);
     return;
   }
   const bool repack = RepacksOutput(st, src.rs, ow);
@@ -114,14 +149,10 @@ void RunConv(const Step& st, const Image& src_in, Image& out, Workspace::Impl& w
     out = Allocate(ws, id, st.cout, oh, ow, src.rs, npix);
     full = out;
   }
-  kernels::ConvArgs a;
-  a.in = src.data, a.in_plane = src.ps, a.in_channels = st.cin;
-  a.taps = ws.taps.data(), a.num_taps = static_cast<int>(ws.taps.size());
-  a.weights = st.packed.data(), a.bias = st.packed_bias.data(), a.blocks = st.blocks;
-  a.channels = st.cout;
-  a.out = full.data, a.out_plane = full.ps, a.epilogue = st.epilogue, a.alpha = st.alpha;
-  ParallelFor(threads, npix, k.pixel_block,
-              [&](std::int64_t b, std::int64_t e) { k.conv(a, b, e); });
+  kernels::ConvArgs a = ConvOperands(st, src, pairs, 0, ws.taps);
+  a.out = full.data, a.out_plane = full.ps;
+  const auto conv = pairs != nullptr ? k.conv_bf16 : k.conv;
+  ParallelFor(threads, npix, k.pixel_block, [&](std::int64_t b, std::int64_t e) { conv(a, b, e); });
   if (repack) {
     const int sh = (oh - 1) / st.sh + 1, sw = (ow - 1) / st.sw + 1;
     out = Allocate(ws, id, st.cout, sh, sw, sw, static_cast<std::int64_t>(sh) * sw);
@@ -177,7 +208,7 @@ void ParallelPlanes(int threads, int channels, std::int64_t npix, const Fn& fn) 
 
 // Runs one section on prepared input images.
 void RunSection(const Section& s, Workspace::Impl& ws, const kernels::KernelTable& k, int threads,
-                const float* edges, std::int64_t num_edges, int edges_value) {
+                const float* edges, std::int64_t num_edges, int edges_value, bool bf16) {
   static const bool profile = std::getenv("STRIDE_INFERENCE_PROFILE") != nullptr;
   for (const Step& st : s.steps) {
     const auto started =
@@ -198,9 +229,9 @@ void RunSection(const Section& s, Workspace::Impl& ws, const kernels::KernelTabl
     switch (st.kind) {
       case Kind::kConv:
         if (st.fft) {
-          RunFftConv(st, in, out, ws, st.out, k, threads);
+          RunFftConv(st, in, out, ws, st.out, k, threads, bf16 && st.bf16);
         } else {
-          RunConv(st, in, out, ws, st.out, k, threads);
+          RunConv(st, in, out, ws, st.out, k, threads, bf16 && st.bf16);
         }
         break;
       case Kind::kPool:

@@ -16,7 +16,9 @@ Image Allocate(Workspace::Impl& ws, int id, int c, int h, int w, std::int64_t rs
 
 /// Runs section `s` on `threads` threads; its input images are set in
 /// ws.images. `edges` feeds a motion_features step (edge head only).
+/// `bf16`: the steps marked Step::bf16 run their dot products in bf16
+/// (k.conv_bf16 set, PackBf16 done).
 void RunSection(const Section& s, Workspace::Impl& ws, const kernels::KernelTable& k, int threads,
-                const float* edges, std::int64_t num_edges, int edges_value);
+                const float* edges, std::int64_t num_edges, int edges_value, bool bf16 = false);
 
 }  // namespace stride::inference

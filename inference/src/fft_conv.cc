@@ -113,6 +113,8 @@ const DftMatrices& Dft(int t) {
 std::int64_t FftWeightStride(const Step& st) { return RoundUp(2 * st.cout, 16); }
 std::int64_t FftWeightBin(const Step& st) { return st.cin * FftWeightStride(st) + 64; }
 std::int64_t FftProductStride(const Step& st) { return RoundUp(2 * st.cout + 64, 16); }
+// The same per bin in bf16 pairs of input channels (words): half the planes.
+std::int64_t FftWeightBinBf16(const Step& st) { return st.cin / 2 * FftWeightStride(st) + 64; }
 
 }  // namespace
 
@@ -152,6 +154,17 @@ void PrepareFft(Step& st) {
     }
 }
 
+void PrepareFftBf16(Step& st) {
+  const std::int64_t ps = FftWeightStride(st), bin = FftWeightBin(st), bin2 = FftWeightBinBf16(st);
+  st.fft_weights_bf16.assign(kFftBins * bin2 + kSlack, 0u);
+  for (int f = 0; f < kFftBins; ++f)
+    for (int ci = 0; ci < st.cin; ++ci)
+      for (std::int64_t p = 0; p < ps; ++p)
+        st.fft_weights_bf16[f * bin2 + ci / 2 * ps + p] |=
+            std::uint32_t{kernels::ToBf16(st.fft_weights[f * bin + ci * ps + p])}
+            << (16 * (ci % 2));
+}
+
 // C[rows][P] = A (packed, `blocks`) x B[K][P]; planes of B and C at the given strides.
 void Gemm(const kernels::KernelTable& kt, const float* packed, int blocks, int K, const float* b,
           std::int64_t bs, float* c, std::int64_t cs, std::int64_t P, int threads) {
@@ -170,7 +183,7 @@ float* Scratch(std::vector<float>& v, std::int64_t floats) {
 }
 
 void RunFftConv(const Step& st, const Image& x, Image& out, Workspace::Impl& ws, int id,
-                const kernels::KernelTable& kt, int threads) {
+                const kernels::KernelTable& kt, int threads, bool bf16) {
   const int n = kFftN, k = st.kh, t = n - k + 1, cin = st.cin, cout = st.cout;
   const int oh = x.h - k + 1, ow = x.w - k + 1;
   const int nty = (oh + t - 1) / t, ntx = (ow + t - 1) / t, tiles = nty * ntx;
@@ -242,6 +255,14 @@ void RunFftConv(const Step& st, const Image& x, Image& out, Workspace::Impl& ws,
   float* d_in = Scratch(ws.fa, 2 * n * sd + kSlack);  // stages A and B are done with fa
   ws.fft_pack.resize(threads);
   for (auto& v : ws.fft_pack) Scratch(v, 2 * ybin + kSlack);
+  // bf16: each bin's spectra become pairs of input channels (the weights'
+  // were made at load), [tile block][ci / 2][tile % 8] words.
+  const std::int64_t pair_words = bin_x / 2;
+  if (bf16) {
+    ws.fft_pairs.resize(threads);
+    for (auto& v : ws.fft_pairs)
+      if (static_cast<std::int64_t>(v.size()) < 2 * pair_words) v.assign(2 * pair_words, 0u);
+  }
   static const std::int64_t kTap0[1] = {0};
   static const std::vector<float> kZeros(64 * kBlock, 0.0f);
   ParallelForIndexed(threads, kFftBins, 1, [&](std::int64_t f0, std::int64_t f1, int slot) {
@@ -255,10 +276,25 @@ void RunFftConv(const Step& st, const Image& x, Image& out, Workspace::Impl& ws,
       a.in = st.fft_weights.data() + f * wbin, a.in_plane = wps, a.in_channels = cin,
       a.taps = kTap0, a.num_taps = 1;
       a.bias = kZeros.data(), a.blocks = tile_blocks, a.out_plane = ps;
-      a.weights = packed_re, a.out = prod_a;
-      kt.conv(a, 0, 2 * cout);
-      a.weights = packed_im, a.out = prod_b;
-      kt.conv(a, 0, 2 * cout);
+      if (bf16) {
+        std::uint32_t* const pairs = ws.fft_pairs[slot].data();
+        // [block][ci][8] floats: channels 2k and 2k + 1 of a block are 16 in a row.
+        for (std::int64_t q = 0; q < pair_words; q += kBlock) {
+          kt.pack_bf16_pairs(packed_re + 2 * q, packed_re + 2 * q + kBlock, kBlock, pairs + q);
+          kt.pack_bf16_pairs(packed_im + 2 * q, packed_im + 2 * q + kBlock, kBlock,
+                             pairs + pair_words + q);
+        }
+        a.in_pairs = st.fft_weights_bf16.data() + f * FftWeightBinBf16(st);
+        a.weight_pairs = pairs, a.out = prod_a;
+        kt.conv_bf16(a, 0, 2 * cout);
+        a.weight_pairs = pairs + pair_words, a.out = prod_b;
+        kt.conv_bf16(a, 0, 2 * cout);
+      } else {
+        a.weights = packed_re, a.out = prod_a;
+        kt.conv(a, 0, 2 * cout);
+        a.weights = packed_im, a.out = prod_b;
+        kt.conv(a, 0, 2 * cout);
+      }
       float* d_re = d_in + kr * sd + static_cast<std::int64_t>(j) * cout * tiles;
       float* d_im = d_in + (n + kr) * sd + static_cast<std::int64_t>(j) * cout * tiles;
       for (int co = 0; co < cout; ++co)

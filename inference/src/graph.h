@@ -6,6 +6,7 @@
 // fusion, the images they read and write, and the scratch memory of a caller.
 
 #include <cstdint>
+#include <mutex>
 #include <string>
 #include <vector>
 
@@ -77,6 +78,13 @@ struct Step {
   // FFT path (large stride-1 kernels): per-bin weight matrices, see fft_conv.h.
   bool fft{false};
   std::vector<float> fft_weights;
+  // bf16 path (Options::precision "bf16"): whether this step's dot products
+  // may run in bf16 (not the map pass's first conv: raw heights keep their
+  // fp32 resolution), and its weights as bf16 pairs (kernels::ConvArgs),
+  // made on first use by PackBf16.
+  bool bf16{false};
+  std::vector<std::uint32_t> packed_bf16;       ///< [block][ci / 2][tap][kBlock]
+  std::vector<std::uint32_t> fft_weights_bf16;  ///< per bin [ci / 2][2 cout]
 };
 
 /// Whether conv step `st`, whose output of `ow` columns keeps its input's
@@ -102,6 +110,8 @@ struct Workspace::Impl {
   std::vector<float> fa, fb;  ///< FFT convolution stages
   std::vector<std::vector<float>> fft_pack;
   std::vector<std::vector<float>> bands;  ///< per-thread rows of a conv fused with its pool
+  std::vector<std::uint32_t> pairs;       ///< a bf16 conv's input as channel pairs
+  std::vector<std::vector<std::uint32_t>> fft_pairs;  ///< per-thread bf16 spectra of one bin
   std::vector<Impl> threads;              ///< per-thread spaces of a multi-threaded edge query
 
   float* Buffer(int id, std::int64_t floats) {
@@ -120,6 +130,9 @@ struct CostModel::Impl {
   int out_time{0}, out_energy{0}, out_risk{0};
   bool risk_is_success{false};
   int rf{1}, stride{1}, offset{0};
+  /// The steps' bf16 weights are made once, by the first CostModel that runs
+  /// in bf16 (the fp32 ones stay: the first conv and every fallback use them).
+  mutable std::once_flag bf16_packed;
 };
 
 }  // namespace stride::inference

@@ -354,6 +354,24 @@ void Pack(Step& st, bool fft) {
   st.weights.shrink_to_fit();
 }
 
+void PackBf16(Step& st) {
+  if (st.kind != Kind::kConv) return;
+  const int taps = st.kh * st.kw, pairs = (st.cin + 1) / 2;
+  st.packed_bf16.assign(static_cast<std::size_t>(st.blocks) * pairs * taps * kBlock, 0u);
+  for (int b = 0; b < st.blocks; ++b)
+    for (int ci = 0; ci < st.cin; ++ci)
+      for (int t = 0; t < taps; ++t)
+        for (int lane = 0; lane < kBlock; ++lane) {
+          const std::size_t from =
+              ((static_cast<std::size_t>(b) * st.cin + ci) * taps + t) * kBlock;
+          const std::size_t to =
+              ((static_cast<std::size_t>(b) * pairs + ci / 2) * taps + t) * kBlock;
+          st.packed_bf16[to + lane] |= std::uint32_t{kernels::ToBf16(st.packed[from + lane])}
+                                       << (16 * (ci % 2));
+        }
+  if (st.fft) PrepareFftBf16(st);
+}
+
 namespace {
 
 // ---- Work and memory, before running ------------------------------------------

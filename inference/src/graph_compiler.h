@@ -65,6 +65,10 @@ class GraphCompiler {
 /// `fft` allows and the step qualifies); drops the unpacked weights.
 void Pack(Step& st, bool fft);
 
+/// A packed conv step's weights as bf16 pairs (Step::packed_bf16, and
+/// fft_weights_bf16 for an FFT step), rounded to nearest even.
+void PackBf16(Step& st);
+
 struct Cost {
   double flops{0.0};
   double bytes{0.0};

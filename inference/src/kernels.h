@@ -51,6 +51,12 @@ struct ConvArgs {
   std::int64_t out_plane{0};
   Epilogue epilogue{Epilogue::kNone};
   float alpha{0.0f};  ///< negative slope of kLeakyRelu, alpha of kElu
+  // bf16 path (KernelTable::conv_bf16): both operands as pairs of bf16 along
+  // the reduction, one 32-bit word per pair (channel 2k in the low half,
+  // 2k + 1 in the high half; an odd count pads with a zero channel). `in`,
+  // `weights` above are then unused; in_plane counts words.
+  const std::uint32_t* in_pairs{nullptr};      ///< [ceil(in_channels / 2)][pixel]
+  const std::uint32_t* weight_pairs{nullptr};  ///< packed [block][ci / 2][tap][kBlock]
 };
 
 /// One output row of a max or average pool (kernel k x k, stride s), with
@@ -83,13 +89,29 @@ struct KernelTable {
   /// [n x 6] into out[f * plane + b].
   void (*motion_features)(const float* edges, std::int64_t n, float* out,
                           std::int64_t plane) noexcept;
+  /// bf16 dot products (AVX512-BF16), fp32 accumulation; same pixels and
+  /// epilogue as `conv`, from ConvArgs' pair operands. nullptr in units
+  /// compiled without them.
+  void (*conv_bf16)(const ConvArgs& args, std::int64_t p_begin, std::int64_t p_end) noexcept;
+  /// out[i] = (bf16(hi[i]) << 16) | bf16(lo[i]) for i in [0, n), rounded to
+  /// nearest even; `hi` null means zeros. nullptr where conv_bf16 is.
+  void (*pack_bf16_pairs)(const float* lo, const float* hi, std::int64_t n,
+                          std::uint32_t* out) noexcept;
 };
 
 const KernelTable& GenericKernels();
 #if defined(STRIDE_INFERENCE_X86)
 const KernelTable& Avx2Kernels();
 const KernelTable& Avx512Kernels();
+/// The AVX-512F kernels (same bits) plus the AVX512-BF16 dot products.
+const KernelTable& Avx512Bf16Kernels();
 #endif
+
+/// bf16 of `x`, rounded to nearest even (NaN stays a NaN): the scalar rule
+/// that pack_bf16_pairs and the weights' conversion at load follow.
+std::uint16_t ToBf16(float x) noexcept;
+/// The float a bf16 stands for.
+float FromBf16(std::uint16_t b) noexcept;
 
 /// Scalar reference of every epilogue (float, libm): what the vector
 /// epilogues are tested against and what PyTorch computes.
@@ -101,5 +123,16 @@ float ActivateScalar(Epilogue epilogue, float alpha, float x) noexcept;
 /// it is made, never per query. @throws InputError if the name is unknown or
 /// the CPU lacks it.
 const KernelTable& SelectKernels(const std::string& isa);
+
+/// What a CostModel runs at a precision.
+struct PrecisionChoice {
+  const KernelTable* kernels{nullptr};
+  bool bf16{false};  ///< bf16 dot products in use (kernels->conv_bf16 set)
+  std::string note;  ///< the choice in words; why bf16 fell back to fp32
+};
+/// Precision "fp32" keeps `fp32`; "bf16" takes the AVX512-BF16 kernels when
+/// `fp32` is the avx512 set and the CPU and OS have AVX512-BF16 (cpuid,
+/// XCR0), else keeps `fp32` and says why. Never throws.
+PrecisionChoice SelectPrecision(const KernelTable& fp32, const std::string& precision);
 
 }  // namespace stride::inference::kernels

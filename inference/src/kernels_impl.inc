@@ -9,6 +9,7 @@
 #if defined(__x86_64__) && (defined(__FMA__) || defined(__AVX512F__))
 #include <immintrin.h>
 #endif
+#include <cstdint>
 
 #include "kernels.h"
 #include "stride/inference/cost_model.h"
@@ -454,15 +455,73 @@ inline void ConvPixel(const ConvArgs& a, int block, std::int64_t p) noexcept {
   for (int c = 0; c < kBlock; ++c) dst[c * a.out_plane] = v[c];
 }
 
-void Conv(const ConvArgs& a, std::int64_t p_begin, std::int64_t p_end) noexcept {
+#if defined(__AVX512BF16__) && STRIDE_VECTOR_BYTES == 64
+// ---- bf16 dot products (AVX512-BF16) ------------------------------------------
+//
+// ConvTile on pair operands (ConvArgs::in_pairs, weight_pairs): one 32-bit
+// word holds two bf16 values along the reduction (input channels 2k and
+// 2k + 1 at one pixel and tap), so one vdpbf16ps does two multiply-adds per
+// lane into the fp32 accumulator: half the instructions of the fp32 tile,
+// and half the bytes read.
+template <int NC, int NP>
+inline void ConvTileBf16(const ConvArgs& a, int block, int c0, std::int64_t p) noexcept {
+  __m512 acc[NC][NP];
+  const float* bias = a.bias + block * kBlock + c0;
+  for (int c = 0; c < NC; ++c)
+    for (int j = 0; j < NP; ++j) acc[c][j] = _mm512_set1_ps(bias[c]);
+  const int pairs = (a.in_channels + 1) / 2;
+  const std::uint32_t* w =
+      a.weight_pairs + static_cast<std::int64_t>(block) * pairs * a.num_taps * kBlock + c0;
+  for (int cp = 0; cp < pairs; ++cp) {
+    const std::uint32_t* src = a.in_pairs + cp * a.in_plane + p;
+    for (int t = 0; t < a.num_taps; ++t, w += kBlock) {
+      const std::uint32_t* s = src + a.taps[t];
+      __m512bh x[NP];
+      for (int j = 0; j < NP; ++j) x[j] = (__m512bh)_mm512_loadu_si512(s + j * kLanes);
+      for (int c = 0; c < NC; ++c) {
+        const __m512bh b = (__m512bh)_mm512_set1_epi32(static_cast<int>(w[c]));
+        for (int j = 0; j < NP; ++j) acc[c][j] = _mm512_dpbf16_ps(acc[c][j], x[j], b);
+      }
+    }
+  }
+  float* dst = a.out + static_cast<std::int64_t>(block * kBlock + c0) * a.out_plane + p;
+  const Vec alpha = Splat(a.alpha);
+  for (int c = 0; c < NC; ++c)
+    for (int j = 0; j < NP; ++j)
+      Store(dst + c * a.out_plane + j * kLanes, Activate(a.epilogue, (Vec)acc[c][j], alpha));
+}
+
+// Two fp32 planes to bf16 pairs, rounded to nearest even (vcvtneps2bf16).
+// The zero-masking forms throughout: GCC's unmasked ones start from an
+// "undefined" register that -Wmaybe-uninitialized reports.
+void PackBf16Pairs(const float* lo, const float* hi, std::int64_t n, std::uint32_t* out) noexcept {
+  auto half = [](const float* src, __mmask16 m) {
+    return _mm512_maskz_cvtepu16_epi32(
+        m, (__m256i)_mm512_maskz_cvtneps_pbh(m, _mm512_maskz_loadu_ps(m, src)));
+  };
+  for (std::int64_t i = 0; i < n; i += kLanes) {
+    const __mmask16 m = n - i >= kLanes ? __mmask16(0xffff) : __mmask16((1u << (n - i)) - 1);
+    __m512i word = half(lo + i, m);
+    if (hi != nullptr)
+      word = _mm512_or_si512(word, _mm512_maskz_slli_epi32(m, half(hi + i, m), 16));
+    _mm512_mask_storeu_epi32(out + i, m, word);
+  }
+}
+#else  // no bf16 dot products in this unit: ConvOf<true> is never made
+template <int NC, int NP>
+inline void ConvTileBf16(const ConvArgs&, int, int, std::int64_t) noexcept {}
+#endif
+
+// Pixel chunks outside, channel blocks inside: a chunk of every input plane
+// stays in L2 while all output channels are computed from it.
+template <bool kBf16>
+void ConvOf(const ConvArgs& a, std::int64_t p_begin, std::int64_t p_end) noexcept {
   constexpr int kPix = STRIDE_NP * kLanes;
-  if (p_end - p_begin < kPix / 2) {  // a few pixels: per pixel, channels in the vector
+  if (!kBf16 && p_end - p_begin < kPix / 2) {  // a few pixels: per pixel, channels in the vector
     for (int block = 0; block < a.blocks; ++block)
       for (std::int64_t p = p_begin; p < p_end; ++p) ConvPixel(a, block, p);
     return;
   }
-  // Pixel chunks outside, channel blocks inside: a chunk of every input plane
-  // stays in L2 while all output channels are computed from it.
   constexpr std::int64_t kChunk = kPix * 32;
   for (std::int64_t chunk = p_begin; chunk < p_end; chunk += kChunk) {
     const std::int64_t chunk_end = std::min(p_end, chunk + kChunk);
@@ -471,22 +530,41 @@ void Conv(const ConvArgs& a, std::int64_t p_begin, std::int64_t p_end) noexcept 
       // computes only it: 1/8 of the multiply-adds.
       const int wanted = a.channels > 0 ? std::min(kBlock, a.channels - block * kBlock) : kBlock;
       for (std::int64_t p = chunk; p < chunk_end; p += kPix) {
-        if (wanted == 1) {
-          ConvTile<1, STRIDE_NP>(a, block, 0, p);
-          continue;
+        if constexpr (kBf16) {
+          if (wanted == 1) {
+            ConvTileBf16<1, STRIDE_NP>(a, block, 0, p);
+            continue;
+          }
+          for (int c0 = 0; c0 < wanted; c0 += STRIDE_NC)
+            ConvTileBf16<STRIDE_NC, STRIDE_NP>(a, block, c0, p);
+        } else {
+          if (wanted == 1) {
+            ConvTile<1, STRIDE_NP>(a, block, 0, p);
+            continue;
+          }
+          for (int c0 = 0; c0 < wanted; c0 += STRIDE_NC)
+            ConvTile<STRIDE_NC, STRIDE_NP>(a, block, c0, p);
         }
-        for (int c0 = 0; c0 < wanted; c0 += STRIDE_NC)
-          ConvTile<STRIDE_NC, STRIDE_NP>(a, block, c0, p);
       }
     }
   }
 }
 
+void Conv(const ConvArgs& a, std::int64_t p_begin, std::int64_t p_end) noexcept {
+  ConvOf<false>(a, p_begin, p_end);
+}
+
 }  // namespace
 
 const KernelTable& Table() {
-  static const KernelTable table{STRIDE_KERNEL_NAME, &Conv,    STRIDE_NP * kLanes,
-                                 &ActivateArray,     &PoolRow, &MotionFeaturesBatch};
+  KernelTable t{STRIDE_KERNEL_NAME, &Conv,    STRIDE_NP * kLanes,
+                &ActivateArray,     &PoolRow, &MotionFeaturesBatch,
+                nullptr,            nullptr};
+#if defined(__AVX512BF16__) && STRIDE_VECTOR_BYTES == 64
+  t.conv_bf16 = &ConvOf<true>;
+  t.pack_bf16_pairs = &PackBf16Pairs;
+#endif
+  static const KernelTable table = t;
   return table;
 }
 

@@ -551,6 +551,238 @@ TEST(CostModelTest, SingleEdgeQueriesGiveTheBatchedCosts) {
   }
 }
 
+// ---- bf16 (Options::precision) ---------------------------------------------------
+
+CostModel::Options WithPrecision(const std::string& precision, const std::string& isa = "") {
+  CostModel::Options o = WithIsa(isa);
+  o.precision = precision;
+  return o;
+}
+
+// Whether this CPU runs bf16 dot products (the engine's own cpuid check),
+// and the kernels that do.
+bool HasBf16() { return kernels::SelectPrecision(kernels::SelectKernels(""), "bf16").bf16; }
+const kernels::KernelTable& Bf16Kernels() {
+  return *kernels::SelectPrecision(kernels::SelectKernels(""), "bf16").kernels;
+}
+
+struct Bf16Error {
+  double risk_abs{0.0};
+  double time_rel{0.0}, energy_rel{0.0};  ///< |bf16 - fp32| / max(1, |fp32|), normalised outputs
+  double time_rms{0.0}, energy_rms{0.0};  ///< the same with the output's RMS as the floor
+  double time_scale{0.0}, energy_scale{0.0};  ///< RMS of the fp32 outputs
+  double p99{0.0};       ///< 99th percentile of all three errors (floor 1, risk absolute)
+  bool identical{true};  ///< every output the same bits as fp32
+};
+
+// bf16 against fp32 on one map and its edges, normalised outputs: risk
+// absolute; time and energy relative as the load-time reference check and
+// `stride bench infer` measure it (floor 1), and with the output's RMS as
+// the floor (MaxRelError, stricter where outputs are small).
+Bf16Error CompareBf16(const std::string& weights, const MapView& map,
+                      const std::vector<float>& edges) {
+  const CostModel fp32 = CostModel::Load(weights);
+  const CostModel bf16 = fp32.WithOptions(WithPrecision("bf16"));
+  const std::vector<float> want = fp32.QueryEdges(fp32.ComputeFeatures(map), edges, true);
+  const std::vector<float> got = bf16.QueryEdges(bf16.ComputeFeatures(map), edges, true);
+  Bf16Error e;
+  e.identical = got == want;
+  e.time_rms = MaxRelError(got.data(), want.data(), want.size(), 3, 0);
+  e.energy_rms = MaxRelError(got.data(), want.data(), want.size(), 3, 1);
+  const std::size_t n = want.size() / 3;
+  std::vector<double> all;
+  for (std::size_t i = 0; i < want.size(); ++i)
+    all.push_back(std::abs(double(got[i]) - want[i]) /
+                  (i % 3 == 2 ? 1.0 : std::max(1.0, std::abs(double(want[i])))));
+  std::sort(all.begin(), all.end());
+  e.p99 = all[static_cast<std::size_t>(0.99 * (all.size() - 1))];
+  for (std::size_t b = 0; b < n; ++b) {
+    const float* g = &got[3 * b];
+    const float* w = &want[3 * b];
+    e.time_rel =
+        std::max(e.time_rel, std::abs(double(g[0]) - w[0]) / std::max(1.0, std::abs(double(w[0]))));
+    e.energy_rel = std::max(e.energy_rel,
+                            std::abs(double(g[1]) - w[1]) / std::max(1.0, std::abs(double(w[1]))));
+    e.risk_abs = std::max(e.risk_abs, std::abs(double(g[2]) - w[2]));
+    e.time_scale += double(w[0]) * w[0] / n, e.energy_scale += double(w[1]) * w[1] / n;
+  }
+  e.time_scale = std::sqrt(e.time_scale), e.energy_scale = std::sqrt(e.energy_scale);
+  return e;
+}
+
+// `bound`: on every error (both floors); `p99_bound` on the 99th percentile.
+void ExpectBf16Bound(const std::string& what, const Bf16Error& e, double bound, double p99_bound) {
+  std::cout << "[bf16] " << what << " vs fp32: risk abs " << e.risk_abs << ", time rel "
+            << e.time_rel << ", energy rel " << e.energy_rel << " (floor 1); time " << e.time_rms
+            << ", energy " << e.energy_rms << " (floor: RMS " << e.time_scale << ", "
+            << e.energy_scale << "); 99th percentile " << e.p99 << "\n";
+  for (const double err : {e.risk_abs, e.time_rel, e.energy_rel, e.time_rms, e.energy_rms})
+    EXPECT_LE(err, bound) << what;
+  EXPECT_LE(e.p99, p99_bound) << what;
+  EXPECT_FALSE(e.identical) << what << ": bf16 gave fp32's bits, so it did not run";
+}
+
+TEST(CostModelBf16Test, RoundsToNearestEven) {
+  EXPECT_EQ(kernels::ToBf16(1.0f), 0x3f80);
+  EXPECT_EQ(kernels::ToBf16(1.0f + 0x1p-8f), 0x3f80);             // tie: to the even 1
+  EXPECT_EQ(kernels::ToBf16(1.0f + 3 * 0x1p-8f), 0x3f82);         // tie: to the even 1 + 2^-6
+  EXPECT_EQ(kernels::ToBf16(1.0f + 0x1p-8f + 0x1p-20f), 0x3f81);  // above the tie: up
+  EXPECT_EQ(kernels::ToBf16(-2.5f), 0xc020);
+  EXPECT_EQ(kernels::ToBf16(__builtin_inff()), 0x7f80);
+  EXPECT_TRUE(std::isnan(kernels::FromBf16(kernels::ToBf16(__builtin_nanf("")))));
+  EXPECT_EQ(kernels::FromBf16(kernels::ToBf16(0.15625f)), 0.15625f);  // exact in bf16
+  if (!HasBf16()) GTEST_SKIP() << "no AVX512-BF16 on this CPU: the vector conversion is not run";
+  // The vector conversion gives the scalar rule's bits, tails included.
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<float> u(-100.0f, 100.0f);
+  const kernels::KernelTable& k = Bf16Kernels();
+  for (int n : {1, 15, 16, 37}) {
+    std::vector<float> lo(n), hi(n);
+    for (int i = 0; i < n; ++i) lo[i] = u(rng), hi[i] = u(rng);
+    lo[0] = 1.0f + 0x1p-8f, hi[0] = 1.0f + 3 * 0x1p-8f;
+    std::vector<std::uint32_t> got(n + 1, 0xdeadbeefu), lo_only(n);
+    k.pack_bf16_pairs(lo.data(), hi.data(), n, got.data());
+    k.pack_bf16_pairs(lo.data(), nullptr, n, lo_only.data());
+    for (int i = 0; i < n; ++i) {
+      EXPECT_EQ(got[i], kernels::ToBf16(lo[i]) | std::uint32_t{kernels::ToBf16(hi[i])} << 16) << i;
+      EXPECT_EQ(lo_only[i], kernels::ToBf16(lo[i])) << i;
+    }
+    EXPECT_EQ(got[n], 0xdeadbeefu) << "wrote past " << n;
+  }
+}
+
+TEST(CostModelBf16Test, ConvIsFloat64OnTheRoundedOperands) {
+  // The bf16 kernel on an odd channel count (a zero partner channel) and an
+  // even one, 3x3 taps, a ReLU epilogue: each output is the float64 sum of
+  // the bf16-rounded inputs times the bf16-rounded weights, to fp32 accuracy
+  // (the products are exact in fp32; only the accumulation rounds).
+  if (!HasBf16()) GTEST_SKIP() << "no AVX512-BF16 on this CPU";
+  const kernels::KernelTable& k = Bf16Kernels();
+  std::mt19937 rng(7);
+  std::normal_distribution<float> g(0.0f, 1.0f);
+  for (int cin : {5, 8}) {
+    Step st;
+    st.kind = Kind::kConv, st.cin = cin, st.cout = 11, st.kh = st.kw = 3;
+    st.blocks = static_cast<int>(RoundUp(st.cout, kernels::kBlock) / kernels::kBlock);
+    st.weights.resize(static_cast<std::size_t>(st.cout) * cin * 9);
+    st.bias.resize(st.cout);
+    for (float& w : st.weights) w = g(rng);
+    for (float& b : st.bias) b = g(rng);
+    const std::vector<float> weights = st.weights;
+    Pack(st, false);
+    PackBf16(st);
+    const int h = 13, w = 29, oh = h - 2, ow = w - 2;
+    const std::int64_t ps = RoundUp(h * w + kernels::kSlack, 16);
+    std::vector<float> in(cin * ps + kernels::kSlack, 0.0f);
+    for (int c = 0; c < cin; ++c)
+      for (int i = 0; i < h * w; ++i) in[c * ps + i] = 3.0f * g(rng);
+    std::vector<std::uint32_t> pairs((cin + 1) / 2 * ps + kernels::kSlack, 0u);
+    for (int c = 0; c < cin; c += 2)
+      k.pack_bf16_pairs(&in[c * ps], c + 1 < cin ? &in[(c + 1) * ps] : nullptr, ps,
+                        &pairs[c / 2 * ps]);
+    std::vector<std::int64_t> taps;
+    for (int y = 0; y < 3; ++y)
+      for (int x = 0; x < 3; ++x) taps.push_back(y * w + x);
+    std::vector<float> out(RoundUp(st.cout, kernels::kBlock) * ps + kernels::kSlack, 0.0f);
+    kernels::ConvArgs a;
+    a.in_plane = ps, a.in_channels = cin, a.taps = taps.data(), a.num_taps = 9;
+    a.bias = st.packed_bias.data(), a.blocks = st.blocks, a.channels = st.cout;
+    a.out = out.data(), a.out_plane = ps, a.epilogue = kernels::Epilogue::kRelu;
+    a.in_pairs = pairs.data(), a.weight_pairs = st.packed_bf16.data();
+    const std::int64_t npix = static_cast<std::int64_t>(oh - 1) * w + ow;
+    k.conv_bf16(a, 0, npix);
+    auto round = [](float x) { return double(kernels::FromBf16(kernels::ToBf16(x))); };
+    double worst = 0.0, worst_fp32 = 0.0;
+    for (int co = 0; co < st.cout; ++co)
+      for (int y = 0; y < oh; ++y)
+        for (int x = 0; x < ow; ++x) {
+          double sum = st.bias[co], exact = st.bias[co], scale = 0.0;
+          for (int ci = 0; ci < cin; ++ci)
+            for (int t = 0; t < 9; ++t) {
+              const float v = in[ci * ps + y * w + x + taps[t]];
+              const float wt = weights[(co * cin + ci) * 9 + t];
+              sum += round(v) * round(wt);
+              exact += double(v) * wt;
+              scale += std::abs(round(v) * round(wt));
+            }
+          const double got = out[co * ps + y * w + x];
+          worst = std::max(worst, std::abs(got - std::max(sum, 0.0)) / (scale + 1e-30));
+          worst_fp32 = std::max(worst_fp32, std::abs(got - std::max(exact, 0.0)) / (scale + 1e-30));
+        }
+    std::cout << "[bf16 conv] cin " << cin << ": error vs the rounded operands " << worst
+              << ", vs the fp32 operands " << worst_fp32 << " (relative to sum |products|)\n";
+    EXPECT_LT(worst, 1e-5) << cin;
+    EXPECT_LT(worst_fp32, 1e-2) << cin;
+  }
+}
+
+TEST(CostModelBf16Test, RandomWeightsStayWithinTheirBoundOfFp32) {
+  // Untrained networks amplify rounding more than trained ones: measured up
+  // to 3e-2 (ArtPlanner's, 99th percentile 1.4e-2; stride's up to 1.2e-2),
+  // so here the bound is 5e-2 and 2e-2 on the 99th percentile; the issue's
+  // 1e-2 holds on the trained weights (next test). A wrong pairing or
+  // rounding gives errors of order 1.
+  if (!HasBf16()) GTEST_SKIP() << "no AVX512-BF16 on this CPU (the fallback has its own test)";
+  for (const std::string arch :
+       {"stride_net", "stride_small", "stride_small_padded", "artplanner", "artplanner_light"}) {
+    const std::string w = Weights(arch, 2);
+    const SafetensorsFile c = Case(w, 80, 90, 2000, 11);
+    ExpectBf16Bound(arch + " random weights",
+                    CompareBf16(w, ViewOf(c), c.tensors.at("edges").values), 5e-2, 2e-2);
+    EXPECT_EQ(CostModel::Load(w, WithPrecision("bf16")).info().precision, "bf16") << arch;
+  }
+}
+
+TEST(CostModelBf16Test, TrainedWeightsStayWithinTheBoundOfFp32) {
+  if (!HasBf16()) GTEST_SKIP() << "no AVX512-BF16 on this CPU (the fallback has its own test)";
+  for (const char* name : {"motion_cost", "artplanner"}) {
+    const std::string w = kSource + "/weights/" + name + ".safetensors";
+    // make_case.py's map: smooth terrain with steps, random origin, 200 x 200
+    // (the planner's 8 m map at 4 cm).
+    const SafetensorsFile c = Case(w, 200, 200, 5000, 13);
+    ExpectBf16Bound(std::string(name) + " trained weights",
+                    CompareBf16(w, ViewOf(c), c.tensors.at("edges").values), 1e-2, 1e-2);
+  }
+}
+
+TEST(CostModelBf16Test, FallsBackToFp32WhereTheKernelsLackBf16) {
+  // Forced kernels without bf16 dot products (as on an AVX2 robot or ARM):
+  // "bf16" runs fp32, says so, and gives fp32's bits.
+  const std::string w = Weights("stride_small", 1);
+  const SafetensorsFile c = Case(w, 61, 77, 300, 5);
+  for (const std::string& isa : Isas()) {
+    if (isa == "avx512" && HasBf16()) continue;
+    const CostModel fp32 = CostModel::Load(w, WithIsa(isa));
+    const CostModel asked = CostModel::Load(w, WithPrecision("bf16", isa));
+    EXPECT_EQ(asked.info().precision, "fp32") << isa;
+    EXPECT_NE(asked.info().precision_note.find("fp32 used"), std::string::npos)
+        << isa << ": " << asked.info().precision_note;
+    const FeatureMap f = asked.ComputeFeatures(ViewOf(c));
+    EXPECT_EQ(f.values, fp32.ComputeFeatures(ViewOf(c)).values) << isa;
+    EXPECT_EQ(asked.QueryEdges(f, c.tensors.at("edges").values),
+              fp32.QueryEdges(f, c.tensors.at("edges").values))
+        << isa;
+  }
+  // fp32 is the default and reports itself.
+  EXPECT_EQ(CostModel::Load(w).info().precision, "fp32");
+  EXPECT_EQ(CostModel::Load(w).info().precision_note, "");
+}
+
+TEST(CostModelBf16Test, Bf16LeavesFp32Unchanged) {
+  // A bf16 model made first (its weights converted) must not change the fp32
+  // model sharing them: same bits as a model that never saw bf16.
+  const std::string w = Weights("artplanner", 1);
+  const SafetensorsFile c = Case(w, 61, 77, 300, 5);
+  const CostModel bf16 = CostModel::Load(w, WithPrecision("bf16"));
+  const CostModel fp32 = bf16.WithOptions(WithIsa(""));
+  const FeatureMap f = fp32.ComputeFeatures(ViewOf(c));
+  EXPECT_EQ(f.values, CostModel::Load(w).ComputeFeatures(ViewOf(c)).values);
+  ExpectParity("artplanner fp32 after bf16", CheckCase(fp32, c));
+  CostModel::Options bad;
+  bad.precision = "fp16";
+  EXPECT_THROW(bad.Validate(), InputError);
+}
+
 TEST(CostModelTest, FeatureIndexIsTerrainsFeatureWindow) {
   // datagen stores terrain::FeatureWindowAt's window as a sample's patch; the
   // engine must read the feature of that same window.

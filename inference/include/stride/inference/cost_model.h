@@ -79,6 +79,8 @@ struct ModelInfo {
   int feature_channels{0};
   std::int64_t parameters{0};   ///< stored float parameters (BatchNorm included)
   std::string isa;              ///< kernels in use: generic, avx2 or avx512
+  std::string precision;        ///< dot products in use: "fp32" or "bf16"
+  std::string precision_note;   ///< the precision choice in words (why bf16 fell back)
   double check_max_error{0.0};  ///< max abs error of the load-time reference check
 };
 
@@ -112,6 +114,14 @@ class CostModel {
     /// tiled FFT convolutions: ~9x fewer operations, same results within
     /// float rounding. Decided at load (WithOptions keeps the loaded choice).
     bool fft_convolution{true};
+    /// Dot products of the map pass's convolutions: "fp32" (the reference,
+    /// within 1e-4 of PyTorch) or "bf16": operands rounded to bf16 (nearest
+    /// even), accumulated in fp32, ~2x faster map pass where the CPU has
+    /// AVX512-BF16, within 1e-2 of fp32 (risk absolute, time and energy
+    /// relative). The first conv (raw heights) and the head stay fp32. Where
+    /// the CPU, the OS or the kernels chosen by `isa` lack bf16 dot products,
+    /// "bf16" runs fp32 and info().precision_note says why.
+    std::string precision{"fp32"};
     /// Check the stored reference input/output at load (a mismatch is an
     /// error). Off only for tools that inspect broken files.
     bool verify_reference{true};
@@ -163,6 +173,7 @@ class CostModel {
   Options options_;
   ModelInfo info_;
   const kernels::KernelTable* kernels_{nullptr};  ///< chosen once, at construction
+  bool bf16_{false};                              ///< bf16 dot products in use
 };
 
 /// The 10 motion features of ArtPlanner's network from one edge (map frame):
