@@ -10,6 +10,7 @@
 #include <fstream>
 #include <random>
 #include <sstream>
+#include <tuple>
 
 #include "commands.h"
 #include "stride/core/error.h"
@@ -33,6 +34,7 @@ using inference::CostModel;
 struct InferArgs {
   std::string weights, map, edges, out;
   int threads{1};
+  std::string precision{"fp32"};
   bool json{false};
 };
 
@@ -49,6 +51,7 @@ std::vector<float> LoadEdges(const std::string& path) {
 void RunInfer(const InferArgs& a) {
   CostModel::Options options;
   options.num_threads = a.threads;
+  options.precision = a.precision;
   const CostModel model = CostModel::Load(a.weights, options);
   const terrain::HeightMap map = terrain::LoadHeightMap(a.map);
   const std::vector<float> edges = LoadEdges(a.edges);
@@ -75,13 +78,16 @@ void RunInfer(const InferArgs& a) {
                {"edges", count},
                {"out", a.out},
                {"isa", model.info().isa},
+               {"precision", model.info().precision},
+               {"precision_note", model.info().precision_note},
                {"threads", a.threads},
                {"map_pass_s", map_s},
                {"head_s", head_s}});
   } else {
-    std::printf("%s: %zu edges on a %d x %d map -> %s (map pass %.1f ms, head %.1f ms, %s)\n",
+    std::printf("%s: %zu edges on a %d x %d map -> %s (map pass %.1f ms, head %.1f ms, %s, %s)\n",
                 model.info().arch.c_str(), count, map.rows(), map.cols(), a.out.c_str(),
-                1e3 * map_s, 1e3 * head_s, model.info().isa.c_str());
+                1e3 * map_s, 1e3 * head_s, model.info().isa.c_str(),
+                model.info().precision.c_str());
   }
 }
 
@@ -95,6 +101,7 @@ struct BenchArgs {
   int rows{200};
   int repeats{5};
   std::string isa;
+  std::string precision{"fp32"};
   bool json{false};
 };
 
@@ -185,28 +192,47 @@ void RunBench(const BenchArgs& a) {
   terrain::WriteNpy((dir / "e.npy").string(),
                     terrain::NpyArray::From(terrain::DType::kFloat32, {count, 6}, edges.data()));
 
-  // stride: warm-up twice, then the median of `repeats`.
+  // stride: warm-up twice, then the median of `repeats`; with --precision
+  // bf16 the bf16 model runs too, each repeat right after the fp32 one (the
+  // machine's load changes less between them than between two runs).
+  const CostModel bf16 = [&] {
+    CostModel::Options o = options;
+    o.precision = a.precision;
+    return model.WithOptions(o);
+  }();
+  const bool compare = a.precision != "fp32";
+  struct Timed {
+    std::vector<float> out;
+    std::vector<double> map_t, head_t, total_t;
+  };
   inference::Workspace ws;
   inference::FeatureMap f;
-  std::vector<float> out(3 * count);
-  std::vector<double> map_t, head_t, total_t;
-  for (int r = 0; r < a.repeats + 2; ++r) {
+  auto time_once = [&](const CostModel& m, Timed& t, bool keep) {
+    t.out.resize(3 * count);
     const auto t0 = std::chrono::steady_clock::now();
-    model.ComputeFeatures({heights.data(), a.rows, a.rows, res, 0.0, 0.0}, &f, &ws);
+    m.ComputeFeatures({heights.data(), a.rows, a.rows, res, 0.0, 0.0}, &f, &ws);
     const auto t1 = std::chrono::steady_clock::now();
-    model.QueryEdges(f, edges.data(), a.edges, out.data(), true, &ws);
+    m.QueryEdges(f, edges.data(), a.edges, t.out.data(), true, &ws);
     const auto t2 = std::chrono::steady_clock::now();
-    if (r < 2) continue;
-    map_t.push_back(std::chrono::duration<double>(t1 - t0).count());
-    head_t.push_back(std::chrono::duration<double>(t2 - t1).count());
-    total_t.push_back(std::chrono::duration<double>(t2 - t0).count());
+    if (!keep) return;
+    t.map_t.push_back(std::chrono::duration<double>(t1 - t0).count());
+    t.head_t.push_back(std::chrono::duration<double>(t2 - t1).count());
+    t.total_t.push_back(std::chrono::duration<double>(t2 - t0).count());
+  };
+  Timed fp, low;
+  for (int r = 0; r < a.repeats + 2; ++r) {
+    time_once(model, fp, r >= 2);
+    if (compare) time_once(bf16, low, r >= 2);
   }
+  const std::vector<float>& out = fp.out;
+  const std::vector<double>&map_t = fp.map_t, &head_t = fp.head_t, &total_t = fp.total_t;
 
-  // Single-edge latency after the map pass: one edge per call, as a planner
-  // asks while it expands the graph, with no workspace (the engine keeps one
-  // per thread). Median over 5 rounds of per-query time.
+  // Single-edge latency after the (fp32) map pass: one edge per call, as a
+  // planner asks while it expands the graph, with no workspace (the engine
+  // keeps one per thread). Median over 5 rounds of per-query time.
   std::vector<double> single_t;
   {
+    model.ComputeFeatures({heights.data(), a.rows, a.rows, res, 0.0, 0.0}, &f, &ws);
     const int per_round = std::min(a.edges, 2000);
     float one[3];
     for (int round = 0; round < 6; ++round) {
@@ -245,12 +271,38 @@ void RunBench(const BenchArgs& a) {
     const double s = Median(*times), t = torch[name].get<double>();
     result[name] = {{"stride_s", s}, {"torch_s", t}, {"ratio", t / s}};
   }
+  // bf16 against fp32 on the same inputs: risk absolute, time and energy
+  // relative with the output's RMS as the floor (as the tests measure it).
+  nlohmann::json low_json;
+  if (compare) {
+    for (const auto& [name, times, ref_times] :
+         {std::tuple{"map_pass", &low.map_t, &map_t}, std::tuple{"head", &low.head_t, &head_t},
+          std::tuple{"total", &low.total_t, &total_t}}) {
+      const double s = Median(*times), s32 = Median(*ref_times);
+      low_json[name] = {{"stride_s", s}, {"fp32_s", s32}, {"speedup", s32 / s}};
+    }
+    double rms[2] = {0.0, 0.0}, worst[3] = {0.0, 0.0, 0.0};
+    for (std::size_t i = 0; i < out.size(); ++i)
+      if (i % 3 < 2) rms[i % 3] += double(out[i]) * out[i] / double(count);
+    for (std::size_t i = 0; i < out.size(); ++i) {
+      const double d = std::abs(double(low.out[i]) - out[i]);
+      const double e =
+          i % 3 == 2 ? d : d / std::max(std::abs(double(out[i])), std::sqrt(rms[i % 3]));
+      worst[i % 3] = std::max(worst[i % 3], e);
+    }
+    low_json["vs_fp32"] = {
+        {"time_rel", worst[0]}, {"energy_rel", worst[1]}, {"risk_abs", worst[2]}};
+  }
+  const inference::ModelInfo& asked = bf16.info();
   if (a.json) {
     result["arch"] = model.info().arch;
     result["threads"] = a.threads;
     result["edges"] = a.edges;
     result["map"] = {a.rows, a.rows};
     result["isa"] = model.info().isa;
+    result["precision"] = {
+        {"asked", a.precision}, {"used", asked.precision}, {"note", asked.precision_note}};
+    if (compare) result[a.precision] = low_json;
     result["max_output_error"] = max_err;
     result["p999_output_error"] = p999_err;
     result["single_edge_s"] = single_s;
@@ -269,6 +321,19 @@ void RunBench(const BenchArgs& a) {
   std::printf("  single edge after the map pass: %.2f us per query (stride)\n", 1e6 * single_s);
   std::printf("  outputs vs PyTorch: relative error %.2g (99.9th percentile), %.2g (max)\n",
               p999_err, max_err);
+  if (!compare) return;
+  std::printf("  precision %s: %s (%s)\n", a.precision.c_str(), asked.precision.c_str(),
+              asked.precision_note.c_str());
+  std::printf("  %-9s %12s %12s %8s\n", "part", "fp32 ms", (a.precision + " ms").c_str(),
+              "speedup");
+  for (const char* name : {"map_pass", "head", "total"})
+    std::printf("  %-9s %12.2f %12.2f %7.2fx\n", name, 1e3 * low_json[name]["fp32_s"].get<double>(),
+                1e3 * low_json[name]["stride_s"].get<double>(),
+                low_json[name]["speedup"].get<double>());
+  std::printf("  %s vs fp32: risk abs error %.2g, time rel error %.2g, energy rel error %.2g\n",
+              a.precision.c_str(), low_json["vs_fp32"]["risk_abs"].get<double>(),
+              low_json["vs_fp32"]["time_rel"].get<double>(),
+              low_json["vs_fp32"]["energy_rel"].get<double>());
 }
 
 }  // namespace
@@ -286,6 +351,8 @@ void RegisterInferCommands(CLI::App& root) {
   infer->add_option("--out", ia->out, "output .npy, float32 [B,3]: time (s), energy (J), risk")
       ->required();
   infer->add_option("--threads", ia->threads, "threads (default 1)");
+  infer->add_option("--precision", ia->precision, "dot products: fp32 (default) or bf16")
+      ->check(CLI::IsMember({"fp32", "bf16"}));
   infer->add_flag("--json", ia->json, "print a JSON summary");
   infer->callback([ia] { RunInfer(*ia); });
 
@@ -302,6 +369,10 @@ void RegisterInferCommands(CLI::App& root) {
   bench->add_option("--repeats", ba->repeats,
                     "timed runs after 2 warm-ups; the median is reported (default 5)");
   bench->add_option("--isa", ba->isa, "force stride's kernels: generic, avx2 or avx512");
+  bench
+      ->add_option("--precision", ba->precision,
+                   "fp32 (default), or bf16: also times bf16 against fp32 in the same run")
+      ->check(CLI::IsMember({"fp32", "bf16"}));
   bench->add_flag("--json", ba->json, "print JSON");
   bench->callback([ba] { RunBench(*ba); });
 }
