@@ -269,6 +269,14 @@ void RunFftConv(const Step& st, const Image& x, Image& out, Workspace::Impl& ws,
     float* const prod_a = ws.fft_pack[slot].data();
     float* const prod_b = prod_a + ybin;
     for (std::int64_t f = f0; f < f1; ++f) {
+      if (f + 1 < f1) {  // the next bin's weights, on their way while this one runs
+        const char* next =
+            bf16 ? reinterpret_cast<const char*>(st.fft_weights_bf16.data() +
+                                                 (f + 1) * FftWeightBinBf16(st))
+                 : reinterpret_cast<const char*>(st.fft_weights.data() + (f + 1) * wbin);
+        const std::int64_t bytes = (bf16 ? FftWeightBinBf16(st) : wbin) * 4;
+        for (std::int64_t b = 0; b < bytes; b += 64) __builtin_prefetch(next + b);
+      }
       const int kr = static_cast<int>(f / kFftBinsJ), j = static_cast<int>(f % kFftBinsJ);
       const float* packed_re = b_out + kr * sb + j * bin_x;
       const float* packed_im = b_out + (n + kr) * sb + j * bin_x;
