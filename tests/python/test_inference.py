@@ -139,6 +139,33 @@ def test_bench_infer_json_has_every_part():
 
 
 @needs_exe
+def test_bench_infer_bf16_reports_its_choice_and_the_fp32_comparison():
+    r = subprocess.run([EXE, "bench", "infer", "--arch", "artplanner_light", "--rows", "70", "--edges", "3000",
+                        "--repeats", "1", "--precision", "bf16", "--json"], capture_output=True, text=True,
+                       check=True)
+    out = json.loads(r.stdout)
+    precision = out["precision"]
+    assert precision["asked"] == "bf16" and precision["used"] in ("bf16", "fp32") and precision["note"]
+    for part in ("map_pass", "head", "total"):
+        low = out["bf16"][part]
+        assert low["speedup"] == pytest.approx(low["fp32_s"] / low["stride_s"])
+    errors = out["bf16"]["vs_fp32"]
+    if precision["used"] == "fp32":  # no AVX512-BF16 here: the same fp32 bits
+        assert "fp32 used" in precision["note"] and max(errors.values()) == 0
+    else:
+        assert 0 < max(errors.values()) < 5e-2
+    assert out["p999_output_error"] < 1e-4  # the fp32 model against PyTorch, unchanged
+
+
+@needs_exe
+def test_precision_other_than_fp32_or_bf16_is_exit_2():
+    for args in (["bench", "infer", "--precision", "fp16"],
+                 ["infer", "--weights", "w", "--map", "m", "--edges", "e", "--out", "o", "--precision", "fp16"]):
+        r = subprocess.run([EXE] + args, capture_output=True, text=True)
+        assert r.returncode == 2 and "fp16" in r.stderr, r.stderr
+
+
+@needs_exe
 def test_stride_infer_rejects_unknown_cells_with_exit_2(tmp_path, weights_dir):
     weights = export(weights_dir, "stride_small")
     heights = np.zeros((60, 60))
