@@ -22,6 +22,7 @@ namespace {
 struct EvaluateArgs {
   std::string weights, data, predictions;
   int threads{2};
+  std::string precision{"fp32"};
   bool json{false};
 };
 
@@ -119,6 +120,7 @@ void FitBaseline(std::vector<Sample>& samples) {
 void Run(const EvaluateArgs& a) {
   inference::CostModel::Options mo;
   mo.num_threads = a.threads;
+  mo.precision = a.precision;
   const inference::CostModel model = inference::CostModel::Load(a.weights, mo);
   const auto& info = model.info();
   const nlohmann::json manifest = datagen::ReadJsonFile(a.data + "/manifest.json");
@@ -212,6 +214,9 @@ void Run(const EvaluateArgs& a) {
   out["per_type"] = per_type;
   out["baseline"] = Metrics(all, true);
   out["baseline"]["per_type"] = base_per_type;
+  out["precision"] = {{"asked", a.precision},
+                      {"used", model.info().precision},
+                      {"note", model.info().precision_note}};
   if (a.json) {
     PrintJson(out);
     return;
@@ -253,6 +258,8 @@ void RegisterEvaluateCommand(CLI::App& root) {
                   "Also write the network's predictions here (.npy float32 [n, 3]: time s, energy "
                   "J, risk; in the dataset's sample order)");
   cmd->add_option("--threads", a->threads, "Engine threads")->capture_default_str();
+  cmd->add_option("--precision", a->precision, "Engine dot products: fp32 (default) or bf16")
+      ->check(CLI::IsMember({"fp32", "bf16"}));
   cmd->add_flag("--json", a->json, "Print the result as JSON");
   cmd->callback([a] { Run(*a); });
 }

@@ -107,6 +107,7 @@ def test_evaluate_scores_weights_against_the_baseline(dataset, tmp_path):
         assert set(block) >= {"risk_auroc", "risk_brier", "time_r2", "energy_r2", "per_type"}
         assert 0 <= block["risk_brier"] <= 1
     assert set(result["per_type"]) <= {"flat", "rough", "steps"}
+    assert result["precision"] == {"asked": "fp32", "used": "fp32", "note": ""}
     other = tmp_path / "small.safetensors"
     subprocess.run([sys.executable, os.path.join(ROOT, "weights", "export.py"), "--arch", "stride_small", "--random",
                     "--out", str(other)], check=True, capture_output=True)
