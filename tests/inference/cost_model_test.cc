@@ -768,6 +768,21 @@ TEST(CostModelBf16Test, FallsBackToFp32WhereTheKernelsLackBf16) {
   EXPECT_EQ(CostModel::Load(w).info().precision_note, "");
 }
 
+TEST(CostModelBf16Test, ThreadsGiveTheSameBits) {
+  // The direct convs, the fused pool and the FFT products in bf16, on 1 and
+  // 3 threads (bf16 or its fp32 fallback, whichever this CPU runs).
+  for (const std::string arch : {"artplanner", "stride_net"}) {
+    const std::string w = Weights(arch, 1);
+    const SafetensorsFile c = Case(w, 61, 77, 300, 5);
+    CostModel::Options three = WithPrecision("bf16");
+    three.num_threads = 3;
+    const CostModel one = CostModel::Load(w, WithPrecision("bf16"));
+    EXPECT_EQ(one.ComputeFeatures(ViewOf(c)).values,
+              one.WithOptions(three).ComputeFeatures(ViewOf(c)).values)
+        << arch;
+  }
+}
+
 TEST(CostModelBf16Test, Bf16LeavesFp32Unchanged) {
   // A bf16 model made first (its weights converted) must not change the fp32
   // model sharing them: same bits as a model that never saw bf16.
