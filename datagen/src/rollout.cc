@@ -211,10 +211,14 @@ void RolloutRunner::CheckPoses(const Pose2& start, const Pose2& goal) const {
   };
   check_on_map(start, "start");
   check_on_map(goal, "goal");
+  CheckStandingPose(start, "start");
+}
+
+void RolloutRunner::CheckStandingPose(const Pose2& pose, const char* what) const {
   // The whole standing footprint of the base must be on known map cells, and
   // no cell under it may reach into the standing base.
-  const Eigen::Rotation2Dd turn(start.yaw);
-  const Eigen::Vector2d centre(start.x, start.y);
+  const Eigen::Rotation2Dd turn(pose.yaw);
+  const Eigen::Vector2d centre(pose.x, pose.y);
   const double ground = map_.HeightAt(centre);
   Eigen::Vector3d lo, hi;
   ShapeBounds(model_.base, &lo, &hi);
@@ -226,25 +230,28 @@ void RolloutRunner::CheckPoses(const Pose2& start, const Pose2& goal) const {
       const Eigen::Vector2d p = centre + turn * Eigen::Vector2d(u, v);
       const double h = map_.HeightAt(p);
       if (std::isnan(h))
-        STRIDE_THROW_INPUT("start ("
-                           << start.x << ", " << start.y << ", " << start.yaw
+        STRIDE_THROW_INPUT(what << " ("
+                           << pose.x << ", " << pose.y << ", " << pose.yaw
                            << "): the robot's base hangs over the map border or unknown cells");
       if (h > base_bottom)
-        STRIDE_THROW_INPUT("start (" << start.x << ", " << start.y << ", " << start.yaw
+        STRIDE_THROW_INPUT(what << " (" << pose.x << ", " << pose.y << ", " << pose.yaw
                                      << ") is inside an obstacle: terrain at (" << p.x() << ", "
                                      << p.y() << ") is " << h - ground
-                                     << " m above the start, into the standing base");
+                                     << " m above the " << what << ", into the standing base");
     }
   for (int leg = 0; leg < RobotDescription::kLegs; ++leg)
     if (std::isnan(map_.HeightAt(centre + turn * legs_[leg].nominal_foot())))
-      STRIDE_THROW_INPUT("start (" << start.x << ", " << start.y << ", " << start.yaw
+      STRIDE_THROW_INPUT(what << " (" << pose.x << ", " << pose.y << ", " << pose.yaw
                                    << "): foot of leg " << robot_.legs[leg].name
                                    << " is off the map or on unknown cells");
 }
 
 double RolloutRunner::TimeLimit(const Pose2& start, const Pose2& goal, int pushes) const {
-  const double distance = std::hypot(goal.x - start.x, goal.y - start.y);
-  const double turn = std::abs(WrapAngle(goal.yaw - start.yaw));
+  return TimeLimit(std::hypot(goal.x - start.x, goal.y - start.y),
+                   std::abs(WrapAngle(goal.yaw - start.yaw)), pushes);
+}
+
+double RolloutRunner::TimeLimit(double distance, double turn, int pushes) const {
   const double f = options_.trial.time_limit_speed_fraction;
   return options_.trial.time_limit_base + distance / (f * robot_.max_speed) +
          turn / (f * robot_.max_yaw_rate) + pushes * options_.trial.push_allowance +
@@ -252,8 +259,11 @@ double RolloutRunner::TimeLimit(const Pose2& start, const Pose2& goal, int pushe
 }
 
 double RolloutRunner::ExpectedDuration(const Pose2& start, const Pose2& goal) const {
-  const double distance = std::hypot(goal.x - start.x, goal.y - start.y);
-  const double turn = std::abs(WrapAngle(goal.yaw - start.yaw));
+  return ExpectedDuration(std::hypot(goal.x - start.x, goal.y - start.y),
+                          std::abs(WrapAngle(goal.yaw - start.yaw)));
+}
+
+double RolloutRunner::ExpectedDuration(double distance, double turn) const {
   const double f = options_.pushes.expected_speed_fraction;
   return std::max(0.5, distance / (f * robot_.max_speed) + turn / (f * robot_.max_yaw_rate));
 }
@@ -318,8 +328,44 @@ void RolloutRunner::SpawnPose(const Pose2& start, Eigen::Vector3d* position,
   }
 }
 
+BodyCommand GoalDirectedCommand(const Eigen::Vector2d& position, double yaw, const Pose2& target,
+                                const RolloutOptions::Command& gains, double max_speed,
+                                double max_yaw_rate) {
+  const Eigen::Vector2d error(target.x - position.x(), target.y - position.y());
+  const double yaw_error = WrapAngle(target.yaw - yaw);
+  const double c = std::cos(yaw), sn = std::sin(yaw);
+  Eigen::Vector2d v(c * error.x() + sn * error.y(), -sn * error.x() + c * error.y());
+  v *= gains.position_gain;
+  if (v.norm() > max_speed) v *= max_speed / v.norm();
+  const double w = std::clamp(gains.yaw_gain * yaw_error, -max_yaw_rate, max_yaw_rate);
+  return {v.x(), v.y(), w};
+}
+
+GoalSteering::GoalSteering(const Pose2& goal, const RolloutOptions& options,
+                           const RobotDescription& robot)
+    : goal_(goal),
+      gains_(options.command),
+      turn_radius_(options.trial.turn_radius),
+      max_speed_(robot.max_speed),
+      max_yaw_rate_(robot.max_yaw_rate) {}
+
+Steering::Output GoalSteering::Steer(const Eigen::Vector2d& position, double yaw) {
+  const Eigen::Vector2d error(goal_.x - position.x(), goal_.y - position.y());
+  const double yaw_error = WrapAngle(goal_.yaw - yaw);
+  return {GoalDirectedCommand(position, yaw, goal_, gains_, max_speed_, max_yaw_rate_),
+          error.norm() + turn_radius_ * std::abs(yaw_error)};
+}
+
 TrialResult RolloutRunner::RunTrial(const Pose2& start, const Pose2& goal, RandomStream rng,
                                     bool record_path) {
+  GoalSteering steering(goal, options_, robot_);
+  return Walk(start, goal, std::hypot(goal.x - start.x, goal.y - start.y),
+              std::abs(WrapAngle(goal.yaw - start.yaw)), steering, rng, record_path);
+}
+
+TrialResult RolloutRunner::Walk(const Pose2& start, const Pose2& goal, double distance,
+                                double turn, Steering& steering, RandomStream rng,
+                                bool record_path) {
   const RolloutOptions::Trial& to = options_.trial;
   const RolloutOptions::Pushes& po = options_.pushes;
   TrialResult result;
@@ -335,7 +381,7 @@ TrialResult RolloutRunner::RunTrial(const Pose2& start, const Pose2& goal, Rando
   std::vector<Push> pushes;
   {
     const int count = PoissonCount(push_rng, po.mean_count);
-    const double window = ExpectedDuration(start, goal);
+    const double window = ExpectedDuration(distance, turn);
     const double mass = model_.TotalMass();
     for (int i = 0; i < count; ++i) {
       Push p;
@@ -362,7 +408,7 @@ TrialResult RolloutRunner::RunTrial(const Pose2& start, const Pose2& goal, Rando
 
   const double dt = simulation_.time_step();
   const std::int64_t steps_before = simulation_.steps();
-  const double time_limit = TimeLimit(start, goal, static_cast<int>(pushes.size()));
+  const double time_limit = TimeLimit(distance, turn, static_cast<int>(pushes.size()));
   // Fallen: tilted beyond fall_angle from the terrain's normal, or upside
   // down whatever the terrain.
   const double cos_fall_vertical = std::cos(std::min(M_PI / 2, to.fall_angle + 0.8));
@@ -410,7 +456,8 @@ TrialResult RolloutRunner::RunTrial(const Pose2& start, const Pose2& goal, Rando
   std::size_t next_push = 0;
   double push_end = -1.0;
   Eigen::Vector3d push_force = Eigen::Vector3d::Zero();
-  double arrival_time = -1.0, arrival_energy = 0.0;
+  double arrival_time = -1.0, arrival_energy = 0.0, arrival_distance = 0.0;
+  Eigen::Vector2d last_xy = simulation_.state().position.head<2>();
   bool standing = false;
   double t = 0.0;
   for (std::int64_t i = 0;; ++i) {
@@ -432,6 +479,7 @@ TrialResult RolloutRunner::RunTrial(const Pose2& start, const Pose2& goal, Rando
       if (arrival_time < 0.0) {
         arrival_time = t;
         arrival_energy = result.energy;
+        arrival_distance = result.distance;
       }
       if (t - arrival_time >= to.arrival_hold - 1e-9) {
         result.outcome = TrialOutcome::kSuccess;
@@ -451,8 +499,9 @@ TrialResult RolloutRunner::RunTrial(const Pose2& start, const Pose2& goal, Rando
       result.end = now;
       break;
     }
+    const Steering::Output steer = steering.Steer(s.position.head<2>(), yaw);
     if (i % sample_every == 0) {
-      progress_window.push_back(error.norm() + to.turn_radius * std::abs(yaw_error));
+      progress_window.push_back(steer.progress);
       if (static_cast<int>(progress_window.size()) > window + 1)
         progress_window.erase(progress_window.begin());
       // Stuck: over the whole window, no later sample is below an earlier
@@ -472,22 +521,15 @@ TrialResult RolloutRunner::RunTrial(const Pose2& start, const Pose2& goal, Rando
       }
     }
 
-    // Naive command (paper): velocity towards the goal in the heading frame,
-    // yaw rate towards the goal yaw, both saturated at the robot's limits.
-    // At the goal the robot stands (a trot keeps only two feet down).
-    const double c = std::cos(yaw), sn = std::sin(yaw);
-    Eigen::Vector2d v(c * error.x() + sn * error.y(), -sn * error.x() + c * error.y());
-    v *= options_.command.position_gain;
-    if (v.norm() > robot_.max_speed) v *= robot_.max_speed / v.norm();
-    const double w = std::clamp(options_.command.yaw_gain * yaw_error, -robot_.max_yaw_rate,
-                                robot_.max_yaw_rate);
+    // The steering's command (a trial's: naive, towards the goal). At the
+    // goal the robot stands (a trot keeps only two feet down).
     // Stand once well inside the tolerances and slow; step again once
     // outside them or moving (a robot stops a push by stepping, not standing).
     const bool inside = error.norm() <= kStandFraction * to.position_tolerance &&
                         std::abs(yaw_error) <= kStandFraction * to.yaw_tolerance;
     if (inside && now.speed < 0.5 * to.arrival_speed) standing = true;
     if (!at_goal || now.speed > to.arrival_speed) standing = false;
-    const BodyCommand command = standing ? BodyCommand{} : BodyCommand{v.x(), v.y(), w};
+    const BodyCommand command = standing ? BodyCommand{} : steer.command;
     const auto controller_begin = std::chrono::steady_clock::now();
     const JointVector tau = controller_.Compute(s, command, dt, !standing);
     result.controller_time +=
@@ -504,6 +546,11 @@ TrialResult RolloutRunner::RunTrial(const Pose2& start, const Pose2& goal, Rando
 
     simulation_.Step(tau, force);
     const RobotState& after = simulation_.state();
+    result.distance += (after.position.head<2>() - last_xy).norm();
+    last_xy = after.position.head<2>();
+    if (after.base_contact ||
+        std::any_of(after.leg_contact.begin(), after.leg_contact.end(), [](bool c) { return c; }))
+      ++result.body_contact_steps;
     // Mechanical power of the drives: the torque they applied over the step
     // times the joint speed at its end.
     result.energy += (after.torque.cwiseProduct(after.qd)).cwiseAbs().sum() * dt;
@@ -513,6 +560,7 @@ TrialResult RolloutRunner::RunTrial(const Pose2& start, const Pose2& goal, Rando
     // Time and energy to the arrival, not to the end of the hold.
     t = arrival_time;
     result.energy = arrival_energy;
+    result.distance = arrival_distance;
   }
   result.time = t;
   result.steps = simulation_.steps() - steps_before;

@@ -143,6 +143,11 @@ struct TrialResult {
   int pushes{0};                ///< pushes that started
   double max_joint_speed{0.0};  ///< rad/s, the fastest any joint turned
   double settle_slide{0.0};     ///< m, horizontal base motion while settling
+  /// m, horizontal distance the base travelled over the walk (to the goal for a success)
+  double distance{0.0};
+  /// Physics steps of the walk in which a link other than a foot (base, hip,
+  /// thigh, shank) touched the terrain: collisions the feet did not make.
+  std::int64_t body_contact_steps{0};
   std::int64_t steps{0};        ///< physics steps, settling included
   double controller_time{0.0};  ///< s of wall time the controller took over the walk
   /// Base x, y, yaw every 0.05 s (only when recording paths).
@@ -171,6 +176,44 @@ struct RolloutResult {
   double wall_time{0.0};  ///< s
 };
 
+/// Steers a walk (RolloutRunner::Walk): the command each control step while
+/// the robot walks, and the progress measure the stuck rule watches. A trial
+/// steers naively towards its goal (GoalSteering); a path follower steers
+/// along a path (path_follower.h). Standing at the goal is the runner's.
+class Steering {
+ public:
+  struct Output {
+    BodyCommand command;  ///< heading frame, saturated at the robot's limits
+    /// m, what must keep falling for the walk not to be stuck: the distance
+    /// left plus turn_radius times the yaw error left.
+    double progress{0.0};
+  };
+  virtual ~Steering() = default;
+  /// Called once per control step with the base's planar position and yaw
+  /// (map frame).
+  virtual Output Steer(const Eigen::Vector2d& position, double yaw) = 0;
+};
+
+/// The naive goal-directed command (paper): velocity towards `target` in the
+/// heading frame (gain x error), yaw rate towards its yaw, saturated at
+/// `max_speed` and the robot's yaw rate.
+BodyCommand GoalDirectedCommand(const Eigen::Vector2d& position, double yaw, const Pose2& target,
+                                const RolloutOptions::Command& gains, double max_speed,
+                                double max_yaw_rate);
+
+/// What a trial steers by: GoalDirectedCommand to the goal; progress is the
+/// distance to the goal plus turn_radius x |yaw error|.
+class GoalSteering final : public Steering {
+ public:
+  GoalSteering(const Pose2& goal, const RolloutOptions& options, const RobotDescription& robot);
+  Output Steer(const Eigen::Vector2d& position, double yaw) override;
+
+ private:
+  Pose2 goal_;
+  RolloutOptions::Command gains_;
+  double turn_radius_, max_speed_, max_yaw_rate_;
+};
+
 /// Runs trials on one map with one robot; owns one Bullet world (not thread-safe;
 /// one runner per thread). The map must outlive the runner.
 class RolloutRunner {
@@ -186,11 +229,26 @@ class RolloutRunner {
   /// @throws InputError if start or goal is off the map or on unknown cells,
   ///         or the start puts the robot's body inside the terrain.
   void CheckPoses(const Pose2& start, const Pose2& goal) const;
+  /// The standing part of CheckPoses for any pose, named `what` in the
+  /// message: the base's footprint on known cells and clear of the terrain,
+  /// every nominal foot on a known cell.
+  /// @throws InputError naming `what` and the pose.
+  void CheckStandingPose(const Pose2& pose, const char* what) const;
 
   /// One trial; all its randomness (friction, pushes) comes from `rng`.
   /// @pre CheckPoses(start, goal) passed.
   TrialResult RunTrial(const Pose2& start, const Pose2& goal, RandomStream rng,
                        bool record_path = false);
+
+  /// What a trial is, steered by `steering`: spawn and settle at `start`,
+  /// friction and pushes drawn from `rng` as in a trial (pushes spread over
+  /// ExpectedDuration(distance, turn)), then walk until a settled arrival at
+  /// `goal`, a fall, stuck (by the steering's progress) or
+  /// TimeLimit(distance, turn, pushes). `distance` (m) and `turn` (rad) are
+  /// what the motion covers: for a trial the straight line and the yaw change.
+  /// @pre CheckPoses(start, goal) passed.
+  TrialResult Walk(const Pose2& start, const Pose2& goal, double distance, double turn,
+                   Steering& steering, RandomStream rng, bool record_path = false);
 
   /// `trials` trials, trial k drawing from base.Fork(k); checks the poses first.
   /// `progress` (may be empty) is called after each trial with the number done.
@@ -199,8 +257,11 @@ class RolloutRunner {
 
   /// The time limit for a motion from start to goal with `pushes` pushes, s.
   double TimeLimit(const Pose2& start, const Pose2& goal, int pushes = 0) const;
+  /// The same for a motion of `distance` m and `turn` rad.
+  double TimeLimit(double distance, double turn, int pushes = 0) const;
   /// The duration pushes are spread over, s.
   double ExpectedDuration(const Pose2& start, const Pose2& goal) const;
+  double ExpectedDuration(double distance, double turn) const;
   /// The ground plane z = c0 + c1 (x - cx) + c2 (y - cy) fitted to the map
   /// under the base centre (cx, cy) and the four nominal feet at heading `yaw`.
   Eigen::Vector3d TerrainPlane(const Eigen::Vector2d& centre, double yaw) const;
@@ -217,6 +278,8 @@ class RolloutRunner {
 
   const RobotSimulation& simulation() const { return simulation_; }
   const RobotModel& model() const { return model_; }
+  const RobotDescription& robot() const { return robot_; }
+  const RolloutOptions& options() const { return options_; }
 
  private:
   const terrain::HeightMap& map_;
