@@ -12,6 +12,7 @@ add_library(stride_datagen
   src/terrain_perception.cc
   src/trot_controller.cc
   src/rollout.cc
+  src/path_follower.cc
   src/rollout_report.cc
   src/acceptance.cc
   src/dataset_files.cc

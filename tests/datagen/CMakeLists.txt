@@ -14,3 +14,8 @@ stride_add_test(dataset_test
   SOURCES dataset_job_test.cc
   LIBS stride::datagen)
 add_dependencies(dataset_test stride)
+
+# The path follower (issue 15): its own executable, a few seconds of walking.
+stride_add_test(path_follower_test
+  SOURCES path_follower_test.cc
+  LIBS stride::datagen)
