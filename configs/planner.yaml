@@ -33,6 +33,9 @@ planner:
   search:
     start_radius: 0.2       # m: an invalid start snaps to the nearest valid pose this close
     goal_radius: 0.5        # m: same for the goal
+    graph: true             # false: no graph; the straight line to the goal, a pose every
+                            # sampling.edge_length, refined on the cost and kept when cheaper,
+                            # its poses unchecked (the paper's "Motion Cost Planner")
 
   refinement:               # Ceres: lower the path cost plus smoothness, keep only if valid
     enabled: true

@@ -9,10 +9,27 @@
 
 namespace stride::planner {
 
-PlanAnswer RunPlanQuery(const terrain::HeightMap& map, const PlanQuery& query) {
+void ApplyPlannerVariant(const std::string& variant, PlannerOptions* options, PlanQuery* query) {
+  if (variant == "artplanner") return;
+  if (variant == "no_motion_cost") {
+    query->shortest = true;
+  } else if (variant == "no_pruning") {
+    options->cost.risk_threshold = 1.0;
+  } else if (variant == "motion_cost_optimizer") {
+    options->search.graph = false;
+  } else {
+    std::string names;
+    for (const char* name : kPlannerVariants) names += std::string(names.empty() ? "" : ", ") + name;
+    STRIDE_THROW_INPUT("planner: unknown planner '" << variant << "'; expected one of " << names);
+  }
+}
+
+PlanAnswer RunPlanQuery(const terrain::HeightMap& map, const PlanQuery& plan_query) {
+  PlanQuery query = plan_query;
   const RobotDescription robot = LoadRobot(query.robot);
   PlannerOptions options =
       query.config.empty() ? PlannerOptions{} : PlannerOptions::LoadFile(query.config);
+  ApplyPlannerVariant(query.planner, &options, &query);
   if (query.seed >= 0) options.sampling.seed = static_cast<std::uint64_t>(query.seed);
   if (query.goals.empty()) STRIDE_THROW_INPUT("goal: at least one goal pose is required");
   if (!query.shortest && query.weights.empty())
@@ -31,6 +48,10 @@ PlanAnswer RunPlanQuery(const terrain::HeightMap& map, const PlanQuery& query) {
   }
   Planner planner(robot, *cost, options);
   answer.result = planner.PlanToFarthest(map, query.start, query.goals, &answer.reached);
+  if (query.shortest && !query.weights.empty() && answer.result.status == PlanStatus::kSuccess) {
+    LearnedMotionCost learned(query.weights, query.threads);
+    answer.learned_edges = Planner(robot, learned, options).EvaluatePath(map, answer.result.path);
+  }
   return answer;
 }
 

@@ -231,6 +231,122 @@ struct SmoothnessResidual {
   }
 };
 
+// The edges between consecutive poses in one cost query; returns their summed cost.
+double EvaluateEdges(const MotionCost& cost, const PlannerOptions::Cost& w, const std::vector<Pose3>& poses,
+                     const Eigen::Vector2d& origin, std::vector<PlannedEdge>* edges) {
+  edges->clear();
+  if (poses.size() < 2) return 0;
+  std::vector<float> in(6 * (poses.size() - 1)), out(3 * (poses.size() - 1));
+  for (std::size_t k = 0; k + 1 < poses.size(); ++k) FillEdge(poses[k], poses[k + 1], origin, &in[6 * k]);
+  cost.Query(in.data(), static_cast<std::int64_t>(poses.size() - 1), out.data());
+  double total = 0;
+  for (std::size_t k = 0; k + 1 < poses.size(); ++k) {
+    PlannedEdge e{out[3 * k], out[3 * k + 1], out[3 * k + 2], 0};
+    e.cost = static_cast<float>(w.w_time * e.time + w.w_energy * e.energy + w.w_risk * e.risk);
+    total += e.cost;
+    edges->push_back(e);
+  }
+  return total;
+}
+
+// The map with its origin moved to 0: a UTM-frame map (origin near 5e6 m)
+// then plans as the same map anywhere, as float32 edges and Ceres' relative
+// steps see small coordinates.
+terrain::HeightMap AtZeroOrigin(const terrain::HeightMap& map) {
+  terrain::HeightMap local(map.rows(), map.cols(), map.resolution());
+  local.SetLayer(terrain::HeightMap::kElevation, map.elevation());
+  for (const auto& name : map.LayerNames()) local.SetLayer(name, map.layer(name));
+  return local;
+}
+
+// A pose lifted onto the map without a reachability check (no graph): on
+// the plane fitted under its footprint where there is one, else level at the
+// height under its centre; nullopt off the map.
+std::optional<Pose3> LiftedPose(const Scene& scene, double x, double y, double yaw) {
+  if (auto p = LiftPose(scene.map, x, y, yaw, scene.lift)) return p;
+  const double h = scene.map.HeightAt({x, y});
+  if (std::isnan(h)) return std::nullopt;
+  Pose3 p;
+  p.position = {x, y, h + scene.lift.stance_height};
+  p.yaw = yaw;
+  return p;
+}
+
+// Path edges and cost, then the refinement: move the intermediate poses to
+// lower the summed cost plus a smoothness term. `checked`: keep the result
+// only if every pose stays valid, every edge stays under the risk threshold,
+// and the cost went down; otherwise (no graph) only if the cost went down,
+// the poses lifted onto the map where they can be.
+void RefinePath(const Scene& scene, const MotionCost& cost, const PlannerOptions& options, bool checked,
+                const Eigen::Vector2d& origin, std::vector<Pose3>* path_io, PlanResult* result_io) {
+  std::vector<Pose3>& path = *path_io;
+  PlanResult& result = *result_io;
+  const auto& w = options.cost;
+  const auto evaluate = [&](const std::vector<Pose3>& poses, std::vector<PlannedEdge>* edges) {
+    return EvaluateEdges(cost, w, poses, origin, edges);
+  };
+  result.cost_before_refinement = evaluate(path, &result.edges);
+  result.cost = result.cost_before_refinement;
+
+  // Refinement: move the intermediate poses to lower the summed cost plus a
+  // smoothness term; keep the result only if every pose stays valid, every
+  // edge stays under the risk threshold, and the cost went down.
+  if (options.refinement.enabled && path.size() > 2 && options.refinement.iterations > 0) {
+    std::vector<std::array<double, 3>> x(path.size());
+    for (std::size_t k = 0; k < path.size(); ++k)
+      x[k] = {path[k].position.x() - origin.x(), path[k].position.y() - origin.y(), path[k].yaw};
+    ceres::Problem problem;
+    for (std::size_t k = 0; k + 1 < path.size(); ++k) {
+      auto* f = new ceres::NumericDiffCostFunction<EdgeCostResidual, ceres::CENTRAL, 1, 3, 3>(
+          new EdgeCostResidual{&cost, w});
+      problem.AddResidualBlock(f, nullptr, x[k].data(), x[k + 1].data());
+    }
+    const double weight = std::sqrt(options.refinement.smoothness);
+    for (std::size_t k = 1; k + 1 < path.size(); ++k)
+      problem.AddResidualBlock(new ceres::AutoDiffCostFunction<SmoothnessResidual, 2, 3, 3, 3>(new SmoothnessResidual{weight}),
+                               nullptr, x[k - 1].data(), x[k].data(), x[k + 1].data());
+    problem.SetParameterBlockConstant(x.front().data());
+    problem.SetParameterBlockConstant(x.back().data());
+    ceres::Solver::Options solver;
+    solver.max_num_iterations = options.refinement.iterations;
+    solver.linear_solver_type = ceres::DENSE_QR;
+    solver.logging_type = ceres::SILENT;
+    ceres::Solver::Summary summary;
+    ceres::Solve(solver, &problem, &summary);
+    // The optimum may leave the valid set (a pose off its footholds, an edge
+    // over the threshold): then try the way back towards the graph path,
+    // halving the step, and keep the first candidate that is valid, safe and
+    // cheaper.
+    for (const double alpha : {1.0, 0.5, 0.25, 0.125}) {
+      std::vector<Pose3> refined = path;
+      bool valid = true;
+      for (std::size_t k = 1; k + 1 < path.size() && valid; ++k) {
+        const double px = path[k].position.x() + alpha * (x[k][0] + origin.x() - path[k].position.x());
+        const double py = path[k].position.y() + alpha * (x[k][1] + origin.y() - path[k].position.y());
+        const double yaw = path[k].yaw + alpha * inference::WrapAngle(x[k][2] - path[k].yaw);
+        const auto p = checked ? scene.ValidPose(px, py, inference::WrapAngle(yaw))
+                               : LiftedPose(scene, px, py, inference::WrapAngle(yaw));
+        valid = p.has_value();
+        if (valid) refined[k] = *p;
+      }
+      if (!valid) continue;
+      std::vector<PlannedEdge> edges;
+      const double c = evaluate(refined, &edges);
+      const bool safe = !checked || std::all_of(edges.begin(), edges.end(),
+                                    [&](const PlannedEdge& e) { return e.risk <= w.risk_threshold; });
+      if (safe && c < result.cost) {
+        path = refined;
+        result.edges = edges;
+        result.cost = c;
+        break;
+      }
+    }
+  }
+  result.path = path;
+  result.max_risk = 0;
+  for (const auto& e : result.edges) result.max_risk = std::max(result.max_risk, static_cast<double>(e.risk));
+}
+
 }  // namespace
 
 const char* PlanStatusName(PlanStatus status) {
@@ -297,6 +413,7 @@ PlannerOptions PlannerOptions::FromConfig(const Config& c) {
     const Config s = c.ChildOrEmpty("search");
     s.Read("start_radius", &o.search.start_radius, 0.0, 10.0);
     s.Read("goal_radius", &o.search.goal_radius, 0.0, 10.0);
+    s.Read("graph", &o.search.graph);
     s.RejectUnknownKeys();
   }
   {
@@ -356,13 +473,9 @@ PlanResult Planner::PlanToFarthest(const terrain::HeightMap& map, const Pose2D& 
     if (!map.Contains({g.x, g.y})) STRIDE_THROW_INPUT("goal (" << g.x << ", " << g.y << ") is off the map");
   }
 
-  // Plan with the map's origin moved to 0: a UTM-frame map (origin near 5e6 m)
-  // then plans as the same map anywhere, as float32 edges and Ceres' relative
-  // steps see small coordinates. The result is moved back at the end.
+  // Plan with the map's origin moved to 0 (AtZeroOrigin); the result is moved back at the end.
   const Eigen::Vector2d origin = map.origin();
-  terrain::HeightMap local(map.rows(), map.cols(), map.resolution());
-  local.SetLayer(terrain::HeightMap::kElevation, map.elevation());
-  for (const auto& name : map.LayerNames()) local.SetLayer(name, map.layer(name));
+  const terrain::HeightMap local = AtZeroOrigin(map);
   const auto to_local = [&](Pose2D p) {
     p.x -= origin.x();
     p.y -= origin.y();
@@ -375,6 +488,18 @@ PlanResult Planner::PlanToFarthest(const terrain::HeightMap& map, const Pose2D& 
   for (auto& v : result.vertices) v.head<2>() += origin;
   result.stats.total_s = Seconds(t0, Clock::now());
   return result;
+}
+
+std::vector<PlannedEdge> Planner::EvaluatePath(const terrain::HeightMap& map, const std::vector<Pose3>& path) {
+  std::vector<PlannedEdge> edges;
+  if (path.size() < 2) return edges;
+  cost_.CheckResolution(map.resolution());
+  const terrain::HeightMap processed = ProcessMap(AtZeroOrigin(map), options_.map);
+  cost_.SetMap(processed);
+  std::vector<Pose3> local = path;
+  for (auto& p : local) p.position.head<2>() -= map.origin();
+  EvaluateEdges(cost_, options_.cost, local, processed.origin(), &edges);
+  return edges;
 }
 
 PlanResult Planner::PlanInMapFrame(const terrain::HeightMap& map, const Pose2D& start,
@@ -426,6 +551,34 @@ PlanResult Planner::PlanInMapFrame(const terrain::HeightMap& map, const Pose2D& 
     result.status = PlanStatus::kInvalidGoal;
     result.reason = InvalidReason(map, scene, goals.back());
     result.stats.total_s = Seconds(t0, Clock::now());
+    return result;
+  }
+
+  if (!options_.search.graph) {
+    // No graph (the paper's "Motion Cost Planner"): the straight line to the
+    // farthest valid goal, resampled every edge_length, refined on the cost.
+    int g = static_cast<int>(goals.size()) - 1;
+    while (goal_ids[g] < 0) --g;
+    *reached = g;
+    const Pose3 a = *start_pose, b = graph.poses[goal_ids[g]];
+    const Eigen::Vector2d step = b.position.head<2>() - a.position.head<2>();
+    const int n = std::max(1, static_cast<int>(std::ceil(step.norm() / so.edge_length - 1e-9)));
+    const double turn = WrapAngle(b.yaw - a.yaw);
+    std::vector<Pose3> path{a};
+    for (int k = 1; k < n; ++k) {
+      const double t = static_cast<double>(k) / n;
+      const Eigen::Vector2d xy = a.position.head<2>() + t * step;
+      const auto p = LiftedPose(scene, xy.x(), xy.y(), WrapAngle(a.yaw + t * turn));
+      STRIDE_CHECK(p.has_value());  // between two poses on the map
+      path.push_back(*p);
+    }
+    path.push_back(b);
+    const auto t4 = Clock::now();
+    RefinePath(scene, cost_, options_, false, processed.origin(), &path, &result);
+    result.status = PlanStatus::kSuccess;
+    const auto t5 = Clock::now();
+    result.stats.refine_s = Seconds(t4, t5);
+    result.stats.total_s = Seconds(t0, t5);
     return result;
   }
 
@@ -530,84 +683,11 @@ PlanResult Planner::PlanInMapFrame(const terrain::HeightMap& map, const Pose2D& 
     return result;
   }
 
-  // Path edges and cost from the batched query.
   std::vector<Pose3> path;
   for (int v : best_path) path.push_back(graph.poses[v]);
-  const auto evaluate = [&](const std::vector<Pose3>& poses, std::vector<PlannedEdge>* edges) {
-    std::vector<float> in(6 * (poses.size() - 1)), out(3 * (poses.size() - 1));
-    for (std::size_t k = 0; k + 1 < poses.size(); ++k) FillEdge(poses[k], poses[k + 1], origin, &in[6 * k]);
-    cost_.Query(in.data(), static_cast<std::int64_t>(poses.size() - 1), out.data());
-    double total = 0;
-    edges->clear();
-    for (std::size_t k = 0; k + 1 < poses.size(); ++k) {
-      PlannedEdge e{out[3 * k], out[3 * k + 1], out[3 * k + 2], 0};
-      e.cost = static_cast<float>(w.w_time * e.time + w.w_energy * e.energy + w.w_risk * e.risk);
-      total += e.cost;
-      edges->push_back(e);
-    }
-    return total;
-  };
-  result.cost_before_refinement = evaluate(path, &result.edges);
-  result.cost = result.cost_before_refinement;
-
-  // Refinement: move the intermediate poses to lower the summed cost plus a
-  // smoothness term; keep the result only if every pose stays valid, every
-  // edge stays under the risk threshold, and the cost went down.
-  if (options_.refinement.enabled && path.size() > 2 && options_.refinement.iterations > 0) {
-    std::vector<std::array<double, 3>> x(path.size());
-    for (std::size_t k = 0; k < path.size(); ++k)
-      x[k] = {path[k].position.x() - origin.x(), path[k].position.y() - origin.y(), path[k].yaw};
-    ceres::Problem problem;
-    for (std::size_t k = 0; k + 1 < path.size(); ++k) {
-      auto* f = new ceres::NumericDiffCostFunction<EdgeCostResidual, ceres::CENTRAL, 1, 3, 3>(
-          new EdgeCostResidual{&cost_, w});
-      problem.AddResidualBlock(f, nullptr, x[k].data(), x[k + 1].data());
-    }
-    const double weight = std::sqrt(options_.refinement.smoothness);
-    for (std::size_t k = 1; k + 1 < path.size(); ++k)
-      problem.AddResidualBlock(new ceres::AutoDiffCostFunction<SmoothnessResidual, 2, 3, 3, 3>(new SmoothnessResidual{weight}),
-                               nullptr, x[k - 1].data(), x[k].data(), x[k + 1].data());
-    problem.SetParameterBlockConstant(x.front().data());
-    problem.SetParameterBlockConstant(x.back().data());
-    ceres::Solver::Options solver;
-    solver.max_num_iterations = options_.refinement.iterations;
-    solver.linear_solver_type = ceres::DENSE_QR;
-    solver.logging_type = ceres::SILENT;
-    ceres::Solver::Summary summary;
-    ceres::Solve(solver, &problem, &summary);
-    // The optimum may leave the valid set (a pose off its footholds, an edge
-    // over the threshold): then try the way back towards the graph path,
-    // halving the step, and keep the first candidate that is valid, safe and
-    // cheaper.
-    for (const double alpha : {1.0, 0.5, 0.25, 0.125}) {
-      std::vector<Pose3> refined = path;
-      bool valid = true;
-      for (std::size_t k = 1; k + 1 < path.size() && valid; ++k) {
-        const double px = path[k].position.x() + alpha * (x[k][0] + origin.x() - path[k].position.x());
-        const double py = path[k].position.y() + alpha * (x[k][1] + origin.y() - path[k].position.y());
-        const double yaw = path[k].yaw + alpha * inference::WrapAngle(x[k][2] - path[k].yaw);
-        const auto p = scene.ValidPose(px, py, inference::WrapAngle(yaw));
-        valid = p.has_value();
-        if (valid) refined[k] = *p;
-      }
-      if (!valid) continue;
-      std::vector<PlannedEdge> edges;
-      const double c = evaluate(refined, &edges);
-      const bool safe = std::all_of(edges.begin(), edges.end(),
-                                    [&](const PlannedEdge& e) { return e.risk <= w.risk_threshold; });
-      if (safe && c < result.cost) {
-        path = refined;
-        result.edges = edges;
-        result.cost = c;
-        break;
-      }
-    }
-  }
+  RefinePath(scene, cost_, options_, true, origin, &path, &result);
   const auto t5 = Clock::now();
   result.stats.refine_s = Seconds(t4, t5);
-  result.path = path;
-  result.max_risk = 0;
-  for (const auto& e : result.edges) result.max_risk = std::max(result.max_risk, static_cast<double>(e.risk));
   result.status = PlanStatus::kSuccess;
   result.stats.total_s = Seconds(t0, t5);
   return result;

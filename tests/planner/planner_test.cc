@@ -256,5 +256,29 @@ TEST(Planner, TooFineAMapFailsBeforeProcessing) {
   EXPECT_LT(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(), 0.5);
 }
 
+// Issue 15: without a graph the path is the straight line to the goal, a
+// pose every edge_length, and nothing is sampled; EvaluatePath judges any
+// path with the planner's cost.
+TEST(Planner, WithoutAGraphPlansTheStraightLine) {
+  const RobotDescription robot = Robot();
+  ShortestPathCost cost(robot.max_speed, robot.max_yaw_rate, 10.0);
+  PlannerOptions o = FastOptions();
+  o.search.graph = false;
+  o.refinement.enabled = false;  // the line itself
+  Planner planner(robot, cost, o);
+  const HeightMap map = FlatMap();
+  const PlanResult r = planner.Plan(map, {-1.0, 0.5, 0}, {1.0, 0.5, 1.0});
+  ASSERT_EQ(r.status, PlanStatus::kSuccess);
+  ASSERT_EQ(r.path.size(), 5u);
+  ASSERT_EQ(r.edges.size(), 4u);
+  EXPECT_EQ(r.stats.vertices, 0);
+  for (const Pose3& p : r.path) EXPECT_NEAR(p.position.y(), 0.5, 1e-6);
+  EXPECT_NEAR(r.path[2].yaw, 0.5, 1e-6);
+  const std::vector<PlannedEdge> judged = planner.EvaluatePath(map, r.path);
+  ASSERT_EQ(judged.size(), r.edges.size());
+  for (std::size_t k = 0; k < judged.size(); ++k) EXPECT_NEAR(judged[k].cost, r.edges[k].cost, 1e-6);
+  EXPECT_TRUE(planner.EvaluatePath(map, {r.path.front()}).empty());
+}
+
 }  // namespace
 }  // namespace stride::planner

@@ -13,9 +13,21 @@
 
 namespace stride::planner {
 
+/// The planners `stride navigate` compares (paper, Tables 1-2): named
+/// configurations of the one planner, each one setting away from
+/// "artplanner" (learned cost, risk pruning, graph search, Ceres refinement):
+///   "no_motion_cost": the shortest-path cost (PlanQuery::shortest) instead of the learned one;
+///   "no_pruning": risk_threshold 1, no edge is removed for its risk;
+///   "motion_cost_optimizer": no graph (PlannerOptions::Search::graph false):
+///     the straight line refined on the learned cost (the "Motion Cost Planner").
+inline constexpr const char* kPlannerVariants[] = {"artplanner", "no_motion_cost", "no_pruning",
+                                                   "motion_cost_optimizer"};
+
 struct PlanQuery {
   std::string weights;    ///< cost network (.safetensors); unused with `shortest`
   bool shortest{false};   ///< no motion cost: the shortest valid path (the paper's baseline)
+  /// One of kPlannerVariants, applied over the config (and `shortest`).
+  std::string planner{"artplanner"};
   int threads{2};         ///< threads of the cost query, >= 1
   std::string robot;      ///< robot file (reachability boxes, stance height)
   std::string config;     ///< planner config (a `planner` section); "" = built-in defaults
@@ -31,12 +43,20 @@ struct PlanAnswer {
   int reached{-1};          ///< index of the goal planned to (-1: none)
   double time_max{1.0};     ///< s, the cost's normaliser of time
   double energy_max{1.0};   ///< J, the cost's normaliser of energy
+  /// With `shortest` and a weights file: the path's edges as the learned
+  /// cost sees them (Planner::EvaluatePath), so that a path planned without
+  /// a motion cost can be judged by it; empty otherwise.
+  std::vector<PlannedEdge> learned_edges;
 };
+
+/// Sets what `variant` (one of kPlannerVariants) changes in `options` and `query`.
+/// @throws InputError naming the variants for an unknown one.
+void ApplyPlannerVariant(const std::string& variant, PlannerOptions* options, PlanQuery* query);
 
 /// Runs one query: loads the robot, the config and the weights, plans.
 /// @throws InputError if a file is bad, `weights` is empty without
-///         `shortest`, `goals` is empty, or the map or a pose is bad input
-///         for the planner (see Planner::Plan).
+///         `shortest`, `goals` is empty, `planner` is unknown, or the map or
+///         a pose is bad input for the planner (see Planner::Plan).
 PlanAnswer RunPlanQuery(const terrain::HeightMap& map, const PlanQuery& query);
 
 /// The content of path.json: status, path (x, y, z, roll, pitch, yaw), edges

@@ -47,6 +47,13 @@ struct PlannerOptions {
   struct Search {
     double start_radius{0.2};  ///< m, snap an invalid start to a valid pose this close
     double goal_radius{0.5};   ///< m, same for the goal
+    /// true: sample a graph of valid poses, prune risky edges, A* (ArtPlanner).
+    /// false: no graph: the straight line from the start to the goal,
+    /// resampled every sampling.edge_length, is the path the refinement
+    /// starts from, and the refinement keeps its optimum when cheaper without
+    /// checking the poses' reachability or the risk threshold (the paper's
+    /// "Motion Cost Planner": the motion cost network alone).
+    bool graph{true};
   } search;
   struct Refinement {
     bool enabled{true};
@@ -121,6 +128,12 @@ class Planner {
   /// that can be reached. `reached` gets the index of the chosen pose (-1 if none).
   PlanResult PlanToFarthest(const terrain::HeightMap& map, const Pose2D& start, const std::vector<Pose2D>& path,
                             int* reached);
+
+  /// Each edge of `path` (map frame, as a PlanResult gives it) as this
+  /// planner's cost sees it on `map`, processed as a query processes it: to
+  /// judge a path another cost planned. Empty for fewer than two poses.
+  /// @throws InputError if the map does not suit the cost.
+  std::vector<PlannedEdge> EvaluatePath(const terrain::HeightMap& map, const std::vector<Pose3>& path);
 
  private:
   // PlanToFarthest on checked queries, on a map whose origin is 0.
