@@ -11,13 +11,15 @@ add_executable(stride
   infer_command.cc
   evaluate_command.cc
   plan_command.cc
+  plan_picture.cc
+  navigate_command.cc
   ${PROJECT_SOURCE_DIR}/bench/rollout_bench.cc
   ${PROJECT_SOURCE_DIR}/bench/datagen_bench.cc
   ${PROJECT_SOURCE_DIR}/bench/plan_bench.cc
   ${PROJECT_SOURCE_DIR}/bench/inpaint_bench.cc
 )
 target_link_libraries(stride PRIVATE
-  stride::core stride::terrain stride::datagen stride::inference stride::planner
+  stride::core stride::terrain stride::datagen stride::inference stride::planner stride::navigation
   stride::opencv_core stride::opencv_imgproc
   stride::opencv_photo  # stride bench inpaint's peer (Telea)
   CLI11::CLI11 nlohmann_json::nlohmann_json)

@@ -30,6 +30,9 @@ void RegisterPlanCommand(CLI::App& root);
 /// `stride infer ...` and `stride bench infer ...`
 void RegisterInferCommands(CLI::App& root);
 
+/// `stride navigate ...`
+void RegisterNavigateCommand(CLI::App& root);
+
 /// `stride rollout ...` and `stride bench rollout`
 void RegisterRolloutCommands(CLI::App& root);
 

@@ -23,6 +23,7 @@ int main(int argc, char** argv) {
   stride::app::RegisterInferCommands(app);
   stride::app::RegisterEvaluateCommand(app);
   stride::app::RegisterPlanCommand(app);
+  stride::app::RegisterNavigateCommand(app);
 
   try {
     app.parse(argc, argv);

@@ -9,6 +9,7 @@
 #include "../bench/inpaint_bench.h"
 #include "../bench/plan_bench.h"
 #include "commands.h"
+#include "plan_picture.h"
 #include "stride/core/error.h"
 #include "stride/datagen/dataset_files.h"
 #include "stride/planner/plan_query.h"
@@ -26,50 +27,6 @@ struct PlanArgs {
   int threads{0};
   bool shortest{false};
 };
-
-// Colours of the query markers (BGR), drawn whatever the status.
-const cv::Scalar kStartColour(60, 200, 60), kGoalColour(200, 40, 200);
-
-void DrawPlan(const terrain::HeightMap& map, const planner::PlanResult& r, const planner::Pose2D& start,
-              const std::vector<planner::Pose2D>& goals, const std::string& path, const std::string& title) {
-  terrain::HeightMap shown = map;
-  shown.SetLayer("steppable", r.foothold);  // hatch what is not a foothold
-  terrain::RenderOptions o;
-  o.scale = std::max(2, 800 / std::max(map.rows(), map.cols()));
-  o.title = title;
-  cv::Mat im = terrain::RenderHeightMap(shown, o);
-  const auto px = [&](const Eigen::Vector3d& p) {
-    const Eigen::Vector2d q = terrain::MapToPixel(shown, o, p.head<2>());
-    return cv::Point(static_cast<int>(q.x()), static_cast<int>(q.y()));
-  };
-  // Graph: each undirected pair once, coloured by the larger risk (green 0 -> red 1).
-  for (std::size_t e = 0; e + 1 < r.graph_edges.size(); e += 2) {
-    const float risk = std::max(r.graph_risk[e], r.graph_risk[e + 1]);
-    const cv::Scalar colour(40, 255 * (1 - risk), 255 * risk);
-    cv::line(im, px(r.vertices[r.graph_edges[e][0]]), px(r.vertices[r.graph_edges[e][1]]), colour, 1, cv::LINE_AA);
-  }
-  for (std::size_t k = 0; k + 1 < r.path.size(); ++k)
-    cv::line(im, px(r.path[k].position), px(r.path[k + 1].position), cv::Scalar(255, 255, 255), 4, cv::LINE_AA);
-  for (std::size_t k = 0; k + 1 < r.path.size(); ++k)
-    cv::line(im, px(r.path[k].position), px(r.path[k + 1].position), cv::Scalar(200, 60, 20), 2, cv::LINE_AA);
-  for (const auto& p : r.path) {
-    const cv::Point c = px(p.position);
-    const cv::Point h(c.x + static_cast<int>(10 * std::cos(p.yaw)), c.y - static_cast<int>(10 * std::sin(p.yaw)));
-    cv::arrowedLine(im, c, h, cv::Scalar(200, 60, 20), 2, cv::LINE_AA, 0, 0.4);
-  }
-  // Start and goal as asked (the path's ends may be snapped poses; a failed
-  // plan has no path but still needs them to be read).
-  const auto marker = [&](const planner::Pose2D& q, const cv::Scalar& colour) {
-    const cv::Point c = px(Eigen::Vector3d(q.x, q.y, 0));
-    const cv::Point h(c.x + static_cast<int>(14 * std::cos(q.yaw)), c.y - static_cast<int>(14 * std::sin(q.yaw)));
-    cv::circle(im, c, 7, cv::Scalar(255, 255, 255), 4, cv::LINE_AA);
-    cv::circle(im, c, 7, colour, 2, cv::LINE_AA);
-    cv::arrowedLine(im, c, h, colour, 2, cv::LINE_AA, 0, 0.4);
-  };
-  for (const auto& g : goals) marker(g, kGoalColour);
-  marker(start, kStartColour);
-  terrain::WritePng(path, im);
-}
 
 planner::Pose2D ToPose(const std::array<double, 3>& p) { return {p[0], p[1], p[2]}; }
 
@@ -111,7 +68,8 @@ void Run(const PlanArgs& a) {
     std::snprintf(title, sizeof(title), "%s: %s, cost %.3f, max risk %.2f, %d vertices, %lld edges (%lld pruned)",
                   a.map.c_str(), planner::PlanStatusName(r.status), r.cost, r.max_risk, s.vertices,
                   static_cast<long long>(s.edges), static_cast<long long>(s.pruned));
-    DrawPlan(map, r, query.start, query.goals, a.png, title);
+    terrain::RenderOptions render;
+    terrain::WritePng(a.png, DrawPlan(map, r, query.start, query.goals, title, &render));
   }
   if (!r.reason.empty()) std::printf("%s: %s at the query pose\n", planner::PlanStatusName(r.status), r.reason.c_str());
   std::printf("%s\n", planner::PlanSummary(answer).c_str());
