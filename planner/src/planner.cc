@@ -204,21 +204,46 @@ void FillEdge(const Pose3& a, const Pose3& b, const Eigen::Vector2d& origin, flo
   out[5] = static_cast<float>(b.yaw);
 }
 
-// Ceres residuals: sqrt(edge cost) between two planar poses, by numeric
-// differentiation through the cost network (the engine has no gradients).
-// Poses are relative to the map origin (Ceres' step is relative to |x|).
-struct EdgeCostResidual {
-  const MotionCost* cost;
-  PlannerOptions::Cost weights;
-  bool operator()(const double* a, const double* b, double* residual) const {
+// Ceres residual: sqrt(edge cost) between two planar poses, with central
+// differences through the cost network (the engine has no gradients) over
+// fixed steps of 5 mm and 0.01 rad. The network computes in float32: over
+// Ceres' relative steps (1e-6 of a coordinate) its outputs change mostly by
+// rounding, and most steps the solver then tries fail.
+// Poses are relative to the map origin.
+class EdgeCostFunction final : public ceres::SizedCostFunction<1, 3, 3> {
+ public:
+  EdgeCostFunction(const MotionCost* cost, const PlannerOptions::Cost& weights) : cost_(cost), weights_(weights) {}
+
+  bool Evaluate(double const* const* poses, double* residual, double** jacobians) const override {
+    residual[0] = Residual(poses[0], poses[1]);
+    if (jacobians == nullptr) return true;
+    static constexpr double kStep[3] = {0.005, 0.005, 0.01};  // m, m, rad
+    for (int b = 0; b < 2; ++b) {
+      if (jacobians[b] == nullptr) continue;
+      for (int k = 0; k < 3; ++k) {
+        std::array<std::array<double, 3>, 2> plus{}, minus{};
+        for (int i = 0; i < 3; ++i) plus[0][i] = minus[0][i] = poses[0][i], plus[1][i] = minus[1][i] = poses[1][i];
+        plus[b][k] += kStep[k];
+        minus[b][k] -= kStep[k];
+        jacobians[b][k] = (Residual(plus[0].data(), plus[1].data()) - Residual(minus[0].data(), minus[1].data())) /
+                          (2 * kStep[k]);
+      }
+    }
+    return true;
+  }
+
+ private:
+  double Residual(const double* a, const double* b) const {
     const float edge[6] = {static_cast<float>(a[0]), static_cast<float>(a[1]), static_cast<float>(a[2]),
                            static_cast<float>(b[0]), static_cast<float>(b[1]), static_cast<float>(b[2])};
     float out[3];
-    cost->Query(edge, 1, out);
-    const double c = weights.w_time * out[0] + weights.w_energy * out[1] + weights.w_risk * out[2];
-    residual[0] = std::sqrt(std::max(c, 0.0) + 1e-12);
-    return true;
+    cost_->Query(edge, 1, out);
+    const double c = weights_.w_time * out[0] + weights_.w_energy * out[1] + weights_.w_risk * out[2];
+    return std::sqrt(std::max(c, 0.0) + 1e-12);
   }
+
+  const MotionCost* cost_;
+  PlannerOptions::Cost weights_;
 };
 
 struct SmoothnessResidual {
@@ -297,9 +322,7 @@ void RefinePath(const Scene& scene, const MotionCost& cost, const PlannerOptions
       x[k] = {path[k].position.x() - origin.x(), path[k].position.y() - origin.y(), path[k].yaw};
     ceres::Problem problem;
     for (std::size_t k = 0; k + 1 < path.size(); ++k) {
-      auto* f = new ceres::NumericDiffCostFunction<EdgeCostResidual, ceres::CENTRAL, 1, 3, 3>(
-          new EdgeCostResidual{&cost, w});
-      problem.AddResidualBlock(f, nullptr, x[k].data(), x[k + 1].data());
+      problem.AddResidualBlock(new EdgeCostFunction(&cost, w), nullptr, x[k].data(), x[k + 1].data());
     }
     const double weight = std::sqrt(options.refinement.smoothness);
     for (std::size_t k = 1; k + 1 < path.size(); ++k)
