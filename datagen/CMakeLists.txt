@@ -13,6 +13,7 @@ add_library(stride_datagen
   src/stance_forces.cc
   src/trot_controller.cc
   src/rollout.cc
+  src/path_follower.cc
   src/rollout_report.cc
   src/acceptance.cc
   src/dataset_files.cc
