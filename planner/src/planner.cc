@@ -298,10 +298,11 @@ std::optional<Pose3> LiftedPose(const Scene& scene, double x, double y, double y
 }
 
 // Path edges and cost, then the refinement: move the intermediate poses to
-// lower the summed cost plus a smoothness term. `checked`: keep the result
-// only if every pose stays valid, every edge stays under the risk threshold,
-// and the cost went down; otherwise (no graph) only if the cost went down,
-// the poses lifted onto the map where they can be.
+// lower the summed cost plus a smoothness term, keeping every edge within
+// edge_length. `checked`: keep the result only if every pose stays valid,
+// every edge stays under the risk threshold, and the cost went down;
+// otherwise (no graph) only if the cost went down, the poses lifted onto the
+// map where they can be.
 void RefinePath(const Scene& scene, const MotionCost& cost, const PlannerOptions& options, bool checked,
                 const Eigen::Vector2d& origin, std::vector<Pose3>* path_io, PlanResult* result_io) {
   std::vector<Pose3>& path = *path_io;
@@ -340,6 +341,13 @@ void RefinePath(const Scene& scene, const MotionCost& cost, const PlannerOptions
     // over the threshold): then try the way back towards the graph path,
     // halving the step, and keep the first candidate that is valid, safe and
     // cheaper.
+    // The longest edge of the path before refinement, if longer (a start or
+    // goal joined from a little further): none may grow beyond it.
+    double max_edge = options.sampling.edge_length;
+    for (std::size_t k = 0; k + 1 < path.size(); ++k)
+      max_edge =
+          std::max(max_edge, (path[k + 1].position.head<2>() - path[k].position.head<2>()).norm());
+    max_edge += 1e-9;
     for (const double alpha : {1.0, 0.5, 0.25, 0.125}) {
       std::vector<Pose3> refined = path;
       bool valid = true;
@@ -352,6 +360,11 @@ void RefinePath(const Scene& scene, const MotionCost& cost, const PlannerOptions
         valid = p.has_value();
         if (valid) refined[k] = *p;
       }
+      // Every edge stays within edge_length, as the network was trained on
+      // and the graph's edges are: the optimum may stretch one.
+      for (std::size_t k = 0; k + 1 < refined.size() && valid; ++k)
+        valid = (refined[k + 1].position.head<2>() - refined[k].position.head<2>()).norm() <=
+                max_edge;
       if (!valid) continue;
       std::vector<PlannedEdge> edges;
       const double c = evaluate(refined, &edges);

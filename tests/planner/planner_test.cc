@@ -8,6 +8,7 @@
 
 #include "stride/core/error.h"
 #include "stride/core/robot.h"
+#include "stride/planner/motion_cost.h"
 
 namespace stride::planner {
 namespace {
@@ -39,6 +40,10 @@ void ExpectSound(const HeightMap& map, const PlanResult& r, const PlannerOptions
   for (const Pose3& p : r.path) EXPECT_TRUE(fcl.IsValid(p)) << p.position.transpose();
   ASSERT_EQ(r.edges.size() + 1, r.path.size());
   for (const auto& e : r.edges) EXPECT_LE(e.risk, o.cost.risk_threshold);
+  for (std::size_t k = 0; k + 1 < r.path.size(); ++k)
+    EXPECT_LE((r.path[k + 1].position.head<2>() - r.path[k].position.head<2>()).norm(),
+              o.sampling.edge_length + 1e-9)
+        << "edge " << k;
 }
 
 TEST(Planner, FindsAStraightishPathOnFlatGround) {
@@ -108,6 +113,25 @@ TEST(Planner, KeepsTheSafetyMarginFromACliff) {
   // No foot box may reach within the margin of the edge: foot centres are
   // 0.2 m beside the base and the boxes 0.075 m wide.
   for (const auto& p : r.path) EXPECT_GT(p.position.y() - 0.2 - 0.075, -1.0 + o.map.safety_margin - 0.1);
+}
+
+// The shipped network's cost, refined with Ceres: the optimum may stretch an
+// edge beyond the length the network was trained on; the refinement keeps
+// every edge within edge_length, and still lowers the cost.
+TEST(Planner, RefinementOnTheLearnedCostKeepsEdgesWithinEdgeLength) {
+  const RobotDescription robot = Robot();
+  LearnedMotionCost cost(STRIDE_SOURCE_DIR "/weights/motion_cost.safetensors", 1);
+  const PlannerOptions o = FastOptions();
+  Planner planner(robot, cost, o);
+  const HeightMap map = FlatMap();
+  bool refined = false;
+  for (const Pose2D& goal : {Pose2D{3.0, 3.0, 0.0}, Pose2D{3.0, -2.0, 1.5}}) {
+    const PlanResult r = planner.Plan(map, {-3.0, -3.0, 0.0}, goal);
+    ExpectSound(map, r, o, robot);
+    EXPECT_LE(r.cost, r.cost_before_refinement + 1e-9);
+    refined |= r.cost < r.cost_before_refinement - 1e-6;
+  }
+  EXPECT_TRUE(refined) << "the refinement never lowered the cost: the test checks nothing";
 }
 
 TEST(Planner, SameSeedSamePath) {
