@@ -4,6 +4,8 @@
 
 #include <chrono>
 #include <cmath>
+#include <cstdint>
+#include <limits>
 #include <numbers>
 
 #include "stride/core/error.h"
@@ -46,6 +48,57 @@ void ExpectSound(const HeightMap& map, const PlanResult& r, const PlannerOptions
         << "edge " << k;
 }
 
+// A 1 m high wall along x = 0 with a 1.2 m door at y in [1.4, 2.6].
+HeightMap DoorMap() {
+  HeightMap map = FlatMap();
+  auto& s = map.layer("steppable");
+  for (int i = 97; i < 103; ++i)
+    for (int j = 0; j < 200; ++j) {
+      const double y = map.CellCenter({i, j}).y();
+      if (y > 1.4 && y < 2.6) continue;
+      map.elevation()(i, j) = 1.0f;
+      s(i, j) = 0.0f;
+    }
+  return map;
+}
+
+bool ThroughTheDoor(const PlanResult& r) {
+  for (const auto& p : r.path)
+    if (std::abs(p.position.x()) < 0.3 && p.position.y() > 1.3) return true;
+  return false;
+}
+
+// A cliff: y < -1 drops by 1 m. A straight line at y = -0.35 runs 0.35 m from its edge.
+HeightMap CliffMap() {
+  HeightMap map = FlatMap();
+  auto& s = map.layer("steppable");
+  for (int i = 0; i < 200; ++i)
+    for (int j = 0; j < 200; ++j)
+      if (map.CellCenter({i, j}).y() < -1.0) map.elevation()(i, j) = -1.0f, s(i, j) = 0.0f;
+  return map;
+}
+
+// No foot box may reach within the margin of the edge: foot centres are
+// 0.2 m beside the base and the boxes 0.075 m wide.
+void ExpectOffTheCliff(const PlanResult& r, const PlannerOptions& o) {
+  for (const auto& p : r.path)
+    EXPECT_GT(p.position.y() - 0.2 - 0.075, -1.0 + o.map.safety_margin - 0.1);
+}
+
+// Unknown cells (NaN elevation): every tenth cell at random, and a 0.6 m
+// square centred on `block`.
+void AddUnknownCells(HeightMap* map, const Eigen::Vector2d& block) {
+  std::uint64_t state = 12345;
+  for (int i = 0; i < map->rows(); ++i)
+    for (int j = 0; j < map->cols(); ++j) {
+      state = state * 6364136223846793005ULL + 1442695040888963407ULL;
+      const bool scattered = (state >> 33) % 10 == 0;
+      const Eigen::Vector2d d = map->CellCenter({i, j}) - block;
+      if (scattered || d.cwiseAbs().maxCoeff() < 0.3)
+        map->elevation()(i, j) = std::numeric_limits<float>::quiet_NaN();
+    }
+}
+
 TEST(Planner, FindsAStraightishPathOnFlatGround) {
   const RobotDescription robot = Robot();
   ShortestPathCost cost(robot.max_speed, robot.max_yaw_rate, 10.0);
@@ -68,21 +121,10 @@ TEST(Planner, GoesAroundAWallThroughItsDoor) {
   ShortestPathCost cost(robot.max_speed, robot.max_yaw_rate, 10.0);
   const PlannerOptions o = FastOptions();
   Planner planner(robot, cost, o);
-  HeightMap map = FlatMap();
-  auto& s = map.layer("steppable");
-  // A 1 m high wall along x = 0 with a 1.2 m door at y in [1.4, 2.6].
-  for (int i = 97; i < 103; ++i)
-    for (int j = 0; j < 200; ++j) {
-      const double y = map.CellCenter({i, j}).y();
-      if (y > 1.4 && y < 2.6) continue;
-      map.elevation()(i, j) = 1.0f;
-      s(i, j) = 0.0f;
-    }
+  const HeightMap map = DoorMap();
   const PlanResult r = planner.Plan(map, {-2.0, -1.0, 0}, {2.0, -1.0, 0});
   ExpectSound(map, r, o, robot);
-  bool through_door = false;
-  for (const auto& p : r.path) through_door = through_door || (std::abs(p.position.x()) < 0.3 && p.position.y() > 1.3);
-  EXPECT_TRUE(through_door);
+  EXPECT_TRUE(ThroughTheDoor(r));
 }
 
 TEST(Planner, NoPathAcrossAnUnbridgeableGap) {
@@ -102,17 +144,40 @@ TEST(Planner, KeepsTheSafetyMarginFromACliff) {
   ShortestPathCost cost(robot.max_speed, robot.max_yaw_rate, 10.0);
   const PlannerOptions o = FastOptions();
   Planner planner(robot, cost, o);
-  HeightMap map = FlatMap();
-  auto& s = map.layer("steppable");
-  // A cliff: y < -1 drops by 1 m. The straight line runs 0.35 m from its edge.
-  for (int i = 0; i < 200; ++i)
-    for (int j = 0; j < 200; ++j)
-      if (map.CellCenter({i, j}).y() < -1.0) map.elevation()(i, j) = -1.0f, s(i, j) = 0.0f;
+  const HeightMap map = CliffMap();
   const PlanResult r = planner.Plan(map, {-2.5, -0.35 + 0.0, 0}, {2.5, -0.35, 0});
   ExpectSound(map, r, o, robot);
-  // No foot box may reach within the margin of the edge: foot centres are
-  // 0.2 m beside the base and the boxes 0.075 m wide.
-  for (const auto& p : r.path) EXPECT_GT(p.position.y() - 0.2 - 0.075, -1.0 + o.map.safety_margin - 0.1);
+  ExpectOffTheCliff(r, o);
+}
+
+// The door and the cliff again, with the shipped network's cost and its risk
+// pruning active, on maps with unknown cells (10% scattered, and a 0.6 m
+// block on the way), as a robot's map has them.
+TEST(Planner, ShippedWeightsWithPruningGoThroughTheDoorOfAMapWithUnknownCells) {
+  const RobotDescription robot = Robot();
+  LearnedMotionCost cost(STRIDE_SOURCE_DIR "/weights/motion_cost.safetensors", 1);
+  const PlannerOptions o = FastOptions();
+  ASSERT_LT(o.cost.risk_threshold, 1.0);  // pruning is on
+  Planner planner(robot, cost, o);
+  HeightMap map = DoorMap();
+  AddUnknownCells(&map, {-1.2, 1.0});
+  const PlanResult r = planner.Plan(map, {-2.0, -1.0, 0}, {2.0, -1.0, 0});
+  ExpectSound(map, r, o, robot);
+  EXPECT_TRUE(ThroughTheDoor(r));
+  EXPECT_GT(r.stats.pruned, 0) << "no edge was pruned: the threshold was never tested";
+}
+
+TEST(Planner, ShippedWeightsWithPruningKeepOffTheCliffOfAMapWithUnknownCells) {
+  const RobotDescription robot = Robot();
+  LearnedMotionCost cost(STRIDE_SOURCE_DIR "/weights/motion_cost.safetensors", 1);
+  const PlannerOptions o = FastOptions();
+  Planner planner(robot, cost, o);
+  HeightMap map = CliffMap();
+  AddUnknownCells(&map, {0.0, 0.5});
+  const PlanResult r = planner.Plan(map, {-2.5, -0.35, 0}, {2.5, -0.35, 0});
+  ExpectSound(map, r, o, robot);
+  ExpectOffTheCliff(r, o);
+  EXPECT_GT(r.stats.pruned, 0) << "no edge was pruned: the threshold was never tested";
 }
 
 // The shipped network's cost, refined with Ceres: the optimum may stretch an
