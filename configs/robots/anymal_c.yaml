@@ -27,7 +27,7 @@ drive:                    # ANYdrive-class series-elastic drives; effort (80 N m
                           # order of magnitude for a ~50:1 drive; it also keeps the light shank's explicit PD stable at 400 Hz.
 
 gains:                    # joint PD of the locomotion controller (the gait itself is in configs/rollout.yaml)
-  stance_kp: 600.0        # N m/rad, (0, 2000]; stance joint stiffness, with a gravity feed-forward on top
+  stance_kp: 300.0        # N m/rad, (0, 2000]; stance joint stiffness on top of the stance forces; 600 fights them (feet slip at low friction on gentle slopes)
   stance_kd: 20.0         # N m s/rad, [0, 2000]
   swing_kp: 300.0         # N m/rad, (0, 2000]; the swing foot follows its path, with a velocity feed-forward
   swing_kd: 8.0           # N m s/rad, [0, 2000]

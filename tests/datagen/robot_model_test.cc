@@ -176,7 +176,7 @@ TEST(RobotModel, AnotherQuadrupedLoadsAndStands) {
   yaml = Replace(yaml, "standing_height: 0.52", "standing_height: " + std::to_string(0.52 * s));
   // Torques of a robot scaled by s grow as s^4 (weight x lever), its time
   // as s^0.5 (Froude): stiffness as s^4, damping as s^4.5. Same drives.
-  yaml = Replace(yaml, "stance_kp: 600.0", "stance_kp: " + std::to_string(600.0 * std::pow(s, 4)));
+  yaml = Replace(yaml, "stance_kp: 300.0", "stance_kp: " + std::to_string(300.0 * std::pow(s, 4)));
   yaml = Replace(yaml, "stance_kd: 20.0", "stance_kd: " + std::to_string(20.0 * std::pow(s, 4.5)));
   yaml = Replace(yaml, "swing_kp: 300.0", "swing_kp: " + std::to_string(300.0 * std::pow(s, 4)));
   yaml = Replace(yaml, "swing_kd: 8.0", "swing_kd: " + std::to_string(8.0 * std::pow(s, 4.5)));

@@ -115,12 +115,15 @@ TEST(Rollout, PerceptiveTrotClimbsAStepTheBlindOneCannot) {
   const RolloutResult rb = b.Run({0, 0, 0}, {1.4, 0, 0}, 3, RandomStream(4));
   EXPECT_GE(rp.labels.n_success, 2);
   EXPECT_EQ(rb.labels.n_success, 0);
-  // Recorded swings: each from a lift-off to a touchdown within a stride,
-  // and the successful trials end with feet on the step's top.
+  // Recorded swings: each from a lift-off to a touchdown within a stride
+  // (the hip's travel in a gait cycle at top speed, plus a Raibert target up
+  // to 0.22 m either side of the hip at both ends: 0.36 + 0.44 m), and the
+  // successful trials end with feet on the step's top.
+  const double stride = DefaultRobot().max_speed * perceptive.controller.gait_period + 2 * 0.22;
   for (const TrialResult& t : rp.trials) {
     ASSERT_FALSE(t.footsteps.empty());
     for (const TrotController::Step& s : t.footsteps) {
-      EXPECT_LT((s.touchdown - s.liftoff).head<2>().norm(), 0.6);
+      EXPECT_LT((s.touchdown - s.liftoff).head<2>().norm(), stride);
       EXPECT_GE(s.leg, 0);
       EXPECT_LT(s.leg, 4);
     }

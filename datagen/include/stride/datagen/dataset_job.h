@@ -32,7 +32,7 @@ namespace stride::datagen {
 /// before the field existed hold (they do not record it); 2: a spawn that does
 /// not settle is redrawn, not labelled (RolloutResult::invalid_spawn); 3: the
 /// perceptive trot, the held heading, tilt from the vertical or the terrain;
-/// 4: stance forces from a QP inside friction pyramids.
+/// 4: stance forces from a QP inside friction pyramids, softer stance joints.
 inline constexpr int kPhysicsVersion = 4;
 
 struct DatagenOptions {
