@@ -93,7 +93,8 @@ void RunNavigate(const NavigateArgs& a) {
     if (done == a.runs) std::fprintf(stderr, "\n");
   };
   const navigation::NavigateResult r = navigation::Navigate(map, query, progress);
-  if (!a.png.empty()) SaveNavigatePng(map, r, query.plan.start, query.plan.goals[0], a.planner, a.png);
+  if (!a.png.empty())
+    SaveNavigatePng(map, r, query.plan.start, query.plan.goals[0], a.planner, a.png);
   if (a.json) {
     PrintJson(navigation::NavigateJson(r, a.planner));
     return;
@@ -124,7 +125,8 @@ void RegisterNavigateCommand(CLI::App& root) {
       "falls, stuck and timeouts");
   cmd->footer(
       "Planners (one planner, each configuration one setting away from artplanner):\n"
-      "  artplanner             learned motion cost, risk pruning (edges with risk > 0.5 removed),\n"
+      "  artplanner             learned motion cost, risk pruning (edges with risk > 0.5 "
+      "removed),\n"
       "                         graph search, Ceres refinement\n"
       "  no_motion_cost         the shortest valid path: same reachability, no learned cost\n"
       "  no_pruning             learned cost without the risk threshold\n"
@@ -138,17 +140,22 @@ void RegisterNavigateCommand(CLI::App& root) {
   cmd->add_option("--planner", a->planner,
                   "artplanner, no_motion_cost, no_pruning or motion_cost_optimizer (see below)")
       ->capture_default_str();
-  cmd->add_option("--runs", a->runs, "Executions of the plan, each with its own pushes and friction")
+  cmd->add_option("--runs", a->runs,
+                  "Executions of the plan, each with its own pushes and friction")
       ->capture_default_str();
-  cmd->add_option("--seed", a->seed,
-                  "Seed of the planner's sampling and of the runs (run r draws from stream (seed, r))")
+  cmd->add_option(
+         "--seed", a->seed,
+         "Seed of the planner's sampling and of the runs (run r draws from stream (seed, r))")
       ->check(CLI::NonNegativeNumber)
       ->capture_default_str();
-  cmd->add_option("--config", a->config, "Planner config (YAML, a 'planner' section; default: built-in)");
-  cmd->add_option("--rollout-config", a->rollout_config,
-                  "Trial settings: pushes, friction, outcome rules (configs/rollout.yaml; default: built-in)");
+  cmd->add_option("--config", a->config,
+                  "Planner config (YAML, a 'planner' section; default: built-in)");
+  cmd->add_option(
+      "--rollout-config", a->rollout_config,
+      "Trial settings: pushes, friction, outcome rules (configs/rollout.yaml; default: built-in)");
   cmd->add_option("--robot", a->robot, "Robot file")->capture_default_str();
-  cmd->add_option("--threads", a->threads, "Threads of the cost query")->check(CLI::Range(1, 256))
+  cmd->add_option("--threads", a->threads, "Threads of the cost query")
+      ->check(CLI::Range(1, 256))
       ->capture_default_str();
   cmd->add_flag("--json", a->json, "Print one line of JSON");
   cmd->add_option("--png", a->png,

@@ -11,8 +11,9 @@ namespace {
 
 void CheckRange(const char* name, double v, double lo, double hi, bool open_low) {
   if (!((open_low ? v > lo : v >= lo) && v <= hi))
-    STRIDE_THROW_INPUT("path_follower." << name << ": expected a number in " << (open_low ? "(" : "[")
-                                        << lo << ", " << hi << "], got " << v);
+    STRIDE_THROW_INPUT("path_follower." << name << ": expected a number in "
+                                        << (open_low ? "(" : "[") << lo << ", " << hi << "], got "
+                                        << v);
 }
 
 // Steers along a path by arc length. The arc measure of an edge is its
@@ -98,9 +99,8 @@ class PathSteering final : public Steering {
   Pose2 PoseAt(double s) const {
     if (s <= 0.0) return path_.front();
     if (s >= arc_.back()) return path_.back();
-    const std::size_t k =
-        std::min<std::size_t>(std::upper_bound(arc_.begin(), arc_.end(), s) - arc_.begin() - 1,
-                              path_.size() - 2);
+    const std::size_t k = std::min<std::size_t>(
+        std::upper_bound(arc_.begin(), arc_.end(), s) - arc_.begin() - 1, path_.size() - 2);
     const double span = arc_[k + 1] - arc_[k];
     const double t = span > 0.0 ? (s - arc_[k]) / span : 1.0;
     const Pose2& a = path_[k];
@@ -131,8 +131,7 @@ PathFollower::PathFollower(RolloutRunner& runner, const PathFollowerOptions& opt
     : runner_(runner), options_((options.Validate(), options)) {}
 
 void PathFollower::CheckPath(const std::vector<Pose2>& path) const {
-  if (path.size() < 2)
-    STRIDE_THROW_INPUT("path: expected at least 2 poses, got " << path.size());
+  if (path.size() < 2) STRIDE_THROW_INPUT("path: expected at least 2 poses, got " << path.size());
   for (std::size_t k = 0; k < path.size(); ++k)
     if (!std::isfinite(path[k].x) || !std::isfinite(path[k].y) || !std::isfinite(path[k].yaw))
       STRIDE_THROW_INPUT("path: pose " << k << " must be finite");

@@ -35,22 +35,22 @@ void DistributeStanceForces(const Eigen::Matrix<double, 6, 1>& wrench,
   }
   Eigen::Matrix<double, 6, 1> weight;
   weight << 1.0, 1.0, 1.0, 1.0 / lever, 1.0 / lever, 1.0 / lever;
-  const Eigen::Matrix<double, 6, Eigen::Dynamic, 0, 6, kEdges * kMaxContacts> aw =
+  const Eigen::Matrix<double, 6, Eigen::Dynamic, 0, 6, kEdges* kMaxContacts> aw =
       weight.asDiagonal() * a;
   // A small ridge makes the answer unique: of the force sets that meet the
   // wrench, the least (no internal forces squeezing the feet together), and
   // what two feet on a line cannot give (a twist about it) is left out.
   Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, kEdges * kMaxContacts,
-                kEdges * kMaxContacts>
+                kEdges* kMaxContacts>
       h = aw.transpose() * aw;
   h.diagonal().array() += 1e-3;
-  const Eigen::Matrix<double, Eigen::Dynamic, 1, 0, kEdges * kMaxContacts> rhs =
+  const Eigen::Matrix<double, Eigen::Dynamic, 1, 0, kEdges* kMaxContacts> rhs =
       aw.transpose() * (weight.asDiagonal() * wrench);
   // From the unconstrained optimum clipped at 0 (right where no edge is
   // slack, as under a robot standing still), then descent on the bounds.
-  Eigen::Matrix<double, Eigen::Dynamic, 1, 0, kEdges * kMaxContacts> beta =
+  Eigen::Matrix<double, Eigen::Dynamic, 1, 0, kEdges* kMaxContacts> beta =
       h.ldlt().solve(rhs).cwiseMax(0.0);
-  Eigen::Matrix<double, Eigen::Dynamic, 1, 0, kEdges * kMaxContacts> grad = h * beta - rhs;
+  Eigen::Matrix<double, Eigen::Dynamic, 1, 0, kEdges* kMaxContacts> grad = h * beta - rhs;
   for (int sweep = 0; sweep < sweeps; ++sweep)
     for (int i = 0; i < m; ++i) {
       const double next = std::max(0.0, beta[i] - grad[i] / h(i, i));

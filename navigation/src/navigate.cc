@@ -43,9 +43,9 @@ NavigateResult Navigate(const terrain::HeightMap& map, const NavigateQuery& quer
   if (query.plan.goals.size() != 1)
     STRIDE_THROW_INPUT("goal: expected one goal pose, got " << query.plan.goals.size());
   const RobotDescription robot = LoadRobot(query.plan.robot);
-  const datagen::RolloutOptions options = query.rollout_config.empty()
-                                              ? datagen::RolloutOptions{}
-                                              : datagen::RolloutOptions::LoadFile(query.rollout_config);
+  const datagen::RolloutOptions options =
+      query.rollout_config.empty() ? datagen::RolloutOptions{}
+                                   : datagen::RolloutOptions::LoadFile(query.rollout_config);
   datagen::RolloutRunner runner(map, robot, options);
   const planner::Pose2D& qs = query.plan.start;
   const planner::Pose2D& qg = query.plan.goals.front();
@@ -59,9 +59,10 @@ NavigateResult Navigate(const terrain::HeightMap& map, const NavigateQuery& quer
   if (plan.status != planner::PlanStatus::kSuccess)
     STRIDE_THROW_INPUT("no path: planner " << query.plan.planner << " returned "
                                            << planner::PlanStatusName(plan.status)
-                                           << (plan.reason.empty() ? "" : " (")
-                                           << plan.reason << (plan.reason.empty() ? "" : ")"));
-  for (const planner::Pose3& p : plan.path) out.path.push_back({p.position.x(), p.position.y(), p.yaw});
+                                           << (plan.reason.empty() ? "" : " (") << plan.reason
+                                           << (plan.reason.empty() ? "" : ")"));
+  for (const planner::Pose3& p : plan.path)
+    out.path.push_back({p.position.x(), p.position.y(), p.yaw});
   out.path.front() = start;
   if (out.path.size() == 1) out.path.push_back(out.path.front());  // start at the goal
 
@@ -74,7 +75,8 @@ NavigateResult Navigate(const terrain::HeightMap& map, const NavigateQuery& quer
   const RandomStream base(query.seed);
   for (int r = 0; r < query.runs; ++r) {
     NavigationRun run;
-    run.follow = follower.Follow(out.path, base.Fork(static_cast<std::uint64_t>(r)), query.record_paths);
+    run.follow =
+        follower.Follow(out.path, base.Fork(static_cast<std::uint64_t>(r)), query.record_paths);
     if (run.follow.walk.invalid_spawn)
       STRIDE_THROW_INPUT("start (" << start.x << ", " << start.y << ", " << start.yaw
                                    << "): the robot does not settle standing there (run " << r
@@ -110,7 +112,8 @@ nlohmann::json NavigateJson(const NavigateResult& r, const std::string& planner)
   const planner::PlanResult& plan = r.plan.result;
   nlohmann::json poses = nlohmann::json::array(), risk = nlohmann::json::array();
   for (const datagen::Pose2& p : r.path) poses.push_back({p.x, p.y, p.yaw});
-  for (const planner::PlannedEdge& e : r.plan.learned_edges.empty() ? plan.edges : r.plan.learned_edges)
+  for (const planner::PlannedEdge& e :
+       r.plan.learned_edges.empty() ? plan.edges : r.plan.learned_edges)
     risk.push_back(e.risk);
   nlohmann::json runs = nlohmann::json::array();
   double time = 0.0, energy = 0.0;

@@ -47,7 +47,8 @@ TEST(PathFollower, FollowsACurvedPathOnFlatGround) {
     ASSERT_FALSE(f.walk.path.empty());
     // The trajectory passed near the middle pose, not straight to the goal.
     double closest = std::numeric_limits<double>::infinity();
-    for (const auto& p : f.walk.path) closest = std::min(closest, std::hypot(p[0] - 0.8, p[1] - 0.1));
+    for (const auto& p : f.walk.path)
+      closest = std::min(closest, std::hypot(p[0] - 0.8, p[1] - 0.1));
     EXPECT_LT(closest, 0.15);
   }
 }
@@ -73,16 +74,22 @@ TEST(PathFollower, RejectsBadPathsAndOptions) {
   RolloutRunner runner(map, DefaultRobot(), RolloutOptions{});
   PathFollower follower(runner);
   using stride::testing::ErrorOf;
-  EXPECT_NE(ErrorOf([&] { follower.CheckPath({{0, 0, 0}}); }).find("at least 2 poses"),
+  EXPECT_NE(ErrorOf([&] {
+              follower.CheckPath({{0, 0, 0}});
+            }).find("at least 2 poses"),
             std::string::npos);
   const double nan = std::numeric_limits<double>::quiet_NaN();
-  EXPECT_NE(ErrorOf([&] { follower.CheckPath({{0, 0, 0}, {nan, 0, 0}, {1.8, 0, 0}}); })
-                .find("pose 1 must be finite"),
+  EXPECT_NE(ErrorOf([&] {
+              follower.CheckPath({{0, 0, 0}, {nan, 0, 0}, {1.8, 0, 0}});
+            }).find("pose 1 must be finite"),
             std::string::npos);
-  EXPECT_NE(ErrorOf([&] { follower.CheckPath({{0.6, 0, 0}, {1.8, 0, 0}}); })
-                .find("inside an obstacle"),
+  EXPECT_NE(ErrorOf([&] {
+              follower.CheckPath({{0.6, 0, 0}, {1.8, 0, 0}});
+            }).find("inside an obstacle"),
             std::string::npos);
-  EXPECT_NE(ErrorOf([&] { follower.CheckPath({{0, 0, 0}, {9, 0, 0}}); }).find("off the map"),
+  EXPECT_NE(ErrorOf([&] {
+              follower.CheckPath({{0, 0, 0}, {9, 0, 0}});
+            }).find("off the map"),
             std::string::npos);
   PathFollowerOptions bad;
   bad.lookahead = 0.0;

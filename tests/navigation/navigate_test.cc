@@ -62,8 +62,8 @@ class Navigate : public ::testing::Test {
     return q;
   }
   std::string Args(const std::string& map, const std::string& extra) const {
-    return "navigate --weights " + kWeights + " --robot " + kRobot + " --config " + P("planner.yaml") +
-           " --map " + P(map) + " " + extra;
+    return "navigate --weights " + kWeights + " --robot " + kRobot + " --config " +
+           P("planner.yaml") + " --map " + P(map) + " " + extra;
   }
   fs::path dir_;
 };
@@ -90,7 +90,8 @@ TEST_F(Navigate, EveryPlannerGivesOneOfTheFourOutcomes) {
 
 TEST_F(Navigate, TheSameSeedGivesTheSameJson) {
   terrain::SaveHeightMap(Course(false), P("course.npz"));
-  const std::string args = Args("course.npz", "--start 0.8,1.2,0 --goal 1.9,1.2,0 --runs 2 --seed 3 --json");
+  const std::string args =
+      Args("course.npz", "--start 0.8,1.2,0 --goal 1.9,1.2,0 --runs 2 --seed 3 --json");
   const auto a = RunStride(args + " --png " + P("runs.png"));
   ASSERT_EQ(a.code, 0) << a.output;
   const auto b = RunStride(args);
@@ -115,8 +116,10 @@ TEST_F(Navigate, BadInputExitsWithTwo) {
   };
   // The wall closes the map: no path from one side to the other.
   expect_two("--start 0.8,1.2,0 --goal 2.4,1.2,0 --runs 1", "no_path");
-  expect_two("--start 1.3,1.2,0 --goal 2.4,1.2,0 --runs 1", "start (1.3, 1.2, 0) is inside an obstacle");
-  expect_two("--start 0.8,1.2,0 --goal 1.3,1.2,0 --runs 1", "goal (1.3, 1.2, 0) is inside an obstacle");
+  expect_two("--start 1.3,1.2,0 --goal 2.4,1.2,0 --runs 1",
+             "start (1.3, 1.2, 0) is inside an obstacle");
+  expect_two("--start 0.8,1.2,0 --goal 1.3,1.2,0 --runs 1",
+             "goal (1.3, 1.2, 0) is inside an obstacle");
   // On the wall's top the robot's body is clear, but the torso boxes are not.
   expect_two("--start 1.6,1.2,0 --goal 2.4,1.2,0 --runs 1", "invalid_start");
   expect_two("--start 0.8,1.2,0 --goal 1.2,1.2,0 --runs 0", "runs: expected at least 1");

@@ -11,7 +11,7 @@ namespace stride::datagen {
 
 /// One foot on the ground.
 struct StanceContact {
-  Eigen::Vector3d offset{Eigen::Vector3d::Zero()};  ///< m, foot from the base centre, world axes
+  Eigen::Vector3d offset{Eigen::Vector3d::Zero()};   ///< m, foot from the base centre, world axes
   Eigen::Vector3d normal{Eigen::Vector3d::UnitZ()};  ///< the ground's unit normal there
   double friction{0.5};                              ///< pyramid half-width, tangential / normal
 };

@@ -27,8 +27,8 @@ struct NavigateQuery {
   /// friction, the outcome rules); "" = built-in defaults.
   std::string rollout_config;
   datagen::PathFollowerOptions follower;
-  int runs{5};             ///< executions of the one plan, >= 1
-  std::uint64_t seed{0};   ///< run r draws its pushes and friction from RandomStream(seed).Fork(r)
+  int runs{5};            ///< executions of the one plan, >= 1
+  std::uint64_t seed{0};  ///< run r draws its pushes and friction from RandomStream(seed).Fork(r)
   bool record_paths{false};  ///< keep each run's trajectory (TrialResult::path), for pictures
 };
 
@@ -65,12 +65,11 @@ NavigateResult Navigate(const terrain::HeightMap& map, const NavigateQuery& quer
                         const std::function<void(int, const NavigationRun&)>& progress = {});
 
 /// {"planner", "plan": {status, cost, max_risk, poses [[x, y, yaw]...],
-/// edge_risk (as max_risk_walked judges them), vertices, edges, pruned}, "time_limit", "runs": [{outcome,
-/// time, energy, distance, max_risk_walked, edges_walked, body_contact_time,
-/// pushes, friction, end}], "summary": {runs, reached, fell, stuck, timeout,
-/// arrival_rate, mean_time, mean_energy (over arrivals, null without),
-/// mean_body_contact_time (over all runs)}}. No wall-clock time: the same query and seed give
-/// the same JSON.
+/// edge_risk (as max_risk_walked judges them), vertices, edges, pruned}, "time_limit", "runs":
+/// [{outcome, time, energy, distance, max_risk_walked, edges_walked, body_contact_time, pushes,
+/// friction, end}], "summary": {runs, reached, fell, stuck, timeout, arrival_rate, mean_time,
+/// mean_energy (over arrivals, null without), mean_body_contact_time (over all runs)}}. No
+/// wall-clock time: the same query and seed give the same JSON.
 nlohmann::json NavigateJson(const NavigateResult& result, const std::string& planner);
 
 }  // namespace stride::navigation
