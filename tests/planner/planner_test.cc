@@ -23,6 +23,10 @@ PlannerOptions FastOptions() {
   PlannerOptions o;
   o.sampling.max_vertices = 2500;
   o.sampling.max_edges = 40000;
+  // The vertex and edge limits end sampling, never the clock: under the
+  // sanitizers on a busy machine 2 s of sampling may not reach them, and a
+  // time limit makes the graph, and so the path, depend on the machine.
+  o.sampling.max_time = 600.0;
   o.sampling.seed = 7;
   return o;
 }
