@@ -257,6 +257,14 @@ struct SmoothnessResidual {
 };
 
 // The edges between consecutive poses in one cost query; returns their summed cost.
+// m, the longest planar edge between consecutive poses.
+double LongestEdge(const std::vector<Pose3>& poses) {
+  double longest = 0.0;
+  for (std::size_t k = 0; k + 1 < poses.size(); ++k)
+    longest = std::max(longest, (poses[k + 1].position.head<2>() - poses[k].position.head<2>()).norm());
+  return longest;
+}
+
 double EvaluateEdges(const MotionCost& cost, const PlannerOptions::Cost& w, const std::vector<Pose3>& poses,
                      const Eigen::Vector2d& origin, std::vector<PlannedEdge>* edges) {
   edges->clear();
@@ -337,17 +345,14 @@ void RefinePath(const Scene& scene, const MotionCost& cost, const PlannerOptions
     solver.logging_type = ceres::SILENT;
     ceres::Solver::Summary summary;
     ceres::Solve(solver, &problem, &summary);
+    // No edge may grow beyond edge_length, as the network was trained on and
+    // the graph's edges are, or beyond the path's longest before refinement
+    // if that is longer (a start or goal joined from a little further).
+    const double max_edge = std::max(options.sampling.edge_length, LongestEdge(path)) + 1e-9;
     // The optimum may leave the valid set (a pose off its footholds, an edge
-    // over the threshold): then try the way back towards the graph path,
-    // halving the step, and keep the first candidate that is valid, safe and
-    // cheaper.
-    // The longest edge of the path before refinement, if longer (a start or
-    // goal joined from a little further): none may grow beyond it.
-    double max_edge = options.sampling.edge_length;
-    for (std::size_t k = 0; k + 1 < path.size(); ++k)
-      max_edge =
-          std::max(max_edge, (path[k + 1].position.head<2>() - path[k].position.head<2>()).norm());
-    max_edge += 1e-9;
+    // over the threshold or too long): then try the way back towards the
+    // graph path, halving the step, and keep the first candidate that is
+    // valid, safe and cheaper.
     for (const double alpha : {1.0, 0.5, 0.25, 0.125}) {
       std::vector<Pose3> refined = path;
       bool valid = true;
@@ -360,12 +365,7 @@ void RefinePath(const Scene& scene, const MotionCost& cost, const PlannerOptions
         valid = p.has_value();
         if (valid) refined[k] = *p;
       }
-      // Every edge stays within edge_length, as the network was trained on
-      // and the graph's edges are: the optimum may stretch one.
-      for (std::size_t k = 0; k + 1 < refined.size() && valid; ++k)
-        valid = (refined[k + 1].position.head<2>() - refined[k].position.head<2>()).norm() <=
-                max_edge;
-      if (!valid) continue;
+      if (!valid || LongestEdge(refined) > max_edge) continue;
       std::vector<PlannedEdge> edges;
       const double c = evaluate(refined, &edges);
       const bool safe = !checked || std::all_of(edges.begin(), edges.end(),
