@@ -60,6 +60,9 @@ constexpr double kEvenGround = 0.1;
 // The gait's top speed, as a fraction of the robot's, while a leg finds no
 // acceptable foothold within reach.
 constexpr double kBlockedSpeedFraction = 0.15;
+// m, how far from its foothold (horizontally) a perceptive swing foot's
+// early contact counts as a touchdown: nearer the foot stubbed an edge.
+constexpr double kTouchdownReach = 0.08;
 
 // The swing's shape at phase u in [0, 1]. Across: the share of the
 // horizontal way done, moving between phases `begin` and `end`. Height: from
@@ -373,7 +376,9 @@ JointVector TrotController::Compute(const RobotState& state, const BodyCommand& 
     } else if (!stance_[leg] && swing_phase[leg] >= 0.5 && state.foot_contact[leg]) {
       // Early touchdown. Perceptive: only near the planned foothold's height
       // (a toe stubbed on an edge on the way keeps swinging) or late in the swing.
-      const bool near_target = foot[leg].z() <= shape_[leg].target.z() + 0.05;
+      const bool near_target =
+          foot[leg].z() <= shape_[leg].target.z() + 0.05 &&
+          (foot[leg].head<2>() - shape_[leg].target.head<2>()).norm() <= kTouchdownReach;
       if (!perceptive || !foothold_[leg] || near_target || swing_phase[leg] >= 0.85)
         stance_[leg] = true;
     }
@@ -442,7 +447,13 @@ JointVector TrotController::Compute(const RobotState& state, const BodyCommand& 
     ground_filtered_ += std::min(1.0, dt / kGroundTime) * (ground_feet - ground_filtered_);
     ground_feet = ground_filtered_;
   }
-  const double base_z_des = ground_feet + robot_.standing_height;
+  // Perceptive: the standing height is kept normal to the footholds' plane
+  // (the posture's), so on a slope the base sits lower by its cosine. Held
+  // vertically, the legs would be stretched to full length on the way down
+  // (the downhill swing lands further below the hip than the stance feet
+  // stand), and the front feet would not reach the ground.
+  const double base_z_des =
+      ground_feet + robot_.standing_height * (perceptive ? up_reference_.z() : 1.0);
 
   // Desired base motion in the world frame.
   const Eigen::Vector3d v_cmd_world =

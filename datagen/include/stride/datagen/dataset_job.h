@@ -32,8 +32,10 @@ namespace stride::datagen {
 /// before the field existed hold (they do not record it); 2: a spawn that does
 /// not settle is redrawn, not labelled (RolloutResult::invalid_spawn); 3: the
 /// perceptive trot, the held heading, tilt from the vertical or the terrain;
-/// 4: stance forces from a QP inside friction pyramids, softer stance joints.
-inline constexpr int kPhysicsVersion = 4;
+/// 4: stance forces from a QP inside friction pyramids, softer stance joints;
+/// 5: the perceptive base stands lower on slopes (height normal to the plane),
+/// an early contact away from the foothold is a stubbed toe, not a touchdown.
+inline constexpr int kPhysicsVersion = 5;
 
 struct DatagenOptions {
   std::uint64_t seed{1};     ///< every random draw comes from (seed, index)
