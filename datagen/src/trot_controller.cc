@@ -36,6 +36,12 @@ constexpr double kBaseKpXy = 40.0, kBaseKdXy = 12.0;
 constexpr double kBaseKpZ = 300.0, kBaseKdZ = 30.0;
 constexpr double kAttitudeKp = 40.0, kAttitudeKd = 4.0, kYawKd = 12.0;
 constexpr double kFrictionMargin = 0.4;
+// m/s^2, the most upward acceleration the height spring may ask of the
+// stance feet. A step up raises the ground under the footholds by up to
+// 0.25 m at once; the spring's full demand (several g) saturated every
+// stance drive, and the saturated torques no longer balanced the base, so it
+// sank and pitched onto the step. Downward it is not bounded.
+constexpr double kMaxLift = 3.0;
 // Top sideways speed as a fraction of the top forward speed.
 constexpr double kLateralFraction = 0.6;
 // Largest distance of the stance reference position from the base, m.
@@ -482,9 +488,11 @@ JointVector TrotController::Compute(const RobotState& state, const BodyCommand& 
     const Eigen::Vector3d v_err(v_cmd_world.x() - state.linear_velocity.x(),
                                 v_cmd_world.y() - state.linear_velocity.y(),
                                 -state.linear_velocity.z());
-    wrench.head<3>() = mass_ * Eigen::Vector3d(kBaseKpXy * p_err.x() + kBaseKdXy * v_err.x(),
-                                               kBaseKpXy * p_err.y() + kBaseKdXy * v_err.y(),
-                                               kBaseKpZ * p_err.z() + kBaseKdZ * v_err.z() + g);
+    wrench.head<3>() =
+        mass_ *
+        Eigen::Vector3d(kBaseKpXy * p_err.x() + kBaseKdXy * v_err.x(),
+                        kBaseKpXy * p_err.y() + kBaseKdXy * v_err.y(),
+                        std::min(kBaseKpZ * p_err.z() + kBaseKdZ * v_err.z(), kMaxLift) + g);
     const Eigen::Vector3d w_err =
         Eigen::Vector3d(0.0, 0.0, command.yaw_rate) - state.angular_velocity;
     wrench.tail<3>() = attitude_inertia_ * (kAttitudeKp * rot_err + kAttitudeKd * w_err);

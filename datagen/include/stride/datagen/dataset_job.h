@@ -34,7 +34,8 @@ namespace stride::datagen {
 /// perceptive trot, the held heading, tilt from the vertical or the terrain;
 /// 4: stance forces from a QP inside friction pyramids, softer stance joints;
 /// 5: the perceptive base stands lower on slopes (height normal to the plane),
-/// an early contact away from the foothold is a stubbed toe, not a touchdown.
+/// an early contact away from the foothold is a stubbed toe, not a touchdown,
+/// the height spring asks at most kMaxLift (3 m/s^2) of upward acceleration.
 inline constexpr int kPhysicsVersion = 5;
 
 struct DatagenOptions {
