@@ -136,6 +136,19 @@ TEST(Rollout, PerceptiveTrotClimbsAStepTheBlindOneCannot) {
   EXPECT_TRUE(rb.trials.front().footsteps.empty());  // not recorded without paths
 }
 
+TEST(Rollout, PerceptiveTrotClimbsAQuarterMetreStep) {
+  // 0.25 m up, straight on, the robot's own friction. The height spring's
+  // demand once the front feet are up is bounded (kMaxLift): unbounded, it
+  // saturated both stance legs' drives and the base sank onto the edge, so
+  // that 0 of 10 such trials arrived.
+  const terrain::HeightMap step = StepTestMap(0.25, 0.8);
+  RolloutOptions o = NoPushes();
+  o.trial.friction_scale = {1.0, 1.0};
+  RolloutRunner runner(step, DefaultRobot(), o);
+  const RolloutResult r = runner.Run({0, 0, 0}, {1.4, 0, 0}, 4, RandomStream(7));
+  EXPECT_GE(r.labels.n_success, 2);
+}
+
 TEST(Rollout, SpawnFollowsTheTerrainPlaneWithFeetOnTheSurface) {
   const terrain::HeightMap slope = SlopeTestMap(15.0);
   const RolloutRunner runner(slope, DefaultRobot(), NoPushes());
