@@ -71,7 +71,9 @@ void Run(const PlanArgs& a) {
     terrain::RenderOptions render;
     terrain::WritePng(a.png, DrawPlan(map, r, query.start, query.goals, title, &render));
   }
-  if (!r.reason.empty()) std::printf("%s: %s at the query pose\n", planner::PlanStatusName(r.status), r.reason.c_str());
+  if (!r.reason.empty())
+    std::printf(r.status == planner::PlanStatus::kNoPath ? "%s: %s\n" : "%s: %s at the query pose\n",
+                planner::PlanStatusName(r.status), r.reason.c_str());
   std::printf("%s\n", planner::PlanSummary(answer).c_str());
 }
 

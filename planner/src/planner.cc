@@ -383,6 +383,38 @@ void RefinePath(const Scene& scene, const MotionCost& cost, const PlannerOptions
   for (const auto& e : result.edges) result.max_risk = std::max(result.max_risk, static_cast<double>(e.risk));
 }
 
+// Why the graph holds no path from vertex 0 (the start) to `goal`:
+// "isolated start" or "isolated goal" (no edge leaves or reaches it: nothing
+// valid was sampled within edge_length, or every edge there is blocked),
+// "pruned by risk" (a path exists through edges the risk threshold removed)
+// or "disconnected" (not even then: a wall, a drop, or too few vertices).
+std::string NoPathReason(std::size_t vertices, const std::vector<std::array<int, 2>>& edges,
+                         int goal) {
+  bool from_start = false, into_goal = false;
+  std::vector<std::vector<int>> next(vertices);
+  for (const auto& [a, b] : edges) {
+    from_start |= a == 0;
+    into_goal |= b == goal;
+    next[a].push_back(b);
+  }
+  if (!from_start) return "isolated start";
+  if (!into_goal) return "isolated goal";
+  std::vector<char> seen(vertices, 0);
+  std::vector<int> stack{0};
+  seen[0] = 1;
+  while (!stack.empty()) {
+    const int v = stack.back();
+    stack.pop_back();
+    if (v == goal) return "pruned by risk";
+    for (const int w : next[v])
+      if (!seen[w]) {
+        seen[w] = 1;
+        stack.push_back(w);
+      }
+  }
+  return "disconnected";
+}
+
 }  // namespace
 
 const char* PlanStatusName(PlanStatus status) {
@@ -715,6 +747,9 @@ PlanResult Planner::PlanInMapFrame(const terrain::HeightMap& map, const Pose2D& 
 
   if (best_path.empty()) {
     result.status = PlanStatus::kNoPath;
+    int g = static_cast<int>(goals.size()) - 1;
+    while (goal_ids[g] < 0) --g;
+    result.reason = NoPathReason(graph.poses.size(), graph.edges, goal_ids[g]);
     result.stats.total_s = Seconds(t0, Clock::now());
     return result;
   }

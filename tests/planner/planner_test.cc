@@ -141,6 +141,40 @@ TEST(Planner, NoPathAcrossAnUnbridgeableGap) {
     for (int j = 0; j < 200; ++j) map.elevation()(i, j) = -1.0f, s(i, j) = 0.0f;
   const PlanResult r = planner.Plan(map, {-2.0, 0, 0}, {2.0, 0, 0});
   EXPECT_EQ(r.status, PlanStatus::kNoPath);
+  EXPECT_EQ(r.reason, "disconnected");
+}
+
+// Every edge at risk 1, above any threshold below it.
+class EveryEdgeRisky : public MotionCost {
+ public:
+  void SetMap(const terrain::HeightMap&) override {}
+  void Query(const float*, std::int64_t count, float* out) const override {
+    for (std::int64_t e = 0; e < count; ++e) out[3 * e] = 1.0f, out[3 * e + 1] = 0.0f, out[3 * e + 2] = 1.0f;
+  }
+};
+
+TEST(Planner, NoPathSaysWhy) {
+  const RobotDescription robot = Robot();
+  const HeightMap map = FlatMap();
+  {
+    // Connected, but the risk threshold removed every edge.
+    EveryEdgeRisky risky;
+    PlannerOptions o = FastOptions();
+    o.cost.risk_threshold = 0.5;
+    const PlanResult r = Planner(robot, risky, o).Plan(map, {-2.5, 0, 0}, {2.5, 0, 0});
+    EXPECT_EQ(r.status, PlanStatus::kNoPath);
+    EXPECT_EQ(r.reason, "pruned by risk");
+    EXPECT_GT(r.stats.pruned, 0);
+  }
+  {
+    // Nothing sampled besides the start and the goal, 5 m apart.
+    ShortestPathCost cost(robot.max_speed, robot.max_yaw_rate, 10.0);
+    PlannerOptions o = FastOptions();
+    o.sampling.max_vertices = 2;
+    const PlanResult r = Planner(robot, cost, o).Plan(map, {-2.5, 0, 0}, {2.5, 0, 0});
+    EXPECT_EQ(r.status, PlanStatus::kNoPath);
+    EXPECT_EQ(r.reason, "isolated start");
+  }
 }
 
 TEST(Planner, KeepsTheSafetyMarginFromACliff) {

@@ -62,7 +62,8 @@ PlanAnswer RunPlanQuery(const terrain::HeightMap& map, const PlanQuery& query);
 /// The content of path.json: status, path (x, y, z, roll, pitch, yaw), edges
 /// (time in s, energy in J, risk, cost and the normalised time and energy),
 /// cost, cost_before_refinement, max_risk, stats, "reason" for an invalid
-/// start or goal, and "reached" when `exploration` (a path of goals).
+/// start or goal and for no_path (PlanResult::reason), and "reached" when
+/// `exploration` (a path of goals).
 nlohmann::json PlanJson(const PlanAnswer& answer, bool exploration);
 
 /// One line: status, poses, cost, risk, graph size and the time of each stage.

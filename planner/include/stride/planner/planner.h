@@ -90,6 +90,10 @@ struct PlanResult {
   /// For invalid_start / invalid_goal, what is wrong at the query pose:
   /// "unknown cell", "collision" (torso) or "not steppable" (no ground plane
   /// or a foot off the footholds); for invalid_goal, that of the last goal.
+  /// For no_path, about the farthest valid goal: "isolated start" or
+  /// "isolated goal" (no vertex was sampled within edge_length of it),
+  /// "pruned by risk" (a path exists through edges above risk_threshold) or
+  /// "disconnected" (none at all: a wall, a drop, or too few vertices).
   std::string reason;
   std::vector<Pose3> path;
   std::vector<PlannedEdge> edges;  ///< path.size() - 1 of them
