@@ -25,6 +25,7 @@ struct PlanArgs {
   std::string exploration;
   std::int64_t seed{-1};
   int threads{0};
+  std::string precision{"fp32"};
   bool shortest{false};
 };
 
@@ -36,6 +37,7 @@ void Run(const PlanArgs& a) {
   query.weights = a.weights;
   query.shortest = a.shortest;
   query.threads = a.threads > 0 ? a.threads : 2;
+  query.precision = a.precision;
   query.robot = a.robot;
   query.config = a.config;
   query.seed = a.seed;
@@ -93,6 +95,9 @@ void RegisterPlanCommand(CLI::App& root) {
   cmd->add_option("--png", a->png, "Draw map, foothold layer, graph coloured by risk and the path");
   cmd->add_option("--seed", a->seed, "Sampling seed (overrides the config)");
   cmd->add_option("--threads", a->threads, "Threads of the cost query (default 2)");
+  cmd->add_option("--precision", a->precision,
+                  "Dot products of the cost network: fp32 (default) or bf16 (fp32 where the CPU lacks bf16)")
+      ->check(CLI::IsMember({"fp32", "bf16"}));
   cmd->add_flag("--shortest", a->shortest, "No motion cost: the shortest valid path (the paper's baseline)");
   cmd->callback([a] { Run(*a); });
 

@@ -181,18 +181,20 @@ py::dict Info(const inference::CostModel& model) {
                   "feature_stride"_a = i.feature_stride, "heights"_a = i.heights,
                   "time_max"_a = i.time_max, "energy_max"_a = i.energy_max,
                   "feature_channels"_a = i.feature_channels, "parameters"_a = i.parameters,
-                  "isa"_a = i.isa);
+                  "isa"_a = i.isa, "precision"_a = i.precision,
+                  "precision_note"_a = i.precision_note);
 }
 
 py::object Plan(const std::string& weights, const py::handle& map, const py::handle& start,
                 const py::handle& goal, const std::string& robot, const std::optional<std::string>& config,
                 std::optional<std::int64_t> seed, int threads, bool shortest,
-                const py::handle& exploration_path) {
+                const py::handle& exploration_path, const std::string& precision) {
   const terrain::HeightMap height_map = ToHeightMap(map);
   planner::PlanQuery query;
   query.weights = weights;
   query.shortest = shortest;
   query.threads = threads;
+  query.precision = precision;
   query.robot = robot;
   query.config = config.value_or("");
   query.seed = seed.value_or(-1);
@@ -258,13 +260,15 @@ PYBIND11_MODULE(stride, m) {
 
   py::class_<stride::inference::CostModel>(m, "CostModel",
                                            "A cost network loaded from a weights file (.safetensors).")
-      .def(py::init([](const std::string& path, int threads) {
+      .def(py::init([](const std::string& path, int threads, const std::string& precision) {
              stride::inference::CostModel::Options options;
              options.num_threads = threads;
+             options.precision = precision;
              return stride::inference::CostModel::Load(path, options);
            }),
-           "path"_a, "threads"_a = 1,
-           "Loads and checks a weights file; `threads` serve each query (1..256).")
+           "path"_a, "threads"_a = 1, "precision"_a = "fp32",
+           "Loads and checks a weights file; `threads` serve each query (1..256); `precision`: "
+           "'fp32' or 'bf16' dot products (fp32 where the CPU lacks bf16; see info).")
       .def("query", &Query, "elevation"_a, "resolution"_a, "origin"_a, "edges"_a,
            "normalized"_a = false,
            "Costs of a batch of edges [B, 6] (start x, y, yaw, goal x, y, yaw; map frame) on a "
@@ -280,9 +284,10 @@ PYBIND11_MODULE(stride, m) {
         "Type and difficulty not given are drawn from the seed.");
   m.def("plan", &Plan, "weights"_a, "map"_a, "start"_a, "goal"_a = py::none(), py::kw_only(),
         "robot"_a, "config"_a = py::none(), "seed"_a = py::none(), "threads"_a = 2,
-        "shortest"_a = false, "exploration_path"_a = py::none(),
+        "shortest"_a = false, "exploration_path"_a = py::none(), "precision"_a = "fp32",
         "One planning query, as `stride plan`: the content of path.json as a dict. `map` is an "
-        ".npz path or a dict of its arrays (what terrain() returns).");
+        ".npz path or a dict of its arrays (what terrain() returns). `precision`: the cost "
+        "network's dot products, 'fp32' or 'bf16' (fp32 where the CPU lacks bf16).");
   m.def("rollout", &Rollout, "robot"_a, "map"_a, "start"_a, "goal"_a, py::kw_only(),
         "trials"_a = 8, "seed"_a = 0, "config"_a = py::none(), "pushes"_a = true,
         "K disturbed trials of the simulated robot, as `stride rollout --json`: a dict of the "

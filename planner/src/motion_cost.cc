@@ -30,9 +30,11 @@ struct LearnedMotionCost::Impl {
   bool ready{false};
 };
 
-LearnedMotionCost::LearnedMotionCost(const std::string& weights, int threads) {
+LearnedMotionCost::LearnedMotionCost(const std::string& weights, int threads,
+                                     const std::string& precision) {
   inference::CostModel::Options options;
   options.num_threads = threads;
+  options.precision = precision;
   impl_ = std::make_unique<Impl>(Impl{inference::CostModel::Load(weights, options), {}, false});
 }
 

@@ -35,13 +35,15 @@ PlanAnswer RunPlanQuery(const terrain::HeightMap& map, const PlanQuery& plan_que
   if (!query.shortest && query.weights.empty())
     STRIDE_THROW_INPUT("weights: a weights file is required (or shortest, the no-cost baseline)");
   if (query.threads < 1) STRIDE_THROW_INPUT("threads: expected at least 1, got " << query.threads);
+  if (query.precision != "fp32" && query.precision != "bf16")
+    STRIDE_THROW_INPUT("precision: expected fp32 or bf16, got '" << query.precision << "'");
   PlanAnswer answer;
   std::unique_ptr<MotionCost> cost;
   if (query.shortest) {
     answer.time_max = 10.0;
     cost = std::make_unique<ShortestPathCost>(robot.max_speed, robot.max_yaw_rate, answer.time_max);
   } else {
-    auto learned = std::make_unique<LearnedMotionCost>(query.weights, query.threads);
+    auto learned = std::make_unique<LearnedMotionCost>(query.weights, query.threads, query.precision);
     answer.time_max = learned->model().info().time_max;
     answer.energy_max = learned->model().info().energy_max;
     cost = std::move(learned);
@@ -49,7 +51,7 @@ PlanAnswer RunPlanQuery(const terrain::HeightMap& map, const PlanQuery& plan_que
   Planner planner(robot, *cost, options);
   answer.result = planner.PlanToFarthest(map, query.start, query.goals, &answer.reached);
   if (query.shortest && !query.weights.empty() && answer.result.status == PlanStatus::kSuccess) {
-    LearnedMotionCost learned(query.weights, query.threads);
+    LearnedMotionCost learned(query.weights, query.threads, query.precision);
     answer.learned_edges = Planner(robot, learned, options).EvaluatePath(map, answer.result.path);
   }
   return answer;

@@ -187,6 +187,30 @@ def test_plan_is_stride_plan_from_a_file_or_arrays(tmp_path, small_weights, flat
 
 
 @needs_exe
+def test_plan_precision_is_stride_plan_precision(tmp_path, flat_map):
+    # bf16 dot products where the CPU has them (AVX512-BF16), fp32 otherwise:
+    # the program and the module make the same choice and the same path.
+    config = tmp_path / "planner.yaml"
+    config.write_text("planner:\n  sampling:\n    max_vertices: 600\n")
+    r = cli("plan", "--weights", SHIPPED, "--map", flat_map, "--start", "-2,0,0", "--goal", "2,1,1.5",
+            "--config", config, "--seed", "4", "--robot", ROBOT, "--precision", "bf16", "--out", tmp_path / "path.json")
+    assert r.returncode == 0, r.stderr
+    want = timing_free(json.loads((tmp_path / "path.json").read_text()))
+    got = stride.plan(SHIPPED, str(flat_map), (-2, 0, 0), (2, 1, 1.5), robot=ROBOT, config=str(config), seed=4,
+                      precision="bf16")
+    assert got["status"] == "success"
+    assert timing_free(got) == want
+    info = stride.CostModel(SHIPPED, precision="bf16").info
+    assert info["precision"] in ("fp32", "bf16") and info["precision_note"]
+    assert stride.CostModel(SHIPPED).info["precision"] == "fp32"
+    with pytest.raises(ValueError, match="precision"):
+        stride.plan(SHIPPED, str(flat_map), (-2, 0, 0), (2, 1, 1.5), robot=ROBOT, precision="fp16")
+    r = cli("plan", "--weights", SHIPPED, "--map", flat_map, "--start", "-2,0,0", "--goal", "2,1,1.5",
+            "--robot", ROBOT, "--precision", "fp16")
+    assert r.returncode == 2 and "precision" in r.stderr
+
+
+@needs_exe
 def test_plan_exploration_path_is_stride_plan(tmp_path, small_weights, flat_map):
     poses = [[0.5, 0, 0], [1.5, 0.5, 0], [3, 2.5, 0]]
     (tmp_path / "poses.json").write_text(json.dumps(poses))

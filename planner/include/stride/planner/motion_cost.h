@@ -51,7 +51,11 @@ class LearnedMotionCost : public MotionCost {
  public:
   /// @param threads  threads of the map pass and edge head
   /// @throws InputError if the weights file is bad.
-  LearnedMotionCost(const std::string& weights, int threads);
+  /// @param precision  dot products of the network: "fp32" or "bf16"
+  ///                   (inference::CostModel::Options::precision; bf16 falls
+  ///                   back to fp32 where the CPU lacks it)
+  LearnedMotionCost(const std::string& weights, int threads,
+                    const std::string& precision = "fp32");
   ~LearnedMotionCost() override;
   void SetMap(const terrain::HeightMap& map) override;
   /// @throws InputError unless `resolution` is the one the weights were trained at.

@@ -29,6 +29,9 @@ struct PlanQuery {
   /// One of kPlannerVariants, applied over the config (and `shortest`).
   std::string planner{"artplanner"};
   int threads{2};         ///< threads of the cost query, >= 1
+  /// Dot products of the cost network: "fp32" or "bf16" (fp32 where the CPU
+  /// lacks bf16; inference::CostModel::Options::precision).
+  std::string precision{"fp32"};
   std::string robot;      ///< robot file (reachability boxes, stance height)
   std::string config;     ///< planner config (a `planner` section); "" = built-in defaults
   std::int64_t seed{-1};  ///< sampling seed; < 0 keeps the config's
