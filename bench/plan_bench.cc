@@ -88,8 +88,10 @@ void Run(const BenchArgs& a) {
   planner::Planner shortest(robot, no_cost, graph_only);
   const terrain::TerrainOptions terrain_options;
   std::map<std::string, std::vector<double>> stages;
-  std::vector<double> totals;
-  std::map<std::string, int> statuses;
+  std::vector<double> totals, success_totals;
+  // no_path and invalid answers return early (no search, or no sampling):
+  // their times would flatter the distribution, so successes have their own.
+  std::map<std::string, int> statuses, sampling_stops;
   struct RiskSums {
     int pairs{0};
     double learned{0}, shortest{0};
@@ -110,6 +112,8 @@ void Run(const BenchArgs& a) {
       ++statuses[planner::PlanStatusName(r.status)];
       const auto& s = r.stats;
       totals.push_back(s.total_s);
+      if (r.status == planner::PlanStatus::kSuccess) success_totals.push_back(s.total_s);
+      ++sampling_stops[s.sampling_stop.empty() ? "none" : s.sampling_stop];
       stages["processing_s"].push_back(s.processing_s);
       stages["sampling_s"].push_back(s.sampling_s);
       stages["cost_query_s"].push_back(s.cost_query_s);
@@ -149,8 +153,14 @@ void Run(const BenchArgs& a) {
                               {"median_s", Percentile(totals, 0.5)},
                               {"p95_s", Percentile(totals, 0.95)},
                               {"max_s", Percentile(totals, 1.0)},
+                              {"success",
+                               {{"queries", success_totals.size()},
+                                {"median_s", Percentile(success_totals, 0.5)},
+                                {"p95_s", Percentile(success_totals, 0.95)},
+                                {"max_s", Percentile(success_totals, 1.0)}}},
                               {"stages", st},
                               {"statuses", statuses},
+                              {"sampling_stops", sampling_stops},
                               {"path_risk", risk_json},
                               {"threads", a.threads}};
   if (a.json) {
@@ -167,7 +177,11 @@ void Run(const BenchArgs& a) {
                 Percentile(v, 0.95), Percentile(v, 1.0));
   std::printf("  %-14s %10.3f %10.3f %10.3f\n", "total", Percentile(totals, 0.5),
               Percentile(totals, 0.95), Percentile(totals, 1.0));
+  std::printf("  %-14s %10.3f %10.3f %10.3f   (%zu successful queries only)\n", "total, success",
+              Percentile(success_totals, 0.5), Percentile(success_totals, 0.95),
+              Percentile(success_totals, 1.0), success_totals.size());
   std::printf("  statuses: %s\n", nlohmann::json(statuses).dump().c_str());
+  std::printf("  sampling stopped by: %s\n", nlohmann::json(sampling_stops).dump().c_str());
   std::printf(
       "summed predicted risk along the path, learned cost vs shortest valid path (same graph)\n");
   std::printf("  %-16s %6s %10s %10s\n", "terrain", "pairs", "learned", "shortest");

@@ -82,6 +82,7 @@ nlohmann::json PlanJson(const PlanAnswer& answer, bool exploration) {
                           {"edges", s.edges},
                           {"pruned", s.pruned},
                           {"samples", s.samples},
+                          {"sampling_stop", s.sampling_stop},
                           {"processing_s", s.processing_s},
                           {"sampling_s", s.sampling_s},
                           {"cost_query_s", s.cost_query_s},
@@ -99,11 +100,12 @@ std::string PlanSummary(const PlanAnswer& answer) {
   char line[512];
   std::snprintf(line, sizeof(line),
                 "%s: %zu poses, cost %.3f (%.3f before refinement), max risk %.2f; %d vertices, "
-                "%lld edges, %lld pruned; %.3f s (processing %.3f, sampling %.3f, cost query %.3f, "
-                "search %.3f, refinement %.3f)",
+                "%lld edges, %lld pruned%s%s; %.3f s (processing %.3f, sampling %.3f, cost query "
+                "%.3f, search %.3f, refinement %.3f)",
                 PlanStatusName(r.status), r.path.size(), r.cost, r.cost_before_refinement,
                 r.max_risk, s.vertices, static_cast<long long>(s.edges),
-                static_cast<long long>(s.pruned), s.total_s, s.processing_s, s.sampling_s,
+                static_cast<long long>(s.pruned), s.sampling_stop.empty() ? "" : ", sampling stopped by ",
+                s.sampling_stop.c_str(), s.total_s, s.processing_s, s.sampling_s,
                 s.cost_query_s, s.search_s, s.refine_s);
   return line;
 }

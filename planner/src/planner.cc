@@ -655,9 +655,17 @@ PlanResult Planner::PlanInMapFrame(const terrain::HeightMap& map, const Pose2D& 
   for (const auto& p : graph.poses) sampler.AddVertex(p.position);
   RandomStream rng(so.seed, {0x91a2});
   std::int64_t samples = 0;
-  while (!sampler.empty() && static_cast<int>(graph.poses.size()) < so.max_vertices &&
-         static_cast<std::int64_t>(graph.edges.size()) < so.max_edges && samples < so.max_samples) {
-    if (samples % 256 == 0 && Seconds(t1, Clock::now()) > so.max_time) break;
+  for (;;) {
+    const char* stop = sampler.empty()                                                  ? "exhausted"
+                       : static_cast<int>(graph.poses.size()) >= so.max_vertices          ? "vertices"
+                       : static_cast<std::int64_t>(graph.edges.size()) >= so.max_edges    ? "edges"
+                       : samples >= so.max_samples                                         ? "samples"
+                       : samples % 256 == 0 && Seconds(t1, Clock::now()) > so.max_time ? "time"
+                                                                                        : nullptr;
+    if (stop) {
+      result.stats.sampling_stop = stop;
+      break;
+    }
     ++samples;
     const Eigen::Vector2d xy = sampler.Draw(rng);
     const double yaw = rng.Uniform(-std::numbers::pi, std::numbers::pi);

@@ -174,7 +174,28 @@ TEST(Planner, NoPathSaysWhy) {
     const PlanResult r = Planner(robot, cost, o).Plan(map, {-2.5, 0, 0}, {2.5, 0, 0});
     EXPECT_EQ(r.status, PlanStatus::kNoPath);
     EXPECT_EQ(r.reason, "isolated start");
+    EXPECT_EQ(r.stats.sampling_stop, "vertices");
   }
+}
+
+TEST(Planner, StatsSayWhichLimitEndedSampling) {
+  const RobotDescription robot = Robot();
+  ShortestPathCost cost(robot.max_speed, robot.max_yaw_rate, 10.0);
+  const HeightMap map = FlatMap();
+  const auto stop = [&](auto&& set) {
+    PlannerOptions o = FastOptions();
+    set(&o.sampling);
+    const PlanResult r = Planner(robot, cost, o).Plan(map, {-2.5, 0, 0}, {2.5, 0, 0});
+    return r.stats.sampling_stop;
+  };
+  EXPECT_EQ(stop([](PlannerOptions::Sampling* s) { s->max_vertices = 50; }), "vertices");
+  EXPECT_EQ(stop([](PlannerOptions::Sampling* s) { s->max_edges = 100; }), "edges");
+  EXPECT_EQ(stop([](PlannerOptions::Sampling* s) { s->max_samples = 40; }), "samples");
+  EXPECT_EQ(stop([](PlannerOptions::Sampling* s) { s->max_time = 1e-6; }), "time");
+  // The straight-line planner does not sample.
+  PlannerOptions o = FastOptions();
+  o.search.graph = false;
+  EXPECT_EQ(Planner(robot, cost, o).Plan(map, {-2.5, 0, 0}, {2.5, 0, 0}).stats.sampling_stop, "");
 }
 
 TEST(Planner, KeepsTheSafetyMarginFromACliff) {

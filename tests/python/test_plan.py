@@ -83,8 +83,14 @@ def test_shipped_weights_plan_lower_risk_paths_than_the_shortest_path():
     r = run("bench", "plan", "--weights", shipped, "--types", "rough,steps", "--terrains", 12, "--queries", 4,
             "--json")
     assert r.returncode == 0, r.stderr
-    risk = json.loads(r.stdout)["path_risk"]
+    out = json.loads(r.stdout)
+    risk = out["path_risk"]
     assert risk["all"]["pairs"] >= 40, risk
+    # Successes are timed on their own; every query says what ended its sampling.
+    assert out["success"]["queries"] == out["statuses"].get("success", 0) > 0
+    assert out["success"]["max_s"] <= out["max_s"]
+    assert sum(out["sampling_stops"].values()) == out["queries"] == 48
+    assert set(out["sampling_stops"]) <= {"vertices", "edges", "samples", "time", "exhausted", "none"}
     for key in ("all", "rough", "steps"):
         assert risk[key]["learned_mean"] < risk[key]["shortest_mean"], (key, risk)
 

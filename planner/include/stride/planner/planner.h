@@ -82,6 +82,10 @@ struct PlanStats {
   std::int64_t edges{0};   ///< directed edges queried
   std::int64_t pruned{0};  ///< removed by the risk threshold
   std::int64_t samples{0};
+  /// What ended sampling: a limit ("vertices", "edges", "samples", "time":
+  /// max_vertices, max_edges, max_samples, max_time) or "exhausted" (no cell
+  /// left to draw from); "" when there was no sampling.
+  std::string sampling_stop;
   double processing_s{0}, sampling_s{0}, cost_query_s{0}, search_s{0}, refine_s{0}, total_s{0};
 };
 
