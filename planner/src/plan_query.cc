@@ -35,8 +35,6 @@ PlanAnswer RunPlanQuery(const terrain::HeightMap& map, const PlanQuery& plan_que
   if (!query.shortest && query.weights.empty())
     STRIDE_THROW_INPUT("weights: a weights file is required (or shortest, the no-cost baseline)");
   if (query.threads < 1) STRIDE_THROW_INPUT("threads: expected at least 1, got " << query.threads);
-  if (query.precision != "fp32" && query.precision != "bf16")
-    STRIDE_THROW_INPUT("precision: expected fp32 or bf16, got '" << query.precision << "'");
   PlanAnswer answer;
   std::unique_ptr<MotionCost> cost;
   if (query.shortest) {

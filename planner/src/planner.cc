@@ -621,14 +621,15 @@ PlanResult Planner::PlanInMapFrame(const terrain::HeightMap& map, const Pose2D& 
     result.stats.total_s = Seconds(t0, Clock::now());
     return result;
   }
+  // The farthest goal that snapped to a valid pose.
+  int farthest = static_cast<int>(goals.size()) - 1;
+  while (goal_ids[farthest] < 0) --farthest;
 
   if (!options_.search.graph) {
     // No graph (the paper's "Motion Cost Planner"): the straight line to the
     // farthest valid goal, resampled every edge_length, refined on the cost.
-    int g = static_cast<int>(goals.size()) - 1;
-    while (goal_ids[g] < 0) --g;
-    *reached = g;
-    const Pose3 a = *start_pose, b = graph.poses[goal_ids[g]];
+    *reached = farthest;
+    const Pose3 a = *start_pose, b = graph.poses[goal_ids[farthest]];
     const Eigen::Vector2d step = b.position.head<2>() - a.position.head<2>();
     const int n = std::max(1, static_cast<int>(std::ceil(step.norm() / so.edge_length - 1e-9)));
     const double turn = WrapAngle(b.yaw - a.yaw);
@@ -755,9 +756,7 @@ PlanResult Planner::PlanInMapFrame(const terrain::HeightMap& map, const Pose2D& 
 
   if (best_path.empty()) {
     result.status = PlanStatus::kNoPath;
-    int g = static_cast<int>(goals.size()) - 1;
-    while (goal_ids[g] < 0) --g;
-    result.reason = NoPathReason(graph.poses.size(), graph.edges, goal_ids[g]);
+    result.reason = NoPathReason(graph.poses.size(), graph.edges, goal_ids[farthest]);
     result.stats.total_s = Seconds(t0, Clock::now());
     return result;
   }
