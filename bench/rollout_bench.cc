@@ -13,6 +13,7 @@
 #include <cstdio>
 #include <cstring>
 #include <iostream>
+#include <set>
 #include <string>
 #include <thread>
 #include <vector>
@@ -37,6 +38,7 @@ struct BenchArgs {
   bool acceptance{false};
   std::string suite{"trials"};
   bool randomised_friction{false};
+  std::vector<std::string> cases;  // --case: only these acceptance rows
   int trials{100};
   int threads{1};
   std::int64_t seed{0};
@@ -186,7 +188,9 @@ void RunAcceptanceTable(const BenchArgs& a, const RobotDescription& robot,
                         const datagen::RolloutOptions& options) {
   const bool terminal = isatty(fileno(stderr));
   const datagen::AcceptanceSuite suite = datagen::ParseAcceptanceSuite(a.suite);
-  const std::size_t cases = datagen::AcceptanceCases(suite).size();
+  const std::size_t cases = a.cases.empty()
+                                ? datagen::AcceptanceCases(suite).size()
+                                : std::set<std::string>(a.cases.begin(), a.cases.end()).size();
   std::size_t done = 0;
   const auto begin = std::chrono::steady_clock::now();
   const auto rows = datagen::RunAcceptance(
@@ -201,7 +205,7 @@ void RunAcceptanceTable(const BenchArgs& a, const RobotDescription& robot,
             terminal ? "\r[%zu/%zu] %-16s eta %4.0f s   " : "[%zu/%zu] %s done, eta %.0f s\n", done,
             cases, r.name.c_str(), eta);
       },
-      a.threads, suite, a.randomised_friction);
+      a.threads, suite, a.randomised_friction, a.cases);
   if (terminal) std::fprintf(stderr, "\n");
   const bool nominal = suite == datagen::AcceptanceSuite::kTerrain && !a.randomised_friction;
   const auto checks = datagen::CheckAcceptance(rows, options, suite);
@@ -296,6 +300,9 @@ void RegisterRolloutBench(CLI::App& root) {
   cmd->add_flag("--randomised-friction", args->randomised_friction,
                 "Terrain suite: draw each trial's foot friction as the config says (default: the "
                 "robot's own friction, so the table judges the controller on geometry alone)");
+  cmd->add_option("--case", args->cases,
+                  "Run only this acceptance case (repeatable; its trials are the same as in the "
+                  "whole table); the checks that need other rows are left out");
   cmd->add_option("--trials", args->trials, "Trials K per acceptance case")
       ->check(CLI::Range(1, 100000))
       ->capture_default_str();

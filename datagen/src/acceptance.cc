@@ -232,15 +232,38 @@ AcceptanceRow RunCase(const AcceptanceCase& c, std::size_t index, const RobotDes
 
 }  // namespace
 
-std::vector<AcceptanceRow> RunAcceptance(const RobotDescription& robot,
-                                         const RolloutOptions& options, int trials,
-                                         std::uint64_t seed,
-                                         const std::function<void(const AcceptanceRow&)>& progress,
-                                         int threads, AcceptanceSuite suite,
-                                         bool randomised_friction) {
+std::vector<AcceptanceRow> RunAcceptance(
+    const RobotDescription& robot, const RolloutOptions& options, int trials, std::uint64_t seed,
+    const std::function<void(const AcceptanceRow&)>& progress, int threads, AcceptanceSuite suite,
+    bool randomised_friction, const std::vector<std::string>& only) {
   if (trials < 1) STRIDE_THROW_INPUT("trials: expected at least 1, got " << trials);
   if (threads < 1) STRIDE_THROW_INPUT("threads: expected at least 1, got " << threads);
-  const std::vector<AcceptanceCase> cases = AcceptanceCases(suite);
+  std::vector<AcceptanceCase> cases = AcceptanceCases(suite);
+  // Each case's place in the whole suite: its trials' random streams.
+  std::vector<std::size_t> index(cases.size());
+  for (std::size_t c = 0; c < cases.size(); ++c) index[c] = c;
+  if (!only.empty()) {
+    std::vector<AcceptanceCase> chosen;
+    std::vector<std::size_t> chosen_index;
+    for (const std::string& name : only) {
+      const auto it = std::find_if(cases.begin(), cases.end(),
+                                   [&](const AcceptanceCase& c) { return c.name == name; });
+      if (it == cases.end()) {
+        std::string known;
+        for (const AcceptanceCase& c : cases) known += (known.empty() ? "" : ", ") + c.name;
+        STRIDE_THROW_INPUT("acceptance case '" << name << "' is not in the "
+                                               << AcceptanceSuiteName(suite)
+                                               << " suite; its cases: " << known);
+      }
+      const bool twice = std::any_of(chosen.begin(), chosen.end(),
+                                     [&](const AcceptanceCase& c) { return c.name == name; });
+      if (twice) continue;
+      chosen.push_back(*it);
+      chosen_index.push_back(static_cast<std::size_t>(it - cases.begin()));
+    }
+    cases = std::move(chosen);
+    index = std::move(chosen_index);
+  }
   std::vector<AcceptanceRow> rows(cases.size());
   std::atomic<std::size_t> next{0};
   std::mutex mutex;  // guards progress and error
@@ -248,7 +271,7 @@ std::vector<AcceptanceRow> RunAcceptance(const RobotDescription& robot,
   const auto work = [&] {
     for (std::size_t c; (c = next++) < cases.size();) {
       try {
-        rows[c] = RunCase(cases[c], c, robot, options, trials, seed, randomised_friction);
+        rows[c] = RunCase(cases[c], index[c], robot, options, trials, seed, randomised_friction);
       } catch (...) {
         const std::lock_guard<std::mutex> lock(mutex);
         if (!error) error = std::current_exception();
@@ -281,10 +304,13 @@ std::vector<AcceptanceCheck> CheckAcceptance(const std::vector<AcceptanceRow>& r
                                              const RolloutOptions& options, AcceptanceSuite suite) {
   std::map<std::string, const AcceptanceRow*> by_name;
   for (const AcceptanceRow& r : rows) by_name[r.name] = &r;
+  // A check whose rows were not run (RunAcceptance's `only`) is left out.
+  const auto has = [&](std::initializer_list<const char*> names) {
+    return std::all_of(names.begin(), names.end(),
+                       [&](const char* n) { return by_name.count(n) > 0; });
+  };
   const auto row = [&](const std::string& name) -> const AcceptanceRow& {
-    const auto it = by_name.find(name);
-    STRIDE_CHECK_MSG(it != by_name.end(), "acceptance row '" << name << "' missing");
-    return *it->second;
+    return *by_name.at(name);
   };
   std::vector<AcceptanceCheck> checks;
   const auto add = [&](std::string requirement, std::string measured, bool passed) {
@@ -293,6 +319,7 @@ std::vector<AcceptanceCheck> CheckAcceptance(const std::vector<AcceptanceRow>& r
   // A success rate against a bound: at least `bound`, or (at_most) at most it.
   const auto rate = [&](const std::string& requirement, const std::string& name, double bound,
                         bool at_most) {
+    if (by_name.count(name) == 0) return;
     const AcceptanceRow& r = row(name);
     std::ostringstream measured;
     measured << Fixed(100 * r.success_rate, 1) << "% (" << r.labels.n_success << " of "
@@ -329,7 +356,7 @@ std::vector<AcceptanceCheck> CheckAcceptance(const std::vector<AcceptanceRow>& r
       "success >= 99%",
       "edge_0.6", 0.99);
   success("flat, no pushes, turn in place by 180 deg: success >= 99%", "turn_180", 0.99);
-  {
+  if (has({"flat_0.25_pushes", "flat_0.5_pushes"})) {
     const AcceptanceRow& a = row("flat_0.25_pushes");
     const AcceptanceRow& b = row("flat_0.5_pushes");
     const bool valid = a.valid_trials() > 0 && b.valid_trials() > 0;
@@ -337,19 +364,18 @@ std::vector<AcceptanceCheck> CheckAcceptance(const std::vector<AcceptanceRow>& r
         "risk " + Fixed(a.labels.risk, 3) + " vs " + Fixed(b.labels.risk, 3),
         valid && std::abs(a.labels.risk - b.labels.risk) <= 0.03 + 1e-12);
   }
-  const AcceptanceRow& flat = row("flat_0.5");
-  {
-    const Labels& f = flat.labels;
+  if (has({"flat_0.5", "slope_10_up"})) {
+    const Labels& f = row("flat_0.5").labels;
     const Labels& up = row("slope_10_up").labels;
     add("10 deg slope, uphill 0.5 m, no pushes: energy and time above flat's",
         "time " + Fixed(up.time) + " vs " + Fixed(f.time) + " s, energy " + Fixed(up.energy, 1) +
             " vs " + Fixed(f.energy, 1) + " J",
         up.time > f.time && up.energy > f.energy);  // false for NaN (no success)
   }
-  {
+  if (has({"flat_0.5", "slope_37_down"})) {
     const AcceptanceRow& down = row("slope_37_down");
     const double median = Median(down.success_times);
-    const double flat_median = Median(flat.success_times);
+    const double flat_median = Median(row("flat_0.5").success_times);
     add("37 deg slope, downhill 0.5 m: median time of its successes >= 0.9 x flat ground's (no "
         "tumbling arrivals)",
         "median " + Fixed(median) + " s of " + std::to_string(down.success_times.size()) +

@@ -7,6 +7,7 @@
 #include <gtest/gtest.h>
 #include <sys/wait.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
@@ -23,6 +24,7 @@
 #include "stride/core/random.h"
 #include "stride/terrain/map_io.h"
 #include "test_robot.h"
+#include "test_util.h"
 
 namespace stride::datagen {
 namespace {
@@ -325,6 +327,34 @@ TEST(Acceptance, RunIsDeterministicWhateverTheThreads) {
   }
   EXPECT_THROW(RunAcceptance(robot, {}, 0, 5), InputError);
   EXPECT_THROW(RunAcceptance(robot, {}, 1, 5, {}, 0), InputError);
+
+  // Some cases alone (bench rollout --case), in the order asked, a repeat
+  // once: their trials are the ones the whole table runs.
+  const std::vector<AcceptanceRow> some =
+      RunAcceptance(robot, {}, 1, 5, {}, 1, AcceptanceSuite::kTrialRules, false,
+                    {"slope_10_up", "turn_180", "slope_10_up"});
+  ASSERT_EQ(some.size(), 2u);
+  for (const AcceptanceRow& r : some) {
+    const auto whole_it = std::find_if(one.begin(), one.end(),
+                                       [&](const AcceptanceRow& w) { return w.name == r.name; });
+    ASSERT_NE(whole_it, one.end());
+    const AcceptanceRow& whole = *whole_it;
+    EXPECT_EQ(r.labels.n_success, whole.labels.n_success) << r.name;
+    EXPECT_EQ(r.success_times, whole.success_times) << r.name;
+    EXPECT_EQ(r.sim_time, whole.sim_time) << r.name;
+  }
+  EXPECT_EQ(some[0].name, "slope_10_up");
+  EXPECT_EQ(some[1].name, "turn_180");
+  // Only the checks their rows can answer.
+  const std::vector<AcceptanceCheck> checks = CheckAcceptance(some, {});
+  ASSERT_EQ(checks.size(), 2u);  // turn_180's rate and the settled rule
+  EXPECT_NE(checks[0].requirement.find("turn in place"), std::string::npos);
+  const std::string error = stride::testing::ErrorOf([&] {
+    RunAcceptance(robot, {}, 1, 5, {}, 1, AcceptanceSuite::kTerrain, false, {"stairs_sideways"});
+  });
+  EXPECT_NE(error.find("'stairs_sideways' is not in the terrain suite"), std::string::npos)
+      << error;
+  EXPECT_NE(error.find("gap_0.25"), std::string::npos) << error;
 }
 
 // A file in the build folder of the running test's own (ctest -j runs tests side by side).

@@ -122,19 +122,22 @@ struct AcceptanceCheck {
 /// Runs every case with `trials` trials from `seed`, cases spread over
 /// `threads` threads (one world each; the rows do not depend on it).
 /// `progress` (may be empty) is called after each case, one call at a time.
-/// @throws InputError on trials < 1 or threads < 1.
+/// `only`: the names of the cases to run, in this order (empty: all); a
+/// case's trials do not depend on which others run.
+/// @throws InputError on trials < 1, threads < 1 or a name not in the suite.
 std::vector<AcceptanceRow> RunAcceptance(
     const RobotDescription& robot, const RolloutOptions& options, int trials, std::uint64_t seed,
     const std::function<void(const AcceptanceRow&)>& progress = {}, int threads = 1,
-    AcceptanceSuite suite = AcceptanceSuite::kTrialRules, bool randomised_friction = false);
+    AcceptanceSuite suite = AcceptanceSuite::kTrialRules, bool randomised_friction = false,
+    const std::vector<std::string>& only = {});
 
 /// The median of `values` (the mean of the middle two for an even count);
 /// NaN for none.
 double Median(std::vector<double> values);
 
 /// Judges the rows against the table; the settled-arrival rule is
-/// options.trial's (arrival_tilt, arrival_speed, arrival_feet).
-/// @throws InternalError if a row the checks need is missing.
+/// options.trial's (arrival_tilt, arrival_speed, arrival_feet). A check
+/// whose rows are not among `rows` (RunAcceptance's `only`) is left out.
 std::vector<AcceptanceCheck> CheckAcceptance(
     const std::vector<AcceptanceRow>& rows, const RolloutOptions& options,
     AcceptanceSuite suite = AcceptanceSuite::kTrialRules);
