@@ -69,6 +69,9 @@ constexpr double kBlockedSpeedFraction = 0.15;
 // m, how far from its foothold (horizontally) a perceptive swing foot's
 // early contact counts as a touchdown: nearer the foot stubbed an edge.
 constexpr double kTouchdownReach = 0.08;
+// m/s, the fastest mean horizontal speed of a perceptive swing foot while it
+// moves across (PerceptiveSwing).
+constexpr double kMaxAcrossSpeed = 2.0;
 
 // The swing's shape at phase u in [0, 1]. Across: the share of the
 // horizontal way done, moving between phases `begin` and `end`. Height: from
@@ -220,6 +223,12 @@ void TrotController::PerceptiveSwing(int leg, double s, const Eigen::Vector2d& n
     // An edge higher than the lift-off ground on the way: lift before moving.
     shape.begin = edge && highest > liftoff_[leg].z() - radius + 0.03 ? 0.2 : 0.05;
     shape.end = 0.9;
+    // The window is never so short that the foot would have to move across
+    // faster than kMaxAcrossSpeed on average: the legs lag a faster path by
+    // a decimetre and sag (a long step over a trench then lands on its far
+    // corner). A step over an edge keeps its lift-then-move shape.
+    const double swing_time = options_.gait_period * (1.0 - options_.duty_factor);
+    const double min_width = length / (kMaxAcrossSpeed * swing_time);
     for (int iteration = 0; iteration < 8; ++iteration) {
       bool early = false, late = false;
       for (int k = 1; k < 20; ++k) {
@@ -230,8 +239,9 @@ void TrotController::PerceptiveSwing(int leg, double s, const Eigen::Vector2d& n
         if (z < floor + radius + 0.03) (u < 0.5 ? early : late) = true;
       }
       if (!early && !late) break;
-      if (early) shape.begin = std::min(0.3, shape.begin + 0.05);
-      if (late) shape.end = std::max(0.7, shape.end - 0.05);
+      const auto room = [&] { return shape.end - shape.begin - 0.05 >= min_width; };
+      if (early && room()) shape.begin = std::min(0.3, shape.begin + 0.05);
+      if (late && room()) shape.end = std::max(0.7, shape.end - 0.05);
     }
   }
   *z_apex = shape.apex;
@@ -258,6 +268,7 @@ void TrotController::Reset(const RobotState& state) noexcept {
   late_.fill(0.0);
   for (auto& f : foothold_) f.reset();
   foothold_ok_.fill(true);
+  across_hole_.fill(false);
   shape_.fill(SwingShape{});
   speed_scale_ = 1.0;
   hardness_ = 0.0;
@@ -378,6 +389,7 @@ JointVector TrotController::Compute(const RobotState& state, const BodyCommand& 
       late_[leg] = 0.0;
       liftoff_[leg] = foot[leg];
       foothold_[leg].reset();
+      across_hole_[leg] = false;
       shape_[leg] = SwingShape{};
     } else if (!stance_[leg] && swing_phase[leg] >= 0.5 && state.foot_contact[leg]) {
       // Early touchdown. Perceptive: only near the planned foothold's height
@@ -572,7 +584,21 @@ JointVector TrotController::Compute(const RobotState& state, const BodyCommand& 
       double z_apex = std::max(liftoff_[leg].z(), z_end) + options_.swing_height;
       double h_begin = 0.05, h_end = 0.9;
       if (perceptive) {
-        PerceptiveSwing(leg, s, target_xy, hip_spot, &target_xy, &z_end, &z_apex, &h_begin, &h_end);
+        // Across a hole (ground more than max_drop below the lift-off, or
+        // none, where the nominal spot will be at touchdown), the foothold is
+        // chosen there from the start of the swing: chosen where the spot is
+        // now (the hip moves on at the commanded velocity), the foot would
+        // switch to the far side of a trench halfway across and lag behind.
+        // Elsewhere the foothold follows the spot (shorter steps down stairs).
+        const Eigen::Vector2d ahead = v_cmd_world.head<2>() * ((1.0 - s) * swing_time);
+        if (!across_hole_[leg]) {
+          const double h = terrain_->Height(target_xy + ahead);
+          across_hole_[leg] =
+              std::isnan(h) || h < liftoff_[leg].z() - foot_radius_[leg] - rule_.max_drop;
+        }
+        const Eigen::Vector2d shift = across_hole_[leg] ? ahead : Eigen::Vector2d::Zero();
+        PerceptiveSwing(leg, s, target_xy + shift, hip_spot + shift, &target_xy, &z_end, &z_apex,
+                        &h_begin, &h_end);
       }
       const auto path = [&](double u) {
         const double s_h = SwingAcross(u, h_begin, h_end);

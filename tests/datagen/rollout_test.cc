@@ -149,6 +149,20 @@ TEST(Rollout, PerceptiveTrotClimbsAQuarterMetreStep) {
   EXPECT_GE(r.labels.n_success, 2);
 }
 
+TEST(Rollout, PerceptiveTrotStepsOverATrench) {
+  // 0.25 m wide and 1 m deep, straight on. The foot stepping over it picks
+  // its far-side foothold where the hip will be at touchdown and moves
+  // across at most kMaxAcrossSpeed: chosen where the hip was, it switched
+  // sides a third of the way into the swing, lagged its path by a decimetre
+  // and fell in at the far edge (30 of 100 such trials arrived).
+  const terrain::HeightMap gap = GapTestMap(0.25, 1.0, 0.8);
+  RolloutOptions o = NoPushes();
+  o.trial.friction_scale = {1.0, 1.0};
+  RolloutRunner runner(gap, DefaultRobot(), o);
+  const RolloutResult r = runner.Run({0, 0, 0}, {1.65, 0, 0}, 4, RandomStream(7));
+  EXPECT_GE(r.labels.n_success, 3);
+}
+
 TEST(Rollout, SpawnFollowsTheTerrainPlaneWithFeetOnTheSurface) {
   const terrain::HeightMap slope = SlopeTestMap(15.0);
   const RolloutRunner runner(slope, DefaultRobot(), NoPushes());

@@ -35,8 +35,10 @@ namespace stride::datagen {
 /// 4: stance forces from a QP inside friction pyramids, softer stance joints;
 /// 5: the perceptive base stands lower on slopes (height normal to the plane),
 /// an early contact away from the foothold is a stubbed toe, not a touchdown,
-/// the height spring asks at most kMaxLift (3 m/s^2) of upward acceleration.
-inline constexpr int kPhysicsVersion = 5;
+/// the height spring asks at most kMaxLift (3 m/s^2) of upward acceleration;
+/// 6: a perceptive swing moves across at most 2 m/s on average, a swing over
+/// a hole picks its foothold where the hip will be at touchdown.
+inline constexpr int kPhysicsVersion = 6;
 
 struct DatagenOptions {
   std::uint64_t seed{1};     ///< every random draw comes from (seed, index)
