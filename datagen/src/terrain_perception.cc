@@ -12,6 +12,10 @@ namespace {
 // A previous foothold is kept unless another costs this much less (about
 // a cell's distance more from the nominal spot).
 constexpr double kHysteresis = 0.25;
+// m: SelectFoothold looks this far ahead of the nominal spot for a step up,
+// ground this much higher than a spot behind.
+constexpr double kStepAhead = 0.15;
+constexpr double kStepRise = 0.05;
 }  // namespace
 
 TerrainPerception::TerrainPerception(const terrain::HeightMap& map) : map_(map) {
@@ -153,14 +157,27 @@ TerrainPerception::Foothold TerrainPerception::SelectFoothold(
   const terrain::CellIndex c = map_.CellAt(nominal);
   const int reach = static_cast<int>(std::ceil(rule.search_radius / res));
   const double inv_scale = 1.0 / rule.distance_scale;
+  // (distance / distance_scale)^2; a spot behind the nominal one, more than
+  // kStepRise below the ground kStepAhead ahead of it, stretched
+  // (FootholdRule::travel).
+  const double ahead = rule.travel.squaredNorm() > 0.0
+                           ? MaxHeight(nominal + kStepAhead * rule.travel, 0.5 * res)
+                           : std::numeric_limits<double>::quiet_NaN();
+  const auto distance_cost = [&](const Eigen::Vector2d& xy) {
+    Eigen::Vector2d offset = xy - nominal;
+    const double along = offset.dot(rule.travel);
+    if (along < 0.0 && Height(xy) + kStepRise < ahead)  // false for NaN
+      offset += (rule.behind_weight - 1.0) * along * rule.travel;
+    const double d = offset.norm() * inv_scale;
+    return d * d;
+  };
   // The nominal spot itself when it is acceptable (no snapping to cell
   // centres on even ground), then every cell centre in the disc.
   const auto consider = [&](const Eigen::Vector2d& xy) {
     if ((xy - centre).norm() > max_offset) return;
     double cost;
     if (!Acceptable(xy, ground, rule, &cost)) return;
-    const double d = (xy - nominal).norm() * inv_scale;
-    cost += d * d;
+    cost += distance_cost(xy);
     if (cost < best.cost) {
       best.cost = cost;
       best.xy = xy;
@@ -187,8 +204,7 @@ TerrainPerception::Foothold TerrainPerception::SelectFoothold(
     double cost;
     if ((*previous - nominal).norm() <= rule.search_radius &&
         (*previous - centre).norm() <= max_offset && Acceptable(*previous, ground, rule, &cost)) {
-      const double d = (*previous - nominal).norm() * inv_scale;
-      cost += d * d;
+      cost += distance_cost(*previous);
       if (cost <= best.cost + kHysteresis) {
         best.cost = cost;
         best.xy = *previous;

@@ -72,6 +72,8 @@ constexpr double kTouchdownReach = 0.08;
 // m/s, the fastest mean horizontal speed of a perceptive swing foot while it
 // moves across (PerceptiveSwing).
 constexpr double kMaxAcrossSpeed = 2.0;
+// m/s: below this commanded speed the footholds know no direction of travel.
+constexpr double kTravelSpeed = 0.05;
 
 // The swing's shape at phase u in [0, 1]. Across: the share of the
 // horizontal way done, moving between phases `begin` and `end`. Height: from
@@ -170,6 +172,7 @@ void TrotController::PerceptiveSwing(int leg, double s, const Eigen::Vector2d& n
   if (!committed) {
     TerrainPerception::FootholdRule rule = rule_;
     rule.shin = shin_lead_[leg] * Eigen::Vector2d(std::cos(yaw_), std::sin(yaw_));
+    rule.travel = travel_;
     const TerrainPerception::Foothold f = terrain_->SelectFoothold(
         nominal, ground, hip_spot, kMaxFootholdOffset, rule, foothold_[leg]);
     displaced_[leg] = (f.xy - nominal).norm() > 1e-9;
@@ -197,9 +200,11 @@ void TrotController::PerceptiveSwing(int leg, double s, const Eigen::Vector2d& n
     const double length = (*target - from).norm();
     const double res = terrain_->map().resolution();
     const int n = 1 + static_cast<int>(std::ceil(length / (0.5 * res)));
-    // The profile also covers the shin's side of the foot (ahead of it for
-    // a knee that points forward, behind for one that points back, along
-    // the heading): the shin low above the foot meets an edge first.
+    // The profile is the ground under the foot alone, not on the shin's
+    // side too: with it, a hind foot stepping along a stair's tread saw the
+    // next riser and swung 0.24 m high for a 6 cm step, which folds the leg
+    // and brings a knee that points forward down onto the riser. An edge on
+    // the shin's side still makes the swing lift before it moves across.
     const Eigen::Vector2d lead = shin_lead_[leg] * Eigen::Vector2d(std::cos(yaw_), std::sin(yaw_));
     std::vector<double>& profile = profile_;  // reused: no allocation per step
     profile.assign(n + 1, 0.0);
@@ -207,8 +212,7 @@ void TrotController::PerceptiveSwing(int leg, double s, const Eigen::Vector2d& n
     bool edge = false;  // an edge under the path: lift before moving across
     for (int k = 0; k <= n; ++k) {
       const Eigen::Vector2d p = from + (*target - from) * (double(k) / n);
-      const double h =
-          std::max(terrain_->MaxHeight(p, radius + 0.02), terrain_->MaxHeight(p + lead, radius));
+      const double h = terrain_->MaxHeight(p, radius + 0.02);
       edge |= terrain_->Clearance(p) < rule_.good_clearance ||
               terrain_->Clearance(p + lead) < rule_.good_clearance;
       profile[k] = std::isnan(h) ? -std::numeric_limits<double>::infinity() : h;
@@ -266,6 +270,7 @@ void TrotController::Reset(const RobotState& state) noexcept {
   clock_ = 0.0;
   stance_.fill(true);
   late_.fill(0.0);
+  travel_.setZero();
   for (auto& f : foothold_) f.reset();
   foothold_ok_.fill(true);
   across_hole_.fill(false);
@@ -476,6 +481,10 @@ JointVector TrotController::Compute(const RobotState& state, const BodyCommand& 
   // Desired base motion in the world frame.
   const Eigen::Vector3d v_cmd_world =
       heading * Eigen::Vector3d(command.forward, command.lateral, 0.0);
+  // The direction of travel, for the footholds (none while nearly standing).
+  const double speed = v_cmd_world.head<2>().norm();
+  travel_ = speed > kTravelSpeed ? Eigen::Vector2d(v_cmd_world.head<2>() / speed)
+                                 : Eigen::Vector2d::Zero();
   const Eigen::Vector3d v_des(v_cmd_world.x(), v_cmd_world.y(),
                               options_.height_gain * (base_z_des - state.position.z()));
   const Eigen::Vector3d w_des =

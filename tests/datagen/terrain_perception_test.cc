@@ -80,6 +80,33 @@ TEST(TerrainPerception, EdgeIsAvoidedAndAStepUpIsAFoothold) {
   EXPECT_NEAR(t.MaxHeight({0.1, 0.0}, 0.04), 0.0, 1e-6);
 }
 
+TEST(TerrainPerception, BelowAStepUpTheFootStepsUpRatherThanBack) {
+  // A stair's 0.17 m riser at x = 0.2; the nominal spot 3 cm before it, too
+  // near the edge (and the riser) to stand on. Without a direction of travel
+  // the nearest acceptable spot is back on the lower ground; walking towards
+  // the step, the foot goes up onto it (a foot left at the riser's foot
+  // with the hip passing over the edge folds its leg into the riser).
+  const terrain::HeightMap map =
+      Make([](const Eigen::Vector2d& p) { return p.x() > 0.2 ? 0.17 : 0.0; });
+  const TerrainPerception t(map);
+  const Eigen::Vector2d nominal(0.17, 0.0);
+  TerrainPerception::FootholdRule rule = kRule;
+  const auto still = t.SelectFoothold(nominal, 0.0, kCentre, 0.5, rule);
+  ASSERT_TRUE(still.acceptable);
+  EXPECT_LT(still.xy.x(), 0.2) << still.xy.transpose();
+  EXPECT_NEAR(still.z, 0.0, 1e-6);
+  rule.travel = Eigen::Vector2d::UnitX();
+  const auto up = t.SelectFoothold(nominal, 0.0, kCentre, 0.5, rule);
+  ASSERT_TRUE(up.acceptable);
+  EXPECT_GT(up.xy.x(), 0.2 + rule.min_clearance - 0.5 * kRes) << up.xy.transpose();
+  EXPECT_NEAR(up.z, 0.17, 1e-6);
+  // Walking away from the step (or along it), nothing changes.
+  rule.travel = -Eigen::Vector2d::UnitX();
+  EXPECT_EQ(t.SelectFoothold(nominal, 0.0, kCentre, 0.5, rule).xy, still.xy);
+  rule.travel = Eigen::Vector2d::UnitY();
+  EXPECT_EQ(t.SelectFoothold(nominal, 0.0, kCentre, 0.5, rule).xy, still.xy);
+}
+
 TEST(TerrainPerception, StepTooHighIsNoFootholdAndTheLegIsNotAskedToReachIt) {
   // A 0.45 m wall from x = 0.1: beyond max_rise.
   const terrain::HeightMap map =

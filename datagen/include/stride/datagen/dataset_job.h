@@ -37,8 +37,10 @@ namespace stride::datagen {
 /// an early contact away from the foothold is a stubbed toe, not a touchdown,
 /// the height spring asks at most kMaxLift (3 m/s^2) of upward acceleration;
 /// 6: a perceptive swing moves across at most 2 m/s on average, a swing over
-/// a hole picks its foothold where the hip will be at touchdown.
-inline constexpr int kPhysicsVersion = 6;
+/// a hole picks its foothold where the hip will be at touchdown; 7: below a
+/// step up a foot steps up rather than back, the swing clears the ground
+/// under the foot (not on the shin's side).
+inline constexpr int kPhysicsVersion = 7;
 
 struct DatagenOptions {
   std::uint64_t seed{1};     ///< every random draw comes from (seed, index)

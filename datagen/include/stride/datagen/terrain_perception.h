@@ -61,6 +61,14 @@ class TerrainPerception {
     /// stands clear of a step's face). Zero: no such check.
     Eigen::Vector2d shin{Eigen::Vector2d::Zero()};
     double shin_rise{0.08};
+    /// The direction of travel (world, unit; zero: none). A spot behind the
+    /// nominal one and more than 5 cm below the ground 0.15 m ahead of it (a
+    /// step up) costs as if it lay behind_weight times farther: the foot
+    /// steps up rather than staying at the step's foot, where the hip passing
+    /// over the edge folds the leg and a knee that points forward meets the
+    /// riser.
+    Eigen::Vector2d travel{Eigen::Vector2d::Zero()};
+    double behind_weight{5.0};
   };
   struct Foothold {
     Eigen::Vector2d xy{Eigen::Vector2d::Zero()};

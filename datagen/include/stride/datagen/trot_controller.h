@@ -185,9 +185,10 @@ class TrotController {
   TerrainPerception::FootholdRule rule_;
   std::array<std::optional<Eigen::Vector2d>, kLegs> foothold_{};  // the swing's chosen foothold
   std::array<bool, kLegs> foothold_ok_{};
-  std::array<bool, kLegs> displaced_{};          // the foothold is not the nominal spot
-  std::array<bool, kLegs> across_hole_{};        // this swing steps over a hole (Compute)
-  std::array<double, kLegs> foothold_ground_{};  // m, the ground height there
+  std::array<bool, kLegs> displaced_{};              // the foothold is not the nominal spot
+  std::array<bool, kLegs> across_hole_{};            // this swing steps over a hole (Compute)
+  Eigen::Vector2d travel_{Eigen::Vector2d::Zero()};  // commanded direction (world, unit) or 0
+  std::array<double, kLegs> foothold_ground_{};      // m, the ground height there
   std::array<double, kLegs> shin_lead_{};  // m along base x from the foot to its knee (clamped)
   double yaw_{0.0};                        // rad, the heading of this step
   // The swing path's cached shape: apex height and the horizontal motion's
