@@ -6,6 +6,12 @@
 #include <cmath>
 
 namespace stride::datagen {
+namespace {
+
+// Relative change of the edge weights at which the descent has converged.
+constexpr double kTolerance = 1e-9;
+
+}  // namespace
 
 void DistributeStanceForces(const Eigen::Matrix<double, 6, 1>& wrench,
                             const StanceContact* contacts, int count, double lever,
@@ -51,14 +57,22 @@ void DistributeStanceForces(const Eigen::Matrix<double, 6, 1>& wrench,
   Eigen::Matrix<double, Eigen::Dynamic, 1, 0, kEdges* kMaxContacts> beta =
       h.ldlt().solve(rhs).cwiseMax(0.0);
   Eigen::Matrix<double, Eigen::Dynamic, 1, 0, kEdges* kMaxContacts> grad = h * beta - rhs;
-  for (int sweep = 0; sweep < sweeps; ++sweep)
+  // Until a sweep moves no weight by more than a nano-part of the largest
+  // (standing on two or four feet with no edge at its bound, that is the
+  // first sweep: most calls stop after one or two), at most `sweeps`.
+  const double tolerance = kTolerance * std::max(1.0, beta.maxCoeff());
+  for (int sweep = 0; sweep < sweeps; ++sweep) {
+    double largest = 0.0;
     for (int i = 0; i < m; ++i) {
       const double next = std::max(0.0, beta[i] - grad[i] / h(i, i));
       const double step = next - beta[i];
       if (step == 0.0) continue;
+      largest = std::max(largest, std::abs(step));
       beta[i] = next;
       grad += step * h.col(i);
     }
+    if (largest <= tolerance) break;
+  }
   for (int c = 0; c < count; ++c)
     forces[c] = a.block<3, kEdges>(0, kEdges * c) * beta.segment<kEdges>(kEdges * c);
 }

@@ -86,6 +86,16 @@ double SwingHeight(double u, double start, double apex, double end_z) {
                  : end_z + (apex - end_z) * SmoothStep((1.0 - u) / 0.3);
 }
 
+// Joint speeds that give the foot velocity `v` through the leg's Jacobian;
+// zero at a singular posture (a straight leg). The closed-form 3 x 3 inverse:
+// a full-pivoting LU per leg and step cost a tenth of the controller's time.
+Eigen::Vector3d JointSpeeds(const Eigen::Matrix3d& jac, const Eigen::Vector3d& v) {
+  Eigen::Matrix3d inverse;
+  bool invertible = false;
+  jac.computeInverseWithCheck(inverse, invertible, 1e-9);
+  return invertible ? Eigen::Vector3d(inverse * v) : Eigen::Vector3d::Zero();
+}
+
 void CheckRange(const char* name, double v, double lo, double hi) {
   if (!(v >= lo && v <= hi))
     STRIDE_THROW_INPUT("controller." << name << ": expected a number in [" << lo << ", " << hi
@@ -562,8 +572,7 @@ JointVector TrotController::Compute(const RobotState& state, const BodyCommand& 
       const Eigen::Vector3d rel = foot[leg] - state.position;
       const Eigen::Vector3d v_foot_world = -(v_des + w_des.cross(rel));
       const Eigen::Vector3d v_foot = r.transpose() * v_foot_world;
-      const Eigen::FullPivLU<Eigen::Matrix3d> lu(jac);
-      if (lu.isInvertible()) qd_des = lu.solve(v_foot);
+      qd_des = JointSpeeds(jac, v_foot);
       tau_ff = -jac.transpose() * (r.transpose() * f_foot[leg]);
       kp = robot_.gains.stance_kp;
       kd = robot_.gains.stance_kd;
@@ -629,8 +638,7 @@ JointVector TrotController::Compute(const RobotState& state, const BodyCommand& 
       const Eigen::Vector3d rel = p - state.position;
       const Eigen::Vector3d v_rel =
           r.transpose() * (p_dot - state.linear_velocity - state.angular_velocity.cross(rel));
-      const Eigen::FullPivLU<Eigen::Matrix3d> lu(jac);
-      if (lu.isInvertible()) qd_des = lu.solve(v_rel);
+      qd_des = JointSpeeds(jac, v_rel);
       kp = robot_.gains.swing_kp;
       kd = robot_.gains.swing_kd;
     }

@@ -164,17 +164,18 @@ TEST(Rollout, PerceptiveTrotStepsOverATrench) {
 }
 
 TEST(Rollout, PerceptiveTrotClimbsStairs) {
-  // Three 0.17 m risers, 0.29 m treads, straight on: 8 of these 8 trials
-  // arrive, 1 of 8 did before two changes. Below a riser a foot
-  // steps up rather than back (TerrainPerception::FootholdRule::travel),
-  // and the swing's profile no longer reaches to the shin's side, which
-  // swung the hind feet high enough to fold their knees onto the risers.
-  const terrain::HeightMap stairs = StairsTestMap(0.17, 0.29, 3, 0.8);
-  RolloutOptions o = NoPushes();
-  o.trial.friction_scale = {1.0, 1.0};
-  RolloutRunner runner(stairs, DefaultRobot(), o);
-  const RolloutResult r = runner.Run({0, 0, 0}, {1.98, 0, 0}, 8, RandomStream(7));
-  EXPECT_GE(r.labels.n_success, 6);
+  // The terrain table's row (three 0.17 m risers, 0.29 m treads; starts
+  // jittered sideways and in yaw), 12 trials: about half arrive, none did
+  // before two changes. Below a riser a foot steps up rather than back
+  // (TerrainPerception::FootholdRule::travel), and the swing's profile no
+  // longer reaches to the shin's side, which swung the hind feet high
+  // enough to fold their knees onto the risers. Straight-on trials alone
+  // are nearly copies of each other: all arrive or none.
+  const std::vector<AcceptanceRow> rows =
+      RunAcceptance(DefaultRobot(), {}, 12, 0, {}, 1, AcceptanceSuite::kTerrain, false,
+                    {"stairs_up"});
+  ASSERT_EQ(rows.size(), 1u);
+  EXPECT_GE(rows[0].labels.n_success, 3) << rows[0].labels.n_success << " of 12";
 }
 
 TEST(Rollout, SpawnFollowsTheTerrainPlaneWithFeetOnTheSurface) {

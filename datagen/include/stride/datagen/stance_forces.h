@@ -22,7 +22,8 @@ struct StanceContact {
 /// subject to each f_i being a nonnegative combination of the four edges of
 /// its pyramid (normal ± friction along two tangents), so that no foot is
 /// asked to pull or slip. `count` ≤ 4; `forces` receives `count` vectors.
-/// Projected coordinate descent, `sweeps` passes over the 4·count edge weights.
+/// Projected coordinate descent over the 4·count edge weights, until a pass
+/// changes none by more than 1e-9 of the largest, at most `sweeps` passes.
 void DistributeStanceForces(const Eigen::Matrix<double, 6, 1>& wrench,
                             const StanceContact* contacts, int count, double lever,
                             Eigen::Vector3d* forces, int sweeps = 60);
