@@ -255,11 +255,11 @@ std::vector<AcceptanceRow> RunAcceptance(
                                                << AcceptanceSuiteName(suite)
                                                << " suite; its cases: " << known);
       }
-      const bool twice = std::any_of(chosen.begin(), chosen.end(),
-                                     [&](const AcceptanceCase& c) { return c.name == name; });
-      if (twice) continue;
+      const auto place = static_cast<std::size_t>(it - cases.begin());
+      if (std::find(chosen_index.begin(), chosen_index.end(), place) != chosen_index.end())
+        continue;  // asked twice: run once
       chosen.push_back(*it);
-      chosen_index.push_back(static_cast<std::size_t>(it - cases.begin()));
+      chosen_index.push_back(place);
     }
     cases = std::move(chosen);
     index = std::move(chosen_index);

@@ -136,17 +136,21 @@ TEST(Rollout, PerceptiveTrotClimbsAStepTheBlindOneCannot) {
   EXPECT_TRUE(rb.trials.front().footsteps.empty());  // not recorded without paths
 }
 
+// Successes of 4 trials without pushes at the robot's own friction, from the
+// origin straight on to (goal_x, 0).
+int StraightOnSuccesses(const terrain::HeightMap& map, double goal_x) {
+  RolloutOptions o = NoPushes();
+  o.trial.friction_scale = {1.0, 1.0};
+  RolloutRunner runner(map, DefaultRobot(), o);
+  return runner.Run({0, 0, 0}, {goal_x, 0, 0}, 4, RandomStream(7)).labels.n_success;
+}
+
 TEST(Rollout, PerceptiveTrotClimbsAQuarterMetreStep) {
   // 0.25 m up, straight on, the robot's own friction. The height spring's
   // demand once the front feet are up is bounded (kMaxLift): unbounded, it
   // saturated both stance legs' drives and the base sank onto the edge, so
   // that 0 of 10 such trials arrived.
-  const terrain::HeightMap step = StepTestMap(0.25, 0.8);
-  RolloutOptions o = NoPushes();
-  o.trial.friction_scale = {1.0, 1.0};
-  RolloutRunner runner(step, DefaultRobot(), o);
-  const RolloutResult r = runner.Run({0, 0, 0}, {1.4, 0, 0}, 4, RandomStream(7));
-  EXPECT_GE(r.labels.n_success, 2);
+  EXPECT_GE(StraightOnSuccesses(StepTestMap(0.25, 0.8), 1.4), 2);
 }
 
 TEST(Rollout, PerceptiveTrotStepsOverATrench) {
@@ -155,12 +159,7 @@ TEST(Rollout, PerceptiveTrotStepsOverATrench) {
   // across at most kMaxAcrossSpeed: chosen where the hip was, it switched
   // sides a third of the way into the swing, lagged its path by a decimetre
   // and fell in at the far edge (30 of 100 such trials arrived).
-  const terrain::HeightMap gap = GapTestMap(0.25, 1.0, 0.8);
-  RolloutOptions o = NoPushes();
-  o.trial.friction_scale = {1.0, 1.0};
-  RolloutRunner runner(gap, DefaultRobot(), o);
-  const RolloutResult r = runner.Run({0, 0, 0}, {1.65, 0, 0}, 4, RandomStream(7));
-  EXPECT_GE(r.labels.n_success, 3);
+  EXPECT_GE(StraightOnSuccesses(GapTestMap(0.25, 1.0, 0.8), 1.65), 3);
 }
 
 TEST(Rollout, PerceptiveTrotClimbsStairs) {
