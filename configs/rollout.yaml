@@ -15,6 +15,8 @@ controller:                # trot: see datagen/include/stride/datagen/trot_contr
   swing_clearance: 0.06    # m, [0, 0.3]; perceptive swing clears the terrain profile under its path by this
   hard_speed_fraction: 0.5 # [0.1, 1]; perceptive gait's top speed on the hardest ground ahead, as a
                            # fraction of the robot's (the naive command is unchanged)
+  climb_speed_fraction: 0.4 # [0.1, 1]; perceptive gait's top speed while a foot must step up (ground
+                           # within 0.3 m ahead of a foot 0.15 m or more above it), as a fraction of the robot's
   gait_period: 0.6         # s, [0.2, 2]; one full cycle (ANYmal trots at 0.6-0.8 s); 0.7 recovers from pushes less often, 0.5 needs faster joints than the drives have
   duty_factor: 0.5         # [0.5, 0.8]; stance fraction; 0.5 is a pure trot, the longest swing the 7.5 rad/s joints allow
   swing_height: 0.08       # m, [0.01, 0.3]; foot lift above the higher end of the swing (blind: its only clearance); 0.12 recovers from pushes less often (longer swings), higher costs energy

@@ -215,6 +215,18 @@ TerrainPerception::Foothold TerrainPerception::SelectFoothold(
   return best;
 }
 
+double TerrainPerception::RiseAhead(const Eigen::Vector2d& xy, double ground,
+                                    const Eigen::Vector2d& direction, double ahead) const {
+  const double step = 0.5 * map_.resolution();
+  const int n = static_cast<int>(std::ceil(std::max(0.0, ahead) / step));
+  double rise = 0.0;
+  for (int k = 0; k <= n; ++k) {
+    const double h = Height(xy + std::min(ahead, k * step) * direction);
+    if (h - ground > rise) rise = h - ground;  // false for NaN
+  }
+  return rise;
+}
+
 double TerrainPerception::Hardness(const Eigen::Vector2d& xy, double heading, double ground,
                                    double ahead, double half_width) const {
   const Eigen::Vector2d forward(std::cos(heading), std::sin(heading));

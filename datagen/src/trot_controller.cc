@@ -74,16 +74,27 @@ constexpr double kTouchdownReach = 0.08;
 constexpr double kMaxAcrossSpeed = 2.0;
 // m/s: below this commanded speed the footholds know no direction of travel.
 constexpr double kTravelSpeed = 0.05;
+// m/s, the fastest mean upward speed of a swing foot. At a fixed 30 % of a
+// 0.3 s swing, a lift onto a 0.17 m stair rose at 2.7 m/s; the foot lagged its
+// path by 0.1 m and caught the nose of the step.
+constexpr double kMaxRiseSpeed = 1.2;
+// Perceptive climb: how far ahead of each foot (m) the ground is read for a
+// step up, and the rise (m) that slows the gait to climb_speed_fraction.
+constexpr double kClimbLookAhead = 0.3;
+constexpr double kFullRise = 0.15;
 
 // The swing's shape at phase u in [0, 1]. Across: the share of the
 // horizontal way done, moving between phases `begin` and `end`. Height: from
-// `start` up to `apex` in the first 30 %, held, down to `end_z` in the last 30 %.
+// `start` up to `apex` in the first 30 % (longer for a lift of more than
+// kMaxRiseSpeed x 30 % of the swing, up to 70 %), held, down to `end_z` in
+// the last 30 %.
 double SwingAcross(double u, double begin, double end) {
   return SmoothStep((u - begin) / (end - begin));
 }
-double SwingHeight(double u, double start, double apex, double end_z) {
-  return u < 0.5 ? start + (apex - start) * SmoothStep(u / 0.3)
-                 : end_z + (apex - end_z) * SmoothStep((1.0 - u) / 0.3);
+double SwingHeight(double u, double start, double apex, double end_z, double swing_time) {
+  const double rise = std::clamp((apex - start) / (kMaxRiseSpeed * swing_time), 0.3, 0.7);
+  return u < rise ? start + (apex - start) * SmoothStep(u / rise)
+                  : end_z + (apex - end_z) * SmoothStep((1.0 - u) / 0.3);
 }
 
 // Joint speeds that give the foot velocity `v` through the leg's Jacobian;
@@ -115,6 +126,7 @@ void TrotController::Options::Read(const Config& c) {
   c.Read("perception", &perception);
   c.Read("swing_clearance", &swing_clearance, 0.0, 0.3);
   c.Read("hard_speed_fraction", &hard_speed_fraction, 0.1, 1.0);
+  c.Read("climb_speed_fraction", &climb_speed_fraction, 0.1, 1.0);
   c.RejectUnknownKeys();
 }
 
@@ -128,6 +140,7 @@ void TrotController::Options::Validate() const {
   CheckRange("attitude_gain", attitude_gain, 0.0, 50.0);
   CheckRange("swing_clearance", swing_clearance, 0.0, 0.3);
   CheckRange("hard_speed_fraction", hard_speed_fraction, 0.1, 1.0);
+  CheckRange("climb_speed_fraction", climb_speed_fraction, 0.1, 1.0);
 }
 
 TrotController::TrotController(const RobotDescription& robot, const RobotModel& model,
@@ -248,7 +261,7 @@ void TrotController::PerceptiveSwing(int leg, double s, const Eigen::Vector2d& n
       for (int k = 1; k < 20; ++k) {
         const double u = k / 20.0;
         const double s_h = SwingAcross(u, shape.begin, shape.end);
-        const double z = SwingHeight(u, liftoff_[leg].z(), shape.apex, *z_end);
+        const double z = SwingHeight(u, liftoff_[leg].z(), shape.apex, *z_end, swing_time);
         const double floor = profile[std::clamp(static_cast<int>(std::lround(s_h * n)), 0, n)];
         if (z < floor + radius + 0.03) (u < 0.5 ? early : late) = true;
       }
@@ -314,8 +327,9 @@ JointVector TrotController::Compute(const RobotState& state, const BodyCommand& 
   const bool perceptive = this->perceptive();
   const Eigen::Matrix3d r = state.orientation.toRotationMatrix();
   const double yaw = std::atan2(r(1, 0), r(0, 0));
-  // Perceptive: slower on hard ground. The hardness of the ground ahead (in
-  // the direction of travel) sets the gait's top speed, 20 times a second.
+  // Perceptive: slower on hard ground, and slower still while a foot must
+  // step up. The ground ahead (in the direction of travel) sets the gait's
+  // top speed, 20 times a second.
   if (perceptive && walk && --hardness_countdown_ <= 0) {
     hardness_countdown_ = std::max(1, static_cast<int>(std::lround(0.05 / dt)));
     const double direction = yaw + (std::hypot(command.forward, command.lateral) > 1e-3
@@ -325,6 +339,17 @@ JointVector TrotController::Compute(const RobotState& state, const BodyCommand& 
         terrain_->Hardness(state.position.head<2>(), direction, last_ground_, 0.7, 0.3);
     hardness_ = hard;
     speed_scale_ = 1.0 - (1.0 - options_.hard_speed_fraction) * hard;
+    // The climb: the most the ground rises ahead of a foot, over the ground
+    // it stands on (a swing foot: the one it lifted off).
+    const Eigen::Vector2d forward(std::cos(direction), std::sin(direction));
+    double rise = 0.0;
+    for (int leg = 0; leg < kLegs; ++leg) {
+      const Eigen::Vector3d& at = stance_[leg] ? touchdown_[leg] : liftoff_[leg];
+      rise = std::max(rise, terrain_->RiseAhead(at.head<2>(), at.z() - foot_radius_[leg], forward,
+                                                kClimbLookAhead));
+    }
+    speed_scale_ = std::min(speed_scale_, 1.0 - (1.0 - options_.climb_speed_fraction) *
+                                                    std::min(1.0, rise / kFullRise));
   }
   // A leg without an acceptable foothold within reach nearly stops the gait.
   bool blocked = false;
@@ -622,7 +647,7 @@ JointVector TrotController::Compute(const RobotState& state, const BodyCommand& 
         const double s_h = SwingAcross(u, h_begin, h_end);
         Eigen::Vector3d p;
         p.head<2>() = (1.0 - s_h) * liftoff_[leg].head<2>() + s_h * target_xy;
-        p.z() = SwingHeight(u, liftoff_[leg].z(), z_apex, z_end);
+        p.z() = SwingHeight(u, liftoff_[leg].z(), z_apex, z_end, swing_time);
         return p;
       };
       Eigen::Vector3d p = path(s);

@@ -164,17 +164,19 @@ TEST(Rollout, PerceptiveTrotStepsOverATrench) {
 
 TEST(Rollout, PerceptiveTrotClimbsStairs) {
   // The terrain table's row (three 0.17 m risers, 0.29 m treads; starts
-  // jittered sideways and in yaw), 12 trials: about half arrive, none did
-  // before two changes. Below a riser a foot steps up rather than back
-  // (TerrainPerception::FootholdRule::travel), and the swing's profile no
-  // longer reaches to the shin's side, which swung the hind feet high
-  // enough to fold their knees onto the risers. Straight-on trials alone
-  // are nearly copies of each other: all arrive or none.
+  // jittered sideways and in yaw), 12 trials: 11 arrive. None arrived
+  // until a foot below a riser stepped up rather than back
+  // (TerrainPerception::FootholdRule::travel) and the swing's profile
+  // stopped reaching to the shin's side; 5 until the swing's rise was
+  // bounded (kMaxRiseSpeed) and the gait slowed to climb
+  // (climb_speed_fraction): hind knees that point forward met the next
+  // riser. Straight-on trials alone are nearly copies of each other: all
+  // arrive or none.
   const std::vector<AcceptanceRow> rows =
       RunAcceptance(DefaultRobot(), {}, 12, 0, {}, 1, AcceptanceSuite::kTerrain, false,
                     {"stairs_up"});
   ASSERT_EQ(rows.size(), 1u);
-  EXPECT_GE(rows[0].labels.n_success, 3) << rows[0].labels.n_success << " of 12";
+  EXPECT_GE(rows[0].labels.n_success, 9) << rows[0].labels.n_success << " of 12";
 }
 
 TEST(Rollout, SpawnFollowsTheTerrainPlaneWithFeetOnTheSurface) {
@@ -311,11 +313,13 @@ TEST(Rollout, ConfigFileHoldsTheDefaultsAndRejectsTypos) {
   EXPECT_TRUE(file.controller.perception);
   EXPECT_EQ(file.controller.swing_clearance, defaults.controller.swing_clearance);
   EXPECT_EQ(file.controller.hard_speed_fraction, defaults.controller.hard_speed_fraction);
+  EXPECT_EQ(file.controller.climb_speed_fraction, defaults.controller.climb_speed_fraction);
   EXPECT_FALSE(
       RolloutOptions::FromConfig(Config::FromString("controller: {perception: false}", "r.yaml"))
           .controller.perception);
-  for (const char* bad : {"controller: {swing_clearance: 0.5}",
-                          "controller: {hard_speed_fraction: 0}", "controller: {perception: 3}"}) {
+  for (const char* bad :
+       {"controller: {swing_clearance: 0.5}", "controller: {hard_speed_fraction: 0}",
+        "controller: {climb_speed_fraction: 1.5}", "controller: {perception: 3}"}) {
     try {
       RolloutOptions::FromConfig(Config::FromString(bad, "r.yaml"));
       ADD_FAILURE() << bad << " accepted";

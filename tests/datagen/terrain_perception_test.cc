@@ -107,6 +107,23 @@ TEST(TerrainPerception, BelowAStepUpTheFootStepsUpRatherThanBack) {
   EXPECT_EQ(t.SelectFoothold(nominal, 0.0, kCentre, 0.5, rule).xy, still.xy);
 }
 
+TEST(TerrainPerception, RiseAheadSeesAStepUpAheadOnly) {
+  // A 0.17 m step up at x = 0.2 and a 0.3 m step down at x = -0.5.
+  const terrain::HeightMap map = Make(
+      [](const Eigen::Vector2d& p) { return p.x() > 0.2 ? 0.17 : (p.x() < -0.5 ? -0.3 : 0.0); });
+  const TerrainPerception t(map);
+  const Eigen::Vector2d x = Eigen::Vector2d::UnitX();
+  EXPECT_NEAR(t.RiseAhead({0.0, 0.0}, 0.0, x, 0.3), 0.17, 1e-6);  // the riser 0.2 m ahead
+  EXPECT_NEAR(t.RiseAhead({-0.2, 0.0}, 0.0, x, 0.3), 0.0, 1e-6);  // 0.4 m ahead: out of sight
+  EXPECT_NEAR(t.RiseAhead({0.0, 0.0}, 0.0, -x, 0.3), 0.0, 1e-6);  // walking away from it
+  EXPECT_NEAR(t.RiseAhead({0.0, 0.0}, 0.0, Eigen::Vector2d::UnitY(), 0.3), 0.0, 1e-6);
+  EXPECT_NEAR(t.RiseAhead({-0.4, 0.0}, 0.0, -x, 0.3), 0.0, 1e-6);  // a step down is no climb
+  // Standing on the lower ground, the step back up is one.
+  EXPECT_NEAR(t.RiseAhead({-0.7, 0.0}, -0.3, x, 0.3), 0.3, 1e-6);
+  // Off the map (unknown) nothing rises.
+  EXPECT_NEAR(t.RiseAhead({1.9, 0.0}, 0.17, x, 0.3), 0.0, 1e-6);
+}
+
 TEST(TerrainPerception, StepTooHighIsNoFootholdAndTheLegIsNotAskedToReachIt) {
   // A 0.45 m wall from x = 0.1: beyond max_rise.
   const terrain::HeightMap map =

@@ -69,7 +69,7 @@ def test_chunks_hold_the_designed_arrays(reference):
     manifest = json.loads((out / "manifest.json").read_text())
     assert manifest["complete"] and manifest["samples_completed"] == 12
     assert manifest["patch"] == {"size": 50, "feature_stride": 2, "resolution": 0.04}
-    assert manifest["physics_version"] == 7
+    assert manifest["physics_version"] == 8
     assert manifest["arrays"] == list(stride_dataset.ARRAYS + stride_dataset.OPTIONAL_ARRAYS)
     assert len(manifest["chunks"]) == 4
     redraws = []
@@ -253,7 +253,7 @@ def test_dataset_info_reports_and_draws(reference, tmp_path):
     assert r.returncode == 0, r.stderr
     info = json.loads(r.stdout)
     assert info["samples_complete"] == 12 and info["verified"]
-    assert info["physics_version"] == 7
+    assert info["physics_version"] == 8
     redraws = stride_dataset.load_dataset(str(out))["spawn_redraws"]
     assert info["invalid_spawns"] == {"redraws": int(redraws.sum()), "samples": int((redraws > 0).sum()),
                                       "saturated": False}
@@ -287,7 +287,7 @@ def test_a_dataset_from_before_physics_version_2_loads_reports_unknown_and_refus
     assert r.returncode == 0 and "invalid spawns: unknown" in r.stdout, r.stdout + r.stderr
     r = datagen(config, old, check=False)
     assert r.returncode == 2
-    assert str(old) in r.stderr and "no physics_version" in r.stderr and "makes physics_version 7" in r.stderr
+    assert str(old) in r.stderr and "no physics_version" in r.stderr and "makes physics_version 8" in r.stderr
 
 
 @pytest.mark.parametrize("name", ["datagen.yaml", "datagen_train.yaml"])

@@ -39,8 +39,10 @@ namespace stride::datagen {
 /// 6: a perceptive swing moves across at most 2 m/s on average, a swing over
 /// a hole picks its foothold where the hip will be at touchdown; 7: below a
 /// step up a foot steps up rather than back, the swing clears the ground
-/// under the foot (not on the shin's side).
-inline constexpr int kPhysicsVersion = 7;
+/// under the foot (not on the shin's side); 8: a swing foot rises at most
+/// 1.2 m/s on average, the perceptive gait slows to climb_speed_fraction
+/// where a foot must step up.
+inline constexpr int kPhysicsVersion = 8;
 
 struct DatagenOptions {
   std::uint64_t seed{1};     ///< every random draw comes from (seed, index)

@@ -91,6 +91,12 @@ class TerrainPerception {
   bool Acceptable(const Eigen::Vector2d& xy, double ground, const FootholdRule& rule,
                   double* cost = nullptr) const;
 
+  /// m, how far the ground rises above `ground` along the segment from `xy`
+  /// to `xy` + `ahead` · `direction` (unit), sampled every half cell; 0
+  /// where it does not rise or is unknown.
+  double RiseAhead(const Eigen::Vector2d& xy, double ground, const Eigen::Vector2d& direction,
+                   double ahead) const;
+
   /// How hard the ground is in the box `ahead` m long and 2 * `half_width`
   /// m wide ahead of `xy` along `heading` (rad): 0 for even ground, 1 for
   /// ground full of edges, height changes of 0.3 m or slopes of 0.6 rad.

@@ -47,7 +47,13 @@
 //    planned), the base height their mean ground, both smoothly; friction
 //    cones lie along the ground's normal under each foot.
 //  - Speed: the gait's top speed falls with the hardness of the ground ahead
-//    (down to hard_speed_fraction of the robot's).
+//    (down to hard_speed_fraction of the robot's), and while a foot must step
+//    up (ground up to 0.3 m ahead of a foot rising 0.15 m or more above it)
+//    to climb_speed_fraction: a hind knee that points forward meets the next
+//    riser when the hips come over a step faster than the legs climb.
+//  - Every swing foot rises at most 1.2 m/s on average (a higher lift takes a
+//    longer share of the swing): the joints cannot follow a faster path, and
+//    a foot left behind by it catches the nose of the step it climbs.
 
 #include <array>
 #include <optional>
@@ -106,6 +112,11 @@ class TrotController {
     /// falls to this fraction of the robot's (linearly with hardness; the
     /// naive command is unchanged). Range [0.1, 1].
     double hard_speed_fraction{0.5};
+    /// Perceptive speed: while a foot must step up (the ground within 0.3 m
+    /// ahead of a foot rises 0.15 m or more above it; linearly below that)
+    /// the gait's top speed falls to this fraction of the robot's. Range
+    /// [0.1, 1].
+    double climb_speed_fraction{0.4};
     /// Reads the keys of `config` over the defaults, rejects unknown ones.
     /// @throws InputError naming the key.
     void Read(const Config& config);
