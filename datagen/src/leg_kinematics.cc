@@ -95,6 +95,13 @@ Eigen::Matrix3d LegKinematics::Jacobian(const Eigen::Vector3d& q) const noexcept
   return Jacobian(f, foot);
 }
 
+void LegKinematics::ForwardAndJacobian(const Eigen::Vector3d& q, Eigen::Vector3d* foot,
+                                       Eigen::Matrix3d* jacobian) const noexcept {
+  std::array<Eigen::Isometry3d, 3> f;
+  Frames(q, &f, foot);
+  *jacobian = Jacobian(f, *foot);
+}
+
 bool LegKinematics::Inverse(const Eigen::Vector3d& target, Eigen::Vector3d* q) const noexcept {
   Eigen::Vector3d x = *q;
   if (!x.allFinite()) x = stand_;
@@ -114,8 +121,10 @@ bool LegKinematics::Inverse(const Eigen::Vector3d& target, Eigen::Vector3d* q) c
     const Eigen::Matrix3d j = Jacobian(f, foot);
     // Damped least squares: well-behaved at the edge of the workspace.
     const double lambda2 = 1e-4;
+    // J J^T + lambda^2 I is symmetric positive definite: its closed-form
+    // 3 x 3 inverse rather than an LU solve.
     const Eigen::Vector3d dx =
-        j.transpose() * (j * j.transpose() + lambda2 * Eigen::Matrix3d::Identity()).lu().solve(e);
+        j.transpose() * ((j * j.transpose() + lambda2 * Eigen::Matrix3d::Identity()).inverse() * e);
     // Steps of at most 0.3 rad keep the iteration on its branch.
     const double n = dx.cwiseAbs().maxCoeff();
     x += n > 0.3 ? dx * (0.3 / n) : dx;

@@ -388,8 +388,12 @@ JointVector TrotController::Compute(const RobotState& state, const BodyCommand& 
     yaw_reference_ = WrapAngle(yaw + yaw_lag);
   }
   std::array<Eigen::Vector3d, kLegs> foot;
-  for (int leg = 0; leg < kLegs; ++leg)
-    foot[leg] = state.position + r * legs_[leg].Forward(state.q.segment<3>(3 * leg));
+  std::array<Eigen::Matrix3d, kLegs> jacobian;  // of each foot in the base frame
+  for (int leg = 0; leg < kLegs; ++leg) {
+    Eigen::Vector3d in_base;
+    legs_[leg].ForwardAndJacobian(state.q.segment<3>(3 * leg), &in_base, &jacobian[leg]);
+    foot[leg] = state.position + r * in_base;
+  }
 
   // --- Gait schedule.
   const double period = options_.gait_period, duty = options_.duty_factor;
@@ -582,7 +586,7 @@ JointVector TrotController::Compute(const RobotState& state, const BodyCommand& 
     const LegKinematics& k = legs_[leg];
     const Eigen::Vector3d q = state.q.segment<3>(3 * leg);
     const Eigen::Vector3d qd = state.qd.segment<3>(3 * leg);
-    const Eigen::Matrix3d jac = k.Jacobian(q);
+    const Eigen::Matrix3d& jac = jacobian[leg];
     Eigen::Vector3d q_des, qd_des = Eigen::Vector3d::Zero(), tau_ff = Eigen::Vector3d::Zero();
     double kp, kd;
     if (stance_[leg]) {

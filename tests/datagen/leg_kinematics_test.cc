@@ -41,6 +41,11 @@ TEST(LegKinematics, JacobianMatchesFiniteDifferences) {
       const Eigen::Vector3d fd = (k.Forward(q + dq) - k.Forward(q - dq)) / 2e-6;
       EXPECT_LT((fd - j.col(c)).norm(), 1e-6) << "leg " << leg << " column " << c;
     }
+    Eigen::Vector3d foot;
+    Eigen::Matrix3d both;
+    k.ForwardAndJacobian(q, &foot, &both);
+    EXPECT_EQ(foot, k.Forward(q));
+    EXPECT_EQ(both, j);
   }
 }
 

@@ -22,6 +22,9 @@ class LegKinematics {
   Eigen::Vector3d Forward(const Eigen::Vector3d& q) const noexcept;
   /// d Forward / d q (3 x 3).
   Eigen::Matrix3d Jacobian(const Eigen::Vector3d& q) const noexcept;
+  /// Both at once (one pass over the joint frames).
+  void ForwardAndJacobian(const Eigen::Vector3d& q, Eigen::Vector3d* foot,
+                          Eigen::Matrix3d* jacobian) const noexcept;
   /// Joint angles putting the foot centre at `foot` (base frame). `q` holds
   /// the start of the search (the current angles) and receives the result.
   /// The knee stays on the side of straight that the standing posture bends
