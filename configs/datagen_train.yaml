@@ -23,6 +23,7 @@ datagen:
     goal_radius: 0.6
     start_attempts: 200
     spawn_redraws: 20    # redraws of a sample whose spawn did not settle, then an error
+    across_features: 0.5 # share of samples whose start-goal segment crosses terrain (datagen.yaml)
   patch:
     size: 50
     feature_stride: 2

@@ -3,7 +3,8 @@
 
 For each terrain type of configs/terrain.yaml and each difficulty d, makes a
 small dataset of that type at exactly d with the shipped trial settings
-(`stride datagen`, pushes as configured) and prints the mean success
+(`stride datagen`, pushes as configured, every sample drawn across terrain:
+sampling.across_features 1) and prints the mean success
 (1 - risk) over its samples, as a table and optionally as JSON. Every type
 should go from easy at d = 0 to impossible at d = 1, and success should not
 rise with d beyond noise.
@@ -46,6 +47,7 @@ def run_level(stride, kind, d, samples, trials, seed, workdir):
     mix: {{{kind}: 1}}
   sampling:
     spawn_redraws: 100
+    across_features: 1
 """)
     out = os.path.join(workdir, f"{kind}_{d}")
     r = subprocess.run([stride, "datagen", "--config", config, "--out", out, "--json"],

@@ -129,13 +129,34 @@ bool CanStand(const terrain::HeightMap& map, const RobotDescription& robot, cons
   return true;
 }
 
+// m: the ground along a sample's segment departing from the start's by more
+// than this is terrain to cross (a riser, a rim, a wall, a slope).
+constexpr double kTerrainRise = 0.05;
+
+}  // namespace
+
+bool CrossesTerrain(const terrain::HeightMap& map, const Pose2& start, const Pose2& goal) {
+  const Eigen::Vector2d a(start.x, start.y), b(goal.x, goal.y);
+  const double ground = map.HeightAt(a);
+  const int n = 1 + static_cast<int>(std::ceil((b - a).norm() / (0.5 * map.resolution())));
+  for (int k = 1; k <= n; ++k) {
+    const double h = map.HeightAt(a + (b - a) * (static_cast<double>(k) / n));
+    if (!(std::abs(h - ground) <= kTerrainRise)) return true;  // NaN too
+  }
+  return false;
+}
+
+namespace {
+
 struct Draws {
   Pose2 start, goal;
 };
 
 // Start where the robot can stand and the feature window is on the map; goal
-// uniform in the disc of goal_radius, any yaw, on the map. Redraw r (after r
-// invalid spawns) draws from PoseStream(seed, index, r).
+// uniform in the disc of goal_radius, any yaw, on the map; for a share
+// across_features of the samples (drawn first), a pair whose segment
+// crosses terrain when one is found. Redraw r (after r invalid spawns) draws
+// from PoseStream(seed, index, r).
 Draws DrawPoses(const DatagenOptions& o, const terrain::HeightMap& map, RolloutRunner& runner,
                 std::uint64_t index, int redraw) {
   RandomStream rng = PoseStream(o.seed, index, redraw);
@@ -153,9 +174,13 @@ Draws DrawPoses(const DatagenOptions& o, const terrain::HeightMap& map, RolloutR
     }
     return false;
   };
-  // Pass 0: feet on steppable ground. Pass 1 (maps with no such place, e.g.
-  // the steepest slopes): torso clear only, so hard terrain still has samples.
-  for (int pass = 0; pass < 2; ++pass) {
+  // Pass 0 (a share across_features of the samples): feet on steppable
+  // ground, the segment to the goal across terrain. Pass 1: feet on steppable
+  // ground. Pass 2 (maps with no such place, e.g. the steepest slopes): torso
+  // clear only, so hard terrain still has samples.
+  const bool across =
+      o.sampling.across_features > 0.0 && rng.Uniform() < o.sampling.across_features;
+  for (int pass = across ? 0 : 1; pass < 3; ++pass) {
     for (int attempt = 0; attempt < o.sampling.start_attempts; ++attempt) {
       Draws d;
       d.start.x = rng.Uniform(lo.x(), hi.x());
@@ -165,8 +190,13 @@ Draws DrawPoses(const DatagenOptions& o, const terrain::HeightMap& map, RolloutR
                                     o.patch.feature_stride)
                .inside)
         continue;
-      if (!CanStand(map, o.robot, d.start, pass == 0)) continue;
-      if (!draw_goal(d.start, &d.goal)) continue;
+      if (pass == 0) {  // the cheap test first: most draws miss the terrain
+        if (!draw_goal(d.start, &d.goal) || !CrossesTerrain(map, d.start, d.goal)) continue;
+        if (!CanStand(map, o.robot, d.start, true)) continue;
+      } else {
+        if (!CanStand(map, o.robot, d.start, pass == 1)) continue;
+        if (!draw_goal(d.start, &d.goal)) continue;
+      }
       try {
         runner.CheckPoses(d.start, d.goal);
       } catch (const InputError&) {
@@ -177,7 +207,7 @@ Draws DrawPoses(const DatagenOptions& o, const terrain::HeightMap& map, RolloutR
   }
   STRIDE_THROW_INPUT("sample " << index
                                << ": found no start pose where the robot fits on its terrain after "
-                               << 2 * o.sampling.start_attempts << " draws");
+                               << (across ? 3 : 2) * o.sampling.start_attempts << " draws");
 }
 
 // One thread's world: the terrain it last generated and a runner on it.
@@ -495,6 +525,7 @@ DatagenOptions DatagenOptions::LoadFile(const std::string& path) {
     s.Read("goal_radius", &o.sampling.goal_radius, 0.0, 10.0);
     s.Read("start_attempts", &o.sampling.start_attempts, 1, 1'000'000);
     s.Read("spawn_redraws", &o.sampling.spawn_redraws, 0, 1000);
+    s.Read("across_features", &o.sampling.across_features, 0.0, 1.0);
     s.RejectUnknownKeys();
   }
   {
@@ -527,6 +558,9 @@ void DatagenOptions::Validate() const {
   if (chunk_size < 1) STRIDE_THROW_INPUT("datagen.chunk_size: expected >= 1, got " << chunk_size);
   if (trials < 1 || trials > 255)
     STRIDE_THROW_INPUT("datagen.trials: expected 1 to 255, got " << trials);
+  if (!(sampling.across_features >= 0.0 && sampling.across_features <= 1.0))
+    STRIDE_THROW_INPUT("datagen.sampling.across_features: expected 0 to 1, got "
+                       << sampling.across_features);
   if (sampling.spawn_redraws < 0 || sampling.spawn_redraws > 1000)
     STRIDE_THROW_INPUT("datagen.sampling.spawn_redraws: expected 0 to 1000, got "
                        << sampling.spawn_redraws);
@@ -556,7 +590,8 @@ void DatagenOptions::Resolve() {
                 {"sampling",
                  {{"goal_radius", sampling.goal_radius},
                   {"start_attempts", sampling.start_attempts},
-                  {"spawn_redraws", sampling.spawn_redraws}}},
+                  {"spawn_redraws", sampling.spawn_redraws},
+                  {"across_features", sampling.across_features}}},
                 {"patch", {{"size", patch.size}, {"feature_stride", patch.feature_stride}}}}},
               {"terrain", FileAsJson(terrain_config)},
               {"robot", FileAsJson(robot_config)},

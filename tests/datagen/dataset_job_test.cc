@@ -17,6 +17,7 @@
 #include <algorithm>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <sstream>
 #include <string>
 #include <vector>
@@ -116,6 +117,24 @@ class DatasetJob : public ::testing::Test {
     return path.string();
   }
 
+  // Each value of datagen.sampling.`key` is refused, naming the key.
+  void ExpectSamplingKeyRejected(const std::string& key,
+                                 std::initializer_list<const char*> values) const {
+    for (const char* bad : values) {
+      try {
+        DatagenOptions::LoadFile(Config("bad_" + key + bad, "    " + key + ": " + bad + "\n"));
+        ADD_FAILURE() << key << ": " << bad << " was accepted";
+      } catch (const InputError& e) {
+        EXPECT_NE(std::string(e.what()).find("datagen.sampling." + key), std::string::npos)
+            << e.what();
+      }
+    }
+  }
+
+  static DatagenOptions ShippedConfig(const std::string& name) {
+    return DatagenOptions::LoadFile(std::string(STRIDE_SOURCE_DIR) + "/configs/" + name);
+  }
+
   JobSummary Run(const std::string& config, const fs::path& out, int threads, int shard = 0,
                  int num_shards = 1) const {
     JobOptions job;
@@ -152,6 +171,42 @@ TEST(PoseStream, FirstDrawIsTheStreamSamplesAlwaysHadRedrawsHaveTheirOwn) {
   }
 }
 
+TEST(CrossesTerrain, ARiserARimAndUnknownGroundCountLevelGroundDoesNot) {
+  // 4 m x 2 m from x = -2: level for x < 0, a 0.1 m step up at x = 0, a
+  // 3 cm one at x = 1, unknown beyond x = 1.5.
+  terrain::HeightMap map(100, 50, 0.04, {-2.0, -1.0});
+  for (int i = 0; i < map.rows(); ++i)
+    for (int j = 0; j < map.cols(); ++j) {
+      const double x = map.CellCenter({i, j}).x();
+      map.elevation()(i, j) = x > 1.5   ? std::numeric_limits<float>::quiet_NaN()
+                              : x > 1.0 ? 0.13f
+                              : x > 0.0 ? 0.1f
+                                        : 0.0f;
+    }
+  EXPECT_FALSE(CrossesTerrain(map, {-1.0, 0.0, 0.0}, {-0.4, 0.3, 1.0}));   // level
+  EXPECT_FALSE(CrossesTerrain(map, {-0.6, -0.5, 0.0}, {-0.1, 0.5, 0.0}));  // up to the riser
+  EXPECT_TRUE(CrossesTerrain(map, {-0.3, 0.0, 0.0}, {0.3, 0.0, 0.0}));     // over it, both ways
+  EXPECT_TRUE(CrossesTerrain(map, {0.3, 0.0, 0.0}, {-0.3, 0.0, 0.0}));
+  EXPECT_FALSE(CrossesTerrain(map, {0.7, 0.0, 0.0}, {1.3, 0.0, 0.0}));  // 3 cm: no feature
+  EXPECT_TRUE(CrossesTerrain(map, {1.2, 0.0, 0.0}, {1.7, 0.0, 0.0}));   // into the unknown
+}
+
+TEST_F(DatasetJob, AcrossFeaturesIsAConfigKeyAndLevelGroundFallsBackToUniform) {
+  DatagenOptions o = DatagenOptions::LoadFile(Config("plain"));
+  EXPECT_EQ(o.sampling.across_features, 0.5);
+  EXPECT_EQ(o.resolved["datagen"]["sampling"]["across_features"], 0.5);
+  ExpectSamplingKeyRejected("across_features", {"-0.1", "1.5"});
+  for (const char* shipped : {"datagen.yaml", "datagen_train.yaml"})
+    EXPECT_EQ(ShippedConfig(shipped).sampling.across_features, 0.5) << shipped;
+  // Every sample asks for a crossing, but 5 cm goals on the fixture's
+  // slopes and landing seldom rise 5 cm: the draws fall back to uniform
+  // ones and the job completes.
+  const std::string config =
+      Config("all_across", "    across_features: 1\n    start_attempts: 20\n");
+  const JobSummary summary = Run(config, dir_ / "all_across", 2);
+  EXPECT_EQ(summary.samples_generated, kSamples);
+}
+
 TEST_F(DatasetJob, SpawnRedrawsIsAConfigKeyWithARange) {
   DatagenOptions o = DatagenOptions::LoadFile(Config("plain"));
   EXPECT_EQ(o.sampling.spawn_redraws, 20);
@@ -159,21 +214,9 @@ TEST_F(DatasetJob, SpawnRedrawsIsAConfigKeyWithARange) {
   o = DatagenOptions::LoadFile(Config("five", "    spawn_redraws: 5\n"));
   EXPECT_EQ(o.sampling.spawn_redraws, 5);
   EXPECT_EQ(o.resolved["datagen"]["sampling"]["spawn_redraws"], 5);
-  for (const char* bad : {"-1", "1001", "2.5"}) {
-    const std::string config =
-        Config(std::string("bad") + bad, std::string("    spawn_redraws: ") + bad + "\n");
-    try {
-      DatagenOptions::LoadFile(config);
-      ADD_FAILURE() << bad << " was accepted";
-    } catch (const InputError& e) {
-      EXPECT_NE(std::string(e.what()).find("datagen.sampling.spawn_redraws"), std::string::npos)
-          << e.what();
-    }
-  }
-  for (const char* shipped : {"datagen.yaml", "datagen_train.yaml"}) {
-    const std::string path = std::string(STRIDE_SOURCE_DIR) + "/configs/" + shipped;
-    EXPECT_EQ(DatagenOptions::LoadFile(path).sampling.spawn_redraws, 20) << shipped;
-  }
+  ExpectSamplingKeyRejected("spawn_redraws", {"-1", "1001", "2.5"});
+  for (const char* shipped : {"datagen.yaml", "datagen_train.yaml"})
+    EXPECT_EQ(ShippedConfig(shipped).sampling.spawn_redraws, 20) << shipped;
 }
 
 TEST_F(DatasetJob, InvalidSpawnsAreRedrawnTheSameWhateverThreadsAndShards) {

@@ -1,4 +1,4 @@
-# stride datagen: the training-data job (DESIGN.md, "Dataset" and "Labels").
+# stride datagen: the training-data job (DESIGN.md, "Dataset" and "Labels").
 # Paths are relative to this file. Any key may be left out (it keeps the
 # value below); an unknown key is an error. `--samples`, `--seed` and
 # `--chunk-size` override the values here; the resolved configuration is
@@ -42,6 +42,10 @@ datagen:
                                  # or slid while settling at the start (an invalid spawn, never a
                                  # label) before the job stops with an error naming the sample.
                                  # The count per sample is the chunk array `spawn_redraws`.
+    across_features: 0.5         # [0, 1] share of samples whose straight start-goal segment crosses
+                                 # terrain (ground departing 5 cm from the start's: a step, a rim, a
+                                 # wall, a slope) where start_attempts draws find one; the rest are
+                                 # uniform. Uniform starts rarely meet a map's feature.
 
   patch:                         # the cost network's map window (recorded in the manifest)
     size: 50                     # [1, 4096] cells: the receptive field (ArtPlanner: 50 = 2 m at 4 cm)

@@ -1,4 +1,4 @@
-# The training set of the shipped cost network: the shipped defaults
+# The training set of the shipped cost network: the shipped defaults
 # (datagen.yaml) at scale. A long job: run it in the background, it resumes
 # (same command, same directory), and it shards (scripts/slurm/datagen.sbatch).
 #   stride datagen --config configs/datagen_train.yaml --out data/train
@@ -23,6 +23,7 @@ datagen:
     goal_radius: 0.6
     start_attempts: 200
     spawn_redraws: 20    # redraws of a sample whose spawn did not settle, then an error
+    across_features: 0.5 # share of samples whose start-goal segment crosses terrain (datagen.yaml)
   patch:
     size: 50
     feature_stride: 2

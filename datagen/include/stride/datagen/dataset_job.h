@@ -41,7 +41,7 @@ namespace stride::datagen {
 /// step up a foot steps up rather than back, the swing clears the ground
 /// under the foot (not on the shin's side); 8: a swing foot rises at most
 /// 1.2 m/s on average, the perceptive gait slows to climb_speed_fraction
-/// where a foot must step up.
+/// where a foot must step up (and sampling.across_features appeared).
 inline constexpr int kPhysicsVersion = 8;
 
 struct DatagenOptions {
@@ -63,6 +63,14 @@ struct DatagenOptions {
     /// New start and goal draws for a sample whose spawn was invalid (the robot
     /// fell or slid while settling) before the job gives up. [0, 1000]
     int spawn_redraws{20};
+    /// Share of samples whose straight start-goal segment must cross terrain
+    /// (the ground along it departs from the start's by more than 5 cm: a
+    /// step, a riser, a rim, a slope, a wall) where such a pair is found in
+    /// start_attempts draws; the rest are drawn uniformly. Uniform starts
+    /// alone rarely meet a terrain's feature (a single step across an 8 m
+    /// map is within a 0.6 m goal radius of 15 % of it), so the labels of
+    /// the hard types barely depend on their difficulty. [0, 1]
+    double across_features{0.5};
   } sampling;
 
   struct Patch {
@@ -126,6 +134,11 @@ JobSummary RunDatagen(const DatagenOptions& options, const std::string& director
 /// were redrawn, so a sample that needs no redraw keeps its bytes; redraw
 /// r > 0 (after r invalid spawns) is (seed, {sample tag, index, r}).
 RandomStream PoseStream(std::uint64_t seed, std::uint64_t index, int redraw);
+
+/// Whether the ground along the straight segment from `start` to `goal`
+/// (every half cell) departs from the start's by more than 5 cm or is
+/// unknown: the test a sample drawn across_features passes.
+bool CrossesTerrain(const terrain::HeightMap& map, const Pose2& start, const Pose2& goal);
 
 /// One labelled sample, as it is stored (DESIGN.md, "Dataset").
 struct LabelledSample {
