@@ -7,7 +7,9 @@ small dataset of that type at exactly d with the shipped trial settings
 sampling.across_features 1) and prints the mean success
 (1 - risk) over its samples, as a table and optionally as JSON. Every type
 should go from easy at d = 0 to impossible at d = 1, and success should not
-rise with d beyond noise.
+rise with d beyond noise: each cell gives the standard error of the mean
+over the level's terrains, and a rise over the level before of more than two
+standard errors of the difference is marked.
 
   scripts/difficulty_table.py [--stride build/apps/stride] [--samples 16]
       [--trials 4] [--levels 0,0.25,0.5,0.75,1] [--types steps,gaps] [--json F]
@@ -59,7 +61,40 @@ def run_level(stride, kind, d, samples, trials, seed, workdir):
     info = subprocess.run([stride, "dataset", "info", out, "--json"], capture_output=True,
                           text=True, check=True)
     per_type = json.loads(info.stdout)["per_type"][kind]
-    return 1.0 - per_type["risk_mean"]
+    return 1.0 - per_type["risk_mean"], standard_error(out)
+
+
+def standard_error(directory):
+    """Standard error of the mean success over the samples of a level.
+
+    Samples of one terrain share its map, so they are not independent: the
+    error is that of the mean over terrains (each terrain's mean success).
+    """
+    import numpy as np
+    per_terrain = {}
+    for name in sorted(os.listdir(directory)):
+        if name.endswith(".npz"):
+            with np.load(os.path.join(directory, name)) as z:
+                for t, r in zip(z["terrain_id"], z["risk"]):
+                    per_terrain.setdefault(int(t), []).append(1.0 - float(r))
+    means = np.array([np.mean(v) for v in per_terrain.values()])
+    if len(means) < 2:
+        return float("nan")
+    return float(np.std(means, ddof=1) / np.sqrt(len(means)))
+
+
+def rises(row):
+    """Levels where success rises over the level before by more than noise:
+    two standard errors of the difference (a one-sided 2.3 % false alarm per
+    pair when the two are alike)."""
+    out = []
+    for k in range(1, len(row)):
+        if row[k - 1] is None or row[k] is None:
+            continue
+        (s0, e0), (s1, e1) = row[k - 1], row[k]
+        if s1 - s0 > 2.0 * (e0 * e0 + e1 * e1) ** 0.5:
+            out.append(k)
+    return out
 
 
 def main():
@@ -83,17 +118,32 @@ def main():
         sys.exit(f"--types: unknown {', '.join(unknown)}; known: {', '.join(TYPES)}")
     if not os.access(a.stride, os.X_OK):
         sys.exit(f"{a.stride}: not an executable; build first (scripts/build.sh)")
-    table = {}
-    print(f"{'type':16s}" + "".join(f"{'d=' + format(d, 'g'):>9s}" for d in levels))
+    table, errors, flagged = {}, {}, {}
+    print("success % (standard error over terrains); ^ marks a rise over the level before by "
+          "more than two standard errors")
+    print(f"{'type':16s}" + "".join(f"{'d=' + format(d, 'g'):>12s}" for d in levels))
     with tempfile.TemporaryDirectory() as work:
         for kind in types:
             row = [run_level(a.stride, kind, d, a.samples, a.trials, a.seed, work) for d in levels]
-            table[kind] = dict(zip([format(d, "g") for d in levels], row))
-            print(f"{kind:16s}" + "".join(f"{100 * s:8.0f}%" if s is not None else f"{'spawn':>9s}"
-                                          for s in row), flush=True)
+            up = rises(row)
+            keys = [format(d, "g") for d in levels]
+            table[kind] = dict(zip(keys, [r[0] if r else None for r in row]))
+            errors[kind] = dict(zip(keys, [r[1] if r else None for r in row]))
+            flagged[kind] = [keys[k] for k in up]
+            cells = []
+            for k, r in enumerate(row):
+                if r is None:
+                    cells.append(f"{'spawn':>12s}")
+                else:
+                    cells.append(f"{100 * r[0]:6.0f}({100 * r[1]:2.0f}){'^' if k in up else ' '}"
+                                 .rjust(12))
+            print(f"{kind:16s}" + "".join(cells), flush=True)
+    rising = [k for k, v in flagged.items() if v]
+    print("success rises with d beyond noise: " + (", ".join(rising) if rising else "nowhere"))
     if a.json:
         with open(a.json, "w") as f:
-            json.dump({"samples": a.samples, "trials": a.trials, "success": table}, f, indent=1)
+            json.dump({"samples": a.samples, "trials": a.trials, "success": table,
+                       "standard_error": errors, "rises_beyond_noise": flagged}, f, indent=1)
 
 
 if __name__ == "__main__":

@@ -15,6 +15,7 @@
 #include <unistd.h>
 
 #include <algorithm>
+#include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <limits>
@@ -205,6 +206,50 @@ TEST_F(DatasetJob, AcrossFeaturesIsAConfigKeyAndLevelGroundFallsBackToUniform) {
       Config("all_across", "    across_features: 1\n    start_attempts: 20\n");
   const JobSummary summary = Run(config, dir_ / "all_across", 2);
   EXPECT_EQ(summary.samples_generated, kSamples);
+}
+
+TEST_F(DatasetJob, GoalsLieWhereTheRobotCanStandNotOnATrenchFloor) {
+  // 0.3 m trenches, 1 m deep, every 1.2 m on a 4 m map, and every sample
+  // asked to cross one: a goal drawn within 0.6 m of a rim falls on a trench
+  // floor often unless goals must be places the robot can stand, as starts.
+  WriteText(dir_ / "gaps.yaml", R"(terrain:
+  map: {resolution: 0.04, size: [4.0, 4.0]}
+  types:
+    gaps: {width: [0.3, 0.3], depth: 1.0, count: 3, spacing: [1.2, 1.2]}
+)");
+  WriteText(dir_ / "gaps.rollout.yaml", "trial: {settle_time: 0}\npushes: {enabled: false}\n");
+  const fs::path config = dir_ / "gaps_job.yaml";
+  WriteText(config, "datagen:\n  seed: 5\n  samples: " + std::to_string(kSamples) +
+                        "\n  chunk_size: " + std::to_string(kChunkSize) +
+                        "\n  trials: 1\n  robot: " + std::string(STRIDE_SOURCE_DIR) +
+                        "/configs/robots/anymal_c.yaml\n  rollout: gaps.rollout.yaml\n"
+                        "  terrain:\n    config: gaps.yaml\n    samples_per_terrain: 6\n"
+                        "    mix: {gaps: 1}\n  sampling: {goal_radius: 0.6, across_features: 1}\n"
+                        "  patch: {size: 41, feature_stride: 1}\n");
+  Run(config.string(), dir_ / "gaps", 2);
+  // With stride 1 the patch is centred on the start's cell, so the goal's
+  // cell is within a cell of the rounded offset; the patch is relative to
+  // the start's height, on a rim.
+  const Samples s = ReadSamples(dir_ / "gaps");
+  constexpr int P = 41, c = (P - 1) / 2;
+  constexpr double res = 0.04;
+  int crossing = 0;
+  for (std::size_t n = 0; n < kSamples; ++n) {
+    const int di = static_cast<int>(std::lround((s.goal[3 * n] - s.start[3 * n]) / res));
+    const int dj = static_cast<int>(std::lround((s.goal[3 * n + 1] - s.start[3 * n + 1]) / res));
+    double highest = -std::numeric_limits<double>::infinity();
+    for (int a = -1; a <= 1; ++a)
+      for (int b = -1; b <= 1; ++b)
+        highest = std::max(highest, s.patch[n * P * P + (c + di + a) * P + (c + dj + b)]);
+    EXPECT_GT(highest, -0.5) << "sample " << n << ": goal on a trench floor";
+    // The segment dips into a trench on the way (the patch's lowest cell
+    // along it), so the test is not met by goals that stay on one rim.
+    double lowest = 0.0;
+    for (int k = 0; k <= 40; ++k)
+      lowest = std::min(lowest, s.patch[n * P * P + (c + di * k / 40) * P + (c + dj * k / 40)]);
+    crossing += lowest < -0.5;
+  }
+  EXPECT_GE(crossing, kSamples / 2);
 }
 
 TEST_F(DatasetJob, SpawnRedrawsIsAConfigKeyWithARange) {

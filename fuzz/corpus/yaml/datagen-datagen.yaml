@@ -34,7 +34,8 @@ datagen:
 
   sampling:
     goal_radius: 0.6             # m, [0, 10]: goals uniform in this disc around the start, any
-                                 # yaw; a little over the planner's 0.5 m edges.
+                                 # yaw, where the robot can stand (as starts); a little over the
+                                 # planner's 0.5 m edges.
     start_attempts: 200          # [1, 1e6] start draws that must have the robot standing (torso
                                  # clear, every foot box on steppable ground) before falling
                                  # back to torso-clear starts (maps with no foothold, e.g. 37 deg).
