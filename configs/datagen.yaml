@@ -34,11 +34,13 @@ datagen:
 
   sampling:
     goal_radius: 0.6             # m, [0, 10]: goals uniform in this disc around the start, any
-                                 # yaw, where the robot can stand (as starts); a little over the
-                                 # planner's 0.5 m edges.
-    start_attempts: 200          # [1, 1e6] start draws that must have the robot standing (torso
+                                 # yaw, where the torso fits; a little over the planner's 0.5 m
+                                 # edges.
+    start_attempts: 1000         # [1, 1e6] start draws that must have the robot standing (torso
                                  # clear, every foot box on steppable ground) before falling
                                  # back to torso-clear starts (maps with no foothold, e.g. 37 deg).
+                                 # A crossing of a 0.35 m step starts in a band 0.2 m wide: 200
+                                 # draws found one for a quarter of such samples.
     spawn_redraws: 20            # [0, 1000] new start and goal draws for a sample whose robot fell
                                  # or slid while settling at the start (an invalid spawn, never a
                                  # label) before the job stops with an error naming the sample.

@@ -153,8 +153,7 @@ struct Draws {
 };
 
 // Start where the robot can stand and the feature window is on the map; goal
-// uniform in the disc of goal_radius, any yaw, where the robot can stand too
-// (the torso only in pass 2); for a share
+// uniform in the disc of goal_radius, any yaw, where the torso fits; for a share
 // across_features of the samples (drawn first), a pair whose segment
 // crosses terrain when one is found. Redraw r (after r invalid spawns) draws
 // from PoseStream(seed, index, r).
@@ -163,18 +162,21 @@ Draws DrawPoses(const DatagenOptions& o, const terrain::HeightMap& map, RolloutR
   RandomStream rng = PoseStream(o.seed, index, redraw);
   const Eigen::Vector2d lo = map.CellCenter({0, 0}),
                         hi = map.CellCenter({map.rows() - 1, map.cols() - 1});
-  // A goal is a place the robot can stand, as a start is (and as a planner's
-  // graph node is): a goal on a trench floor or against a wall labels a motion
-  // no planner asks about.
-  const auto draw_goal = [&](const Pose2& start, bool require_footholds, Pose2* goal) {
+  // A goal is a place where the robot's torso fits, level at the ground under
+  // its centre: a goal on a narrow trench's floor or inside a wall labels a
+  // motion no planner asks about. Its feet are not asked for steppable ground
+  // as a start's are: the planner lifts a pose onto the terrain's plane, so
+  // its nodes straddle steps and rails that a level stance cannot, and a
+  // level foothold test on both ends would leave no pair within goal_radius
+  // across a step higher than the foot boxes (0.1 m).
+  const auto draw_goal = [&](const Pose2& start, Pose2* goal) {
     for (int k = 0; k < 100; ++k) {
       const double r = o.sampling.goal_radius * std::sqrt(rng.Uniform());
       const double a = rng.Uniform(-std::numbers::pi, std::numbers::pi);
       goal->x = start.x + r * std::cos(a);
       goal->y = start.y + r * std::sin(a);
       goal->yaw = WrapAngle(rng.Uniform(-std::numbers::pi, std::numbers::pi));
-      if (map.Contains({goal->x, goal->y}) && CanStand(map, o.robot, *goal, require_footholds))
-        return true;
+      if (map.Contains({goal->x, goal->y}) && CanStand(map, o.robot, *goal, false)) return true;
     }
     return false;
   };
@@ -195,11 +197,11 @@ Draws DrawPoses(const DatagenOptions& o, const terrain::HeightMap& map, RolloutR
                .inside)
         continue;
       if (pass == 0) {  // the cheap test first: most draws miss the terrain
-        if (!draw_goal(d.start, true, &d.goal) || !CrossesTerrain(map, d.start, d.goal)) continue;
+        if (!draw_goal(d.start, &d.goal) || !CrossesTerrain(map, d.start, d.goal)) continue;
         if (!CanStand(map, o.robot, d.start, true)) continue;
       } else {
         if (!CanStand(map, o.robot, d.start, pass == 1)) continue;
-        if (!draw_goal(d.start, pass == 1, &d.goal)) continue;
+        if (!draw_goal(d.start, &d.goal)) continue;
       }
       try {
         runner.CheckPoses(d.start, d.goal);

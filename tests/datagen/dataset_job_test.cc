@@ -208,10 +208,11 @@ TEST_F(DatasetJob, AcrossFeaturesIsAConfigKeyAndLevelGroundFallsBackToUniform) {
   EXPECT_EQ(summary.samples_generated, kSamples);
 }
 
-TEST_F(DatasetJob, GoalsLieWhereTheRobotCanStandNotOnATrenchFloor) {
+TEST_F(DatasetJob, GoalsLieWhereTheTorsoFitsNotOnATrenchFloor) {
   // 0.3 m trenches, 1 m deep, every 1.2 m on a 4 m map, and every sample
   // asked to cross one: a goal drawn within 0.6 m of a rim falls on a trench
-  // floor often unless goals must be places the robot can stand, as starts.
+  // floor often unless goals must be places where the torso (0.45 m wide)
+  // fits.
   WriteText(dir_ / "gaps.yaml", R"(terrain:
   map: {resolution: 0.04, size: [4.0, 4.0]}
   types:

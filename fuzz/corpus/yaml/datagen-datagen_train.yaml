@@ -21,7 +21,7 @@ datagen:
           walls: 1, stepping_stones: 1, mixed: 2}
   sampling:
     goal_radius: 0.6
-    start_attempts: 200
+    start_attempts: 1000
     spawn_redraws: 20    # redraws of a sample whose spawn did not settle, then an error
     across_features: 0.5 # share of samples whose start-goal segment crosses terrain (datagen.yaml)
   patch:

@@ -59,7 +59,7 @@ struct DatagenOptions {
 
   struct Sampling {
     double goal_radius{0.6};  ///< m, goals uniform in the disc of this radius around the start
-    int start_attempts{200};  ///< start draws before falling back to torso-clear-only starts
+    int start_attempts{1000};  ///< start draws before falling back to torso-clear-only starts
     /// New start and goal draws for a sample whose spawn was invalid (the robot
     /// fell or slid while settling) before the job gives up. [0, 1000]
     int spawn_redraws{20};
