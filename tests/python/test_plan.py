@@ -80,7 +80,9 @@ def test_shipped_weights_plan_lower_risk_paths_than_the_shortest_path():
     rough and stepped terrain is lower than along the shortest valid path of the same graph."""
     shipped = os.path.join(ROOT, "weights", "motion_cost.safetensors")
     assert os.path.exists(shipped), "the shipped weights are part of the project"
-    r = run("bench", "plan", "--weights", shipped, "--types", "rough,steps", "--terrains", 12, "--queries", 4,
+    # 24 terrains: rough ground at the bench's d = 0.5 (0.13 m RMS) leaves a valid pair to about
+    # a third of its queries.
+    r = run("bench", "plan", "--weights", shipped, "--types", "rough,steps", "--terrains", 24, "--queries", 4,
             "--json")
     assert r.returncode == 0, r.stderr
     out = json.loads(r.stdout)
@@ -89,7 +91,7 @@ def test_shipped_weights_plan_lower_risk_paths_than_the_shortest_path():
     # Successes are timed on their own; every query says what ended its sampling.
     assert out["success"]["queries"] == out["statuses"].get("success", 0) > 0
     assert out["success"]["max_s"] <= out["max_s"]
-    assert sum(out["sampling_stops"].values()) == out["queries"] == 48
+    assert sum(out["sampling_stops"].values()) == out["queries"] == 96
     assert set(out["sampling_stops"]) <= {"vertices", "edges", "samples", "time", "exhausted", "none"}
     for key in ("all", "rough", "steps"):
         assert risk[key]["learned_mean"] < risk[key]["shortest_mean"], (key, risk)

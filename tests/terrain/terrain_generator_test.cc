@@ -202,21 +202,21 @@ TEST(TerrainGenerator, FloorsOfDeepGapsAndPitsAreNotSteppable) {
     if (gaps.elevation().data()[k] < -0.5f) {
       EXPECT_EQ(gaps.layer("steppable").data()[k], 0.0f);
     }
-  // Deep pits (d = 1: 0.6 m > deep_depth 0.3 m): floors forbidden.
+  // Deep pits (d = 1: 0.45 m > deep_depth 0.3 m): floors forbidden.
   const HeightMap deep = GenerateTerrain(o, TerrainType::kPits, 1.0, 3);
   int floor_cells = 0;
   for (Eigen::Index k = 0; k < deep.elevation().size(); ++k)
-    if (deep.elevation().data()[k] < -0.5f) {
+    if (deep.elevation().data()[k] < -0.4f) {
       ++floor_cells;
       EXPECT_EQ(deep.layer("steppable").data()[k], 0.0f);
     }
   EXPECT_GT(floor_cells, 100);
-  // Shallow pits (d = 0: 0.1 m): the middle of the floor is steppable.
+  // Shallow pits (d = 0: 0.05 m): the middle of the floor is steppable.
   const HeightMap shallow = GenerateTerrain(o, TerrainType::kPits, 0.0, 3);
   double floor_steppable = 0;
   int n = 0;
   for (Eigen::Index k = 0; k < shallow.elevation().size(); ++k)
-    if (shallow.elevation().data()[k] < -0.05f)
+    if (shallow.elevation().data()[k] < -0.04f)
       floor_steppable += shallow.layer("steppable").data()[k], ++n;
   EXPECT_GT(floor_steppable / n, 0.5);
 }

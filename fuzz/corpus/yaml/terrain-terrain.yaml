@@ -31,13 +31,15 @@ terrain:
       platform: 1.0              # m, [0, 20]. Side of the pyramid's flat top.
 
     rough:               # fractal value noise, zero mean
-      rms: [0.01, 0.10]          # ramp, m, [0, 2]. RMS height; 0.10 m is rocky ground.
+      rms: [0.01, 0.25]          # ramp, m, [0, 2]. RMS height; 0.10 m is rocky ground, 0.25 m
+                                 # boulders (30% success across it).
       wavelength: 1.6            # m, [0.01, 100]. Longest feature.
       octaves: 5                 # [1, 12]. Each halves the wavelength (5: down to 0.1 m).
       persistence: 0.5           # [0, 1]. Amplitude ratio between octaves (0.5: pink-ish noise).
 
     steps:               # one straight step across the map, up or down
-      height: [0.05, 0.45]       # ramp, m, [0, 5]. ANYmal steps ~0.25 m; 0.45 m is a wall to it.
+      height: [0.05, 0.45]       # ramp, m, [0, 5]. ANYmal steps ~0.25 m; 0.45 m is a wall to it
+                                 # (success across it: 53% at d = 0.5, 0% at d = 1).
 
     stairs:              # square flights around a central landing, up or down
       step_height: [0.05, 0.23]  # ramp, m, [0, 1]. legged_gym: 0.05 + 0.18 d.
@@ -46,26 +48,29 @@ terrain:
       platform: 1.0              # m, [0, 20]. Side of the central landing.
 
     obstacles:           # scattered rotated boxes, raised or sunk
-      height: [0.05, 0.30]       # ramp, m, [0, 5]. Tallest box; each is 50-100 % of it.
-                                 # legged_gym: 0.05 + 0.2 d.
+      height: [0.05, 0.60]       # ramp, m, [0, 5]. Tallest box; each is 50-100 % of it.
+                                 # legged_gym: 0.05 + 0.2 d; 0.3 m boxes still let half the
+                                 # crossings through.
       count: 30                  # [0, 10000] boxes per map.
       size: [0.2, 1.0]           # m, [low, high] side length.
       negative_probability: 0.3  # [0, 1]. Share of boxes sunk into the ground.
 
     rails:               # railway-like tracks: pairs of thin raised bars
-      height: [0.03, 0.25]       # ramp, m, [0, 2]. Bar height.
+      height: [0.03, 0.40]       # ramp, m, [0, 2]. Bar height; 0.25 m bars stop 62% of crossings.
       width: 0.08                # m, [0.01, 2]. Bar width (a rail head is ~7 cm).
       gauge: [1.0, 1.5]          # m, [low, high]. Distance between a track's bars (standard 1.435).
       tracks: 2                  # [0, 100] tracks per map, each at its own angle.
 
     gaps:                # parallel trenches across the whole map
-      width: [0.10, 0.80]        # ramp, m, [0, 10]. ANYmal's stride crosses ~0.3 m.
+      width: [0.05, 0.40]        # ramp, m, [0, 10]. ANYmal's stride crosses ~0.3 m straight on;
+                                 # oblique, stopping near a rim and pushed, 0.275 m let 13% of
+                                 # crossings through.
       depth: 1.0                 # m, [0, 10]. Deeper than a leg: a foot that misses falls in.
       count: 3                   # [1, 100] trenches.
       spacing: [1.5, 2.5]        # m, [low, high] between trench centres.
 
     pits:                # rotated rectangular holes
-      depth: [0.10, 0.60]        # ramp, m, [0, 10].
+      depth: [0.05, 0.45]        # ramp, m, [0, 10]. 0.35 m let 12% of crossings through.
       count: 8                   # [0, 10000] pits per map.
       size: [0.4, 1.2]           # m, [low, high] side length.
 
@@ -76,8 +81,9 @@ terrain:
       count: 3                   # [0, 100] walls.
 
     stepping_stones:     # square stones on a rotated grid, deep ground between them
-      stone_size: [1.0, 0.25]    # ramp, m, [0.02, 20]. legged_gym: 1.5 (1.05 - d).
-      gap: [0.05, 0.35]          # ramp, m, [0, 10] between stones.
+      stone_size: [1.0, 0.6]     # ramp, m, [0.02, 20]. legged_gym: 1.5 (1.05 - d); 0.5 m stones
+                                 # 0.2 m apart let 2% of crossings through.
+      gap: [0.05, 0.18]          # ramp, m, [0, 10] between stones.
       height_jitter: [0.0, 0.08] # ramp, m, [0, 5]. Stones are +- this high at random.
       depth: 1.0                 # m, [0, 10]. Depth of the ground between stones.
 

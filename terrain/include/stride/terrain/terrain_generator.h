@@ -86,7 +86,7 @@ struct TerrainOptions {
     double platform{1.0};             ///< m, side of the pyramid's flat top
   } slope;
   struct Rough {
-    Ramp rms{0.01, 0.10};     ///< m, RMS height of the fractal noise
+    Ramp rms{0.01, 0.25};     ///< m, RMS height of the fractal noise
     double wavelength{1.6};   ///< m, longest feature
     int octaves{5};           ///< each halves the wavelength
     double persistence{0.5};  ///< amplitude ratio between octaves
@@ -101,25 +101,25 @@ struct TerrainOptions {
     double platform{1.0};          ///< m, side of the central landing
   } stairs;
   struct Obstacles {
-    Ramp height{0.05, 0.30};               ///< m, tallest box (others 50-100% of it)
+    Ramp height{0.05, 0.60};               ///< m, tallest box (others 50-100% of it)
     int count{30};                         ///< boxes per map
     std::array<double, 2> size{0.2, 1.0};  ///< m, side range
     double negative_probability{0.3};      ///< share of boxes sunk into the ground
   } obstacles;
   struct Rails {
-    Ramp height{0.03, 0.25};                ///< m, bar height
+    Ramp height{0.03, 0.40};                ///< m, bar height
     double width{0.08};                     ///< m, bar width
     std::array<double, 2> gauge{1.0, 1.5};  ///< m, distance between a track's two bars
     int tracks{2};                          ///< tracks per map
   } rails;
   struct Gaps {
-    Ramp width{0.10, 0.80};                   ///< m, trench width
+    Ramp width{0.05, 0.40};                   ///< m, trench width
     double depth{1.0};                        ///< m
     int count{3};                             ///< parallel trenches
     std::array<double, 2> spacing{1.5, 2.5};  ///< m, between trench centres
   } gaps;
   struct Pits {
-    Ramp depth{0.10, 0.60};                ///< m
+    Ramp depth{0.05, 0.45};                ///< m
     int count{8};                          ///< pits per map
     std::array<double, 2> size{0.4, 1.2};  ///< m, side range
   } pits;
@@ -130,8 +130,8 @@ struct TerrainOptions {
     int count{3};               ///< walls across the map, each with one door
   } walls;
   struct SteppingStones {
-    Ramp stone_size{1.0, 0.25};     ///< m, side of a stone
-    Ramp gap{0.05, 0.35};           ///< m, between stones
+    Ramp stone_size{1.0, 0.6};      ///< m, side of a stone
+    Ramp gap{0.05, 0.18};           ///< m, between stones
     Ramp height_jitter{0.0, 0.08};  ///< m, random stone height range (+-)
     double depth{1.0};              ///< m, the ground between stones
   } stepping_stones;
