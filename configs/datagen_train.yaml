@@ -3,12 +3,12 @@
 # (same command, same directory), and it shards (scripts/slurm/datagen.sbatch).
 #   stride datagen --config configs/datagen_train.yaml --out data/train
 # Held-out data for evaluation: the same file with another seed (other terrains):
-#   stride datagen --config configs/datagen_train.yaml --seed 2002 --samples 1024 --out data/heldout
+#   stride datagen --config configs/datagen_train.yaml --seed 2002 --samples 2048 --out data/heldout
 # More data: raise `samples` (or pass --samples) and run the same command on the
 # same directory; the chunks already there are kept.
 datagen:
   seed: 1001
-  samples: 8192          # ~1 h at ~2.3 samples/s on 2 cores; minutes on a cluster
+  samples: 40960         # 160 chunks; ~16 h at ~0.7 samples/s on 2 cores, minutes on a cluster
   chunk_size: 256        # ~2 min per chunk on 2 cores: a kill loses little
   trials: 12
   robot: robots/anymal_c.yaml
