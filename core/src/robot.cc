@@ -3,6 +3,7 @@
 #include <cmath>
 #include <filesystem>
 #include <set>
+#include <system_error>
 
 #include "stride/core/config.h"
 #include "stride/core/error.h"
@@ -50,8 +51,12 @@ RobotDescription ParseRobot(const Config& config) {
   std::filesystem::path urdf(r.urdf);
   if (urdf.is_relative()) urdf = std::filesystem::path(r.source).parent_path() / urdf;
   r.urdf = urdf.lexically_normal().string();
-  if (!std::filesystem::is_regular_file(urdf))
-    STRIDE_THROW_INPUT(config.Where("urdf") << ": no such file: " << r.urdf);
+  // The error_code overload: a name the file system refuses (too long, bad
+  // bytes) is a bad input like a missing file, not a filesystem_error.
+  std::error_code ec;
+  if (!std::filesystem::is_regular_file(urdf, ec))
+    STRIDE_THROW_INPUT(config.Where("urdf") << ": no such file: " << r.urdf
+                                            << (ec ? " (" + ec.message() + ")" : std::string()));
 
   const std::vector<Config> legs = config.ChildList("legs");
   if (legs.size() != RobotDescription::kLegs)
