@@ -83,7 +83,7 @@ def crossing_segment(patch, start, goal, origin, resolution, stride_s):
         q = a + (b - a) * k / n
         if not (0 <= q[0] <= P - 1 and 0 <= q[1] <= P - 1):
             return True
-        h = bilinear(patch, a + (b - a) * k / n)
+        h = bilinear(patch, q)
         if not abs(h) <= 0.05:
             return True
     return False

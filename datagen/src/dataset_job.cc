@@ -176,7 +176,7 @@ Draws DrawPoses(const DatagenOptions& o, const terrain::HeightMap& map, RolloutR
       goal->x = start.x + r * std::cos(a);
       goal->y = start.y + r * std::sin(a);
       goal->yaw = WrapAngle(rng.Uniform(-std::numbers::pi, std::numbers::pi));
-      if (map.Contains({goal->x, goal->y}) && CanStand(map, o.robot, *goal, false)) return true;
+      if (CanStand(map, o.robot, *goal, false)) return true;  // NaN off the map: false
     }
     return false;
   };
