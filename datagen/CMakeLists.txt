@@ -9,6 +9,7 @@ add_library(stride_datagen
   src/robot_model.cc
   src/leg_kinematics.cc
   src/robot_simulation.cc
+  src/height_field_shape.cc
   src/terrain_perception.cc
   src/stance_forces.cc
   src/trot_controller.cc
@@ -21,6 +22,8 @@ add_library(stride_datagen
   src/dataset_job.cc
 )
 add_library(stride::datagen ALIAS stride_datagen)
+# Its vertices must equal Bullet's bit for bit (height_field_shape.h).
+set_source_files_properties(src/height_field_shape.cc PROPERTIES COMPILE_OPTIONS -ffp-contract=off)
 set_target_properties(stride_datagen PROPERTIES EXPORT_NAME datagen)
 target_include_directories(stride_datagen PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <atomic>
+#include <chrono>
 #include <cmath>
 #include <exception>
 #include <filesystem>
@@ -225,7 +226,12 @@ struct Worker {
   std::unique_ptr<RolloutRunner> runner;
 };
 
+double SecondsSince(std::chrono::steady_clock::time_point begin) {
+  return std::chrono::duration<double>(std::chrono::steady_clock::now() - begin).count();
+}
+
 LabelledSample LabelSample(const DatagenOptions& o, Worker& w, std::uint64_t index) {
+  const auto sample_begin = std::chrono::steady_clock::now();
   const auto terrain_id = static_cast<std::int64_t>(index / o.terrain.samples_per_terrain);
   if (w.terrain_id != terrain_id) {
     w.runner.reset();
@@ -248,11 +254,17 @@ LabelledSample LabelSample(const DatagenOptions& o, Worker& w, std::uint64_t ind
     // A fresh world for every sample and every redraw: a Bullet world carries
     // solver and contact state from one trial to the next, so a reused one
     // would make a sample's labels depend on what its thread ran before.
+    const auto setup_begin = std::chrono::steady_clock::now();
     if (!w.model) w.model = LoadRobotModel(o.robot);
     w.runner = std::make_unique<RolloutRunner>(*w.map, o.robot, *w.model, o.rollout);
     d = DrawPoses(o, *w.map, *w.runner, index, redraw);
+    s.time_use.setup += SecondsSince(setup_begin);
     r = w.runner->Run(d.start, d.goal, o.trials, RandomStream(o.seed, {kTrialTag, index}));
     s.steps += r.steps;
+    for (const TrialResult& t : r.trials) {
+      s.time_use.physics += t.physics_time;
+      s.time_use.controller += t.controller_time;
+    }
     if (!r.invalid_spawn) {
       s.spawn_redraws = redraw;
       break;
@@ -285,6 +297,7 @@ LabelledSample LabelSample(const DatagenOptions& o, Worker& w, std::uint64_t ind
   s.terrain_type = static_cast<std::uint8_t>(w.draw.type);
   s.difficulty = static_cast<float>(w.draw.difficulty);
   s.index = index;
+  s.time_use.labelling = SecondsSince(sample_begin);
   return s;
 }
 
@@ -711,6 +724,10 @@ JobSummary RunDatagen(const DatagenOptions& o, const std::string& dir, const Job
           ++summary.samples_generated;
           summary.trials += o.trials;
           for (auto code : s.outcome) ++summary.outcomes[code];
+          summary.time_use.setup += s.time_use.setup;
+          summary.time_use.physics += s.time_use.physics;
+          summary.time_use.controller += s.time_use.controller;
+          summary.time_use.labelling += s.time_use.labelling;
           ChunkState& st = chunk_state[chunk];
           st.samples[index - static_cast<std::uint64_t>(chunk * o.chunk_size)] = std::move(s);
           if (--st.remaining == 0) finished = std::move(st.samples);

@@ -16,6 +16,7 @@
 #include <mutex>
 #include <vector>
 
+#include "height_field_shape.h"
 #include "stride/core/error.h"
 
 namespace stride::datagen {
@@ -151,8 +152,12 @@ RobotSimulation::RobotSimulation(const terrain::HeightMap& map, const RobotDescr
   const double min_h = lo - 0.05, max_h = hi + 0.05;
   b.min_h = min_h;
   b.max_h = max_h;
-  b.terrain_shape = std::make_unique<btHeightfieldTerrainShape>(
-      rows, cols, b.heights.data(), btScalar(min_h), btScalar(max_h), 2, false);
+  if (options_.bullet_height_field)
+    b.terrain_shape = std::make_unique<btHeightfieldTerrainShape>(
+        rows, cols, b.heights.data(), btScalar(min_h), btScalar(max_h), 2, false);
+  else
+    b.terrain_shape = std::make_unique<HeightFieldShape>(rows, cols, b.heights.data(),
+                                                         btScalar(min_h), btScalar(max_h));
   b.terrain_shape->setLocalScaling(
       btVector3(btScalar(map.resolution()), btScalar(map.resolution()), 1));
   b.edge_info = std::make_unique<btTriangleInfoMap>();

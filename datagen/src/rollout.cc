@@ -432,7 +432,10 @@ TrialResult RolloutRunner::Walk(const Pose2& start, const Pose2& goal, double di
   const int settle_steps = static_cast<int>(std::lround(to.settle_time / dt));
   for (int i = 0; i < settle_steps; ++i) {
     const JointVector tau = controller_.Compute(simulation_.state(), {}, dt, false);
+    const auto physics_begin = std::chrono::steady_clock::now();
     simulation_.Step(tau, Eigen::Vector3d::Zero());
+    result.physics_time +=
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - physics_begin).count();
     const RobotState& s = simulation_.state();
     result.settle_slide = (s.position.head<2>() - spawn_position.head<2>()).norm();
     const EndState now = end_state(s);
@@ -544,7 +547,10 @@ TrialResult RolloutRunner::Walk(const Pose2& start, const Pose2& goal, double di
     }
     const Eigen::Vector3d force = t < push_end ? push_force : Eigen::Vector3d::Zero();
 
+    const auto physics_begin = std::chrono::steady_clock::now();
     simulation_.Step(tau, force);
+    result.physics_time +=
+        std::chrono::duration<double>(std::chrono::steady_clock::now() - physics_begin).count();
     const RobotState& after = simulation_.state();
     result.distance += (after.position.head<2>() - last_xy).norm();
     last_xy = after.position.head<2>();

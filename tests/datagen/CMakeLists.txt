@@ -19,3 +19,13 @@ add_dependencies(dataset_test stride)
 stride_add_test(path_follower_test
   SOURCES path_follower_test.cc
   LIBS stride::datagen)
+
+# The fast height-field query against Bullet's (datagen/src/height_field_shape.h):
+# built from the source itself, since Bullet is private to stride::datagen.
+stride_add_test(height_field_shape_test
+  SOURCES height_field_shape_test.cc ${PROJECT_SOURCE_DIR}/datagen/src/height_field_shape.cc
+  LIBS BulletCollision LinearMath)
+target_include_directories(height_field_shape_test SYSTEM PRIVATE ${BULLET_ROOT_DIR}/${BULLET_INCLUDE_DIR})
+target_compile_definitions(height_field_shape_test PRIVATE ${BULLET_DEFINITIONS})
+set_source_files_properties(${PROJECT_SOURCE_DIR}/datagen/src/height_field_shape.cc
+  TARGET_DIRECTORY height_field_shape_test PROPERTIES COMPILE_OPTIONS -ffp-contract=off)

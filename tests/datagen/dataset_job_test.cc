@@ -325,6 +325,32 @@ TEST_F(DatasetJob, InvalidSpawnsAreRedrawnTheSameWhateverThreadsAndShards) {
       << r.output;
 }
 
+// HeightFieldShape answers Bullet's height-field queries bit for bit, so
+// the labels do not change with it (chunks made before it stay valid), and
+// the job says where its time went.
+TEST_F(DatasetJob, FastHeightFieldGivesBulletsBytesAndTheTimeUseAddsUp) {
+  DatagenOptions o = DatagenOptions::LoadFile(Config("field"));
+  o.terrain.weights = {{"rough", 1.0}, {"stairs", 1.0}};
+  o.sampling.goal_radius = 0.4;
+  o.Resolve();
+  JobOptions job;
+  job.threads = 2;
+  job.quiet = true;
+  const JobSummary fast = RunDatagen(o, (dir_ / "fast").string(), job);
+  o.rollout.simulation.bullet_height_field = true;
+  RunDatagen(o, (dir_ / "bullet").string(), job);
+  ExpectSameBytes(dir_ / "fast", dir_ / "bullet");
+
+  const TimeUse& u = fast.time_use;
+  EXPECT_GT(u.setup, 0.0);
+  EXPECT_GT(u.physics, 0.0);
+  EXPECT_GT(u.controller, 0.0);
+  EXPECT_LE(u.setup + u.physics + u.controller, u.labelling);
+  EXPECT_LE(u.labelling, job.threads * fast.wall_time);
+  // Physics is most of a trial (the controller is cheap by design).
+  EXPECT_GT(u.physics, u.controller);
+}
+
 TEST_F(DatasetJob, SamplesWithoutRedrawKeepTheirPosesRedrawnOnesGetNewOnes) {
   Run(Config("redraw"), dir_ / "redraw", 2);
   // No settling, no invalid spawn: every sample has its first draw.

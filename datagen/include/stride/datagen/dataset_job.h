@@ -109,6 +109,14 @@ struct JobOptions {
   bool quiet{false};  ///< no progress output
 };
 
+/// Where a run's time went, in thread-seconds summed over the worker threads.
+struct TimeUse {
+  double setup{0.0};       ///< building worlds (height field, robot) and drawing poses
+  double physics{0.0};     ///< Bullet steps (collision and contact solver)
+  double controller{0.0};  ///< the trot controller (perception included)
+  double labelling{0.0};   ///< whole samples: the three above, trial rules, patches
+};
+
 struct JobSummary {
   std::int64_t samples_generated{0};  ///< by this run
   std::int64_t chunks_generated{0};
@@ -117,6 +125,7 @@ struct JobSummary {
   std::int64_t trials{0};
   std::array<std::int64_t, 4> outcomes{};  ///< by TrialOutcome, this run
   double wall_time{0.0};
+  TimeUse time_use;         ///< of the samples this run generated
   nlohmann::json manifest;  ///< the manifest after this run
 };
 
@@ -156,6 +165,7 @@ struct LabelledSample {
   /// `spawn_redraws` uint8, saturating at 255; the statistics use this count).
   int spawn_redraws{0};
   std::int64_t steps{0};  ///< physics steps (not stored)
+  TimeUse time_use;       ///< the thread time it took (not stored)
 };
 
 }  // namespace stride::datagen

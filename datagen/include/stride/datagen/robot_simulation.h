@@ -56,6 +56,11 @@ class RobotSimulation {
     int solver_iterations{10};
     /// m, collision margin of the robot's shapes; small so a box is the box. (0, 0.05].
     double margin{0.002};
+    /// Bullet's own height-field query instead of HeightFieldShape's fast one
+    /// (datagen/src/height_field_shape.h): the same contacts bit for bit, only
+    /// slower. Not a config key: the peer `stride bench datagen` measures
+    /// against.
+    bool bullet_height_field{false};
     /// @throws InputError naming the field and its bound.
     void Validate() const;
   };

@@ -150,6 +150,7 @@ struct TrialResult {
   std::int64_t body_contact_steps{0};
   std::int64_t steps{0};        ///< physics steps, settling included
   double controller_time{0.0};  ///< s of wall time the controller took over the walk
+  double physics_time{0.0};     ///< s of wall time in physics steps, settling included
   /// Base x, y, yaw every 0.05 s (only when recording paths).
   std::vector<std::array<float, 3>> path;
   /// Every swing of the walk: lift-off and touchdown (only when recording paths).
