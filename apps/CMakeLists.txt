@@ -16,6 +16,7 @@ add_executable(stride
   ${PROJECT_SOURCE_DIR}/bench/rollout_bench.cc
   ${PROJECT_SOURCE_DIR}/bench/datagen_bench.cc
   ${PROJECT_SOURCE_DIR}/bench/plan_bench.cc
+  ${PROJECT_SOURCE_DIR}/bench/navigate_bench.cc
   ${PROJECT_SOURCE_DIR}/bench/inpaint_bench.cc
 )
 target_link_libraries(stride PRIVATE

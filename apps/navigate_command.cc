@@ -9,6 +9,7 @@
 #include <opencv2/imgproc.hpp>
 #include <string>
 
+#include "../bench/navigate_bench.h"
 #include "commands.h"
 #include "plan_picture.h"
 #include "stride/navigation/navigate.h"
@@ -23,6 +24,7 @@ struct NavigateArgs {
   std::string robot{"configs/robots/anymal_c.yaml"};
   std::string planner{"artplanner"};
   int runs{5};
+  datagen::PathFollowerOptions follower;
   std::int64_t seed{0};
   int threads{2};
   bool json{false};
@@ -75,6 +77,7 @@ void RunNavigate(const NavigateArgs& a) {
   query.plan.goals = {{g[0], g[1], g[2]}};
   query.rollout_config = a.rollout_config;
   query.runs = a.runs;
+  query.follower = a.follower;
   query.seed = static_cast<std::uint64_t>(a.seed);
   query.record_paths = !a.png.empty();
   // Progress on stderr: with an ETA on a terminal, else one plain line a run.
@@ -154,6 +157,7 @@ void RegisterNavigateCommand(CLI::App& root) {
       "--rollout-config", a->rollout_config,
       "Trial settings: pushes, friction, outcome rules (configs/rollout.yaml; default: built-in)");
   cmd->add_option("--robot", a->robot, "Robot file")->capture_default_str();
+  AddFollowerOptions(cmd, &a->follower);
   cmd->add_option("--threads", a->threads, "Threads of the cost query")
       ->check(CLI::Range(1, 256))
       ->capture_default_str();
@@ -161,6 +165,7 @@ void RegisterNavigateCommand(CLI::App& root) {
   cmd->add_option("--png", a->png,
                   "Draw the plan and the executed trajectories (falls marked) into this PNG");
   cmd->callback([a] { RunNavigate(*a); });
+  RegisterNavigateBench(root);
 }
 
 }  // namespace stride::app

@@ -37,20 +37,6 @@ double Percentile(std::vector<double> v, double q) {
   return v[static_cast<std::size_t>(std::lround(q * (v.size() - 1)))];
 }
 
-std::vector<terrain::TerrainType> ParseTypes(const std::string& list) {
-  std::vector<terrain::TerrainType> types;
-  std::size_t begin = 0;
-  while (begin <= list.size()) {
-    const std::size_t end = std::min(list.find(',', begin), list.size());
-    const std::string name = list.substr(begin, end - begin);
-    const auto type = terrain::ParseTerrainType(name);
-    if (!type) STRIDE_THROW_INPUT("--types: unknown terrain type '" << name << "'");
-    types.push_back(*type);
-    begin = end + 1;
-  }
-  return types;
-}
-
 // Summed risk of a path's edges under the learned cost (whose map pass is of
 // the map the path was planned on; edges go relative to its origin).
 double PathRisk(const planner::LearnedMotionCost& cost, const terrain::HeightMap& map,
@@ -72,7 +58,7 @@ void Run(const BenchArgs& a) {
   if (a.weights.empty()) STRIDE_THROW_INPUT("--weights: expected a weights file");
   if (a.terrains < 1 || a.queries < 1)
     STRIDE_THROW_INPUT("--terrains and --queries: expected >= 1");
-  const auto types = ParseTypes(a.types);
+  const auto types = terrain::ParseTerrainTypes(a.types, "--types");
   const RobotDescription robot = LoadRobot(a.robot);
   const planner::PlannerOptions options =
       a.config.empty() ? planner::PlannerOptions{} : planner::PlannerOptions::LoadFile(a.config);

@@ -8,8 +8,10 @@ configure_file(include/stride/core/version.h.in
 add_library(stride_core
   src/atomic_file.cc
   src/error.cc
+  src/parallel.cc
   src/progress.cc
   src/random.cc
+  src/statistics.cc
 )
 add_library(stride::core ALIAS stride_core)
 set_target_properties(stride_core PROPERTIES EXPORT_NAME core)

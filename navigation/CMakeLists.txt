@@ -4,6 +4,7 @@
 # reach each other.
 add_library(stride_navigation
   src/navigate.cc
+  src/course_bench.cc
 )
 add_library(stride::navigation ALIAS stride_navigation)
 set_target_properties(stride_navigation PROPERTIES EXPORT_NAME navigation)

@@ -19,7 +19,8 @@ set_target_properties(stride_python PROPERTIES
   OUTPUT_NAME stride
   LIBRARY_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/python)
 target_link_libraries(stride_python PRIVATE
-  stride::core stride::config stride::terrain stride::datagen stride::inference stride::planner)
+  stride::core stride::config stride::terrain stride::datagen stride::inference stride::planner
+  stride::navigation)
 
 execute_process(
   COMMAND ${STRIDE_PYTHON} -c "import sys; v = sys.version_info; print(f'lib/python{v[0]}.{v[1]}/' + ('dist-packages' if any(p.endswith('dist-packages') for p in sys.path) else 'site-packages'))"

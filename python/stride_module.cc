@@ -31,6 +31,7 @@
 #include "stride/datagen/rollout.h"
 #include "stride/datagen/rollout_report.h"
 #include "stride/inference/cost_model.h"
+#include "stride/navigation/navigate.h"
 #include "stride/planner/plan_query.h"
 #include "stride/terrain/map_io.h"
 #include "stride/terrain/npz.h"
@@ -245,6 +246,38 @@ py::object Rollout(const std::string& robot_file, const py::handle& map, const p
   return ToPython(report);
 }
 
+py::object Navigate(const std::string& weights, const py::handle& map, const py::handle& start,
+                    const py::handle& goal, const std::string& robot, const std::string& planner,
+                    int runs, std::int64_t seed, const std::optional<std::string>& config,
+                    const std::optional<std::string>& rollout_config, double lookahead,
+                    double curvature_gain, double search_ahead, int threads) {
+  if (seed < 0) STRIDE_THROW_INPUT("seed: expected a number >= 0, got " << seed);
+  const terrain::HeightMap height_map = ToHeightMap(map);
+  navigation::NavigateQuery query;
+  query.plan.weights = weights;
+  query.plan.planner = planner;
+  query.plan.threads = threads;
+  query.plan.robot = robot;
+  query.plan.config = config.value_or("");
+  query.plan.seed = seed;
+  const auto s = ToPose(start, "start");
+  const auto g = ToPose(goal, "goal");
+  query.plan.start = {s[0], s[1], s[2]};
+  query.plan.goals = {{g[0], g[1], g[2]}};
+  query.rollout_config = rollout_config.value_or("");
+  query.follower.lookahead = lookahead;
+  query.follower.curvature_gain = curvature_gain;
+  query.follower.search_ahead = search_ahead;
+  query.runs = runs;
+  query.seed = static_cast<std::uint64_t>(seed);
+  nlohmann::json report;
+  {
+    py::gil_scoped_release release;
+    report = navigation::NavigateJson(navigation::Navigate(height_map, query), planner);
+  }
+  return ToPython(report);
+}
+
 }  // namespace
 }  // namespace stride::python
 
@@ -292,4 +325,11 @@ PYBIND11_MODULE(stride, m) {
         "trials"_a = 8, "seed"_a = 0, "config"_a = py::none(), "pushes"_a = true,
         "K disturbed trials of the simulated robot, as `stride rollout --json`: a dict of the "
         "trials and their labels.");
+  m.def("navigate", &Navigate, "weights"_a, "map"_a, "start"_a, "goal"_a, py::kw_only(), "robot"_a,
+        "planner"_a = "artplanner", "runs"_a = 5, "seed"_a = 0, "config"_a = py::none(),
+        "rollout_config"_a = py::none(), "lookahead"_a = 0.4, "curvature_gain"_a = 0.3,
+        "search_ahead"_a = 1.0, "threads"_a = 2,
+        "Plan once with `planner` (artplanner, no_motion_cost, no_pruning, "
+        "motion_cost_optimizer), then walk the path `runs` times with pushes, as `stride "
+        "navigate --json`: a dict of the plan, every run and the summary.");
 }

@@ -56,6 +56,7 @@ NavigateResult Navigate(const terrain::HeightMap& map, const NavigateQuery& quer
   NavigateResult out;
   out.plan = planner::RunPlanQuery(map, query.plan);
   const planner::PlanResult& plan = out.plan.result;
+  if (plan.status != planner::PlanStatus::kSuccess && query.keep_going) return out;
   if (plan.status != planner::PlanStatus::kSuccess)
     STRIDE_THROW_INPUT("no path: planner " << query.plan.planner << " returned "
                                            << planner::PlanStatusName(plan.status)
@@ -77,6 +78,10 @@ NavigateResult Navigate(const terrain::HeightMap& map, const NavigateQuery& quer
     NavigationRun run;
     run.follow =
         follower.Follow(out.path, base.Fork(static_cast<std::uint64_t>(r)), query.record_paths);
+    if (run.follow.walk.invalid_spawn && query.keep_going) {
+      ++out.invalid_spawns;
+      continue;
+    }
     if (run.follow.walk.invalid_spawn)
       STRIDE_THROW_INPUT("start (" << start.x << ", " << start.y << ", " << start.yaw
                                    << "): the robot does not settle standing there (run " << r

@@ -31,6 +31,10 @@ PlanAnswer RunPlanQuery(const terrain::HeightMap& map, const PlanQuery& plan_que
       query.config.empty() ? PlannerOptions{} : PlannerOptions::LoadFile(query.config);
   ApplyPlannerVariant(query.planner, &options, &query);
   if (query.seed >= 0) options.sampling.seed = static_cast<std::uint64_t>(query.seed);
+  if (query.max_time > 0) {
+    options.sampling.max_time = query.max_time;
+    options.Validate();
+  }
   if (query.goals.empty()) STRIDE_THROW_INPUT("goal: at least one goal pose is required");
   if (!query.shortest && query.weights.empty())
     STRIDE_THROW_INPUT("weights: a weights file is required (or shortest, the no-cost baseline)");

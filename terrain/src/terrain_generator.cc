@@ -402,6 +402,22 @@ std::string TerrainTypeList() {
   return s;
 }
 
+std::vector<TerrainType> ParseTerrainTypes(const std::string& list, const std::string& what) {
+  std::vector<TerrainType> types;
+  std::size_t begin = 0;
+  while (begin <= list.size()) {
+    const std::size_t end = std::min(list.find(',', begin), list.size());
+    const std::string name = list.substr(begin, end - begin);
+    const auto type = ParseTerrainType(name);
+    if (!type)
+      STRIDE_THROW_INPUT(what << ": unknown terrain type '" << name << "' (expected "
+                              << TerrainTypeList() << ")");
+    types.push_back(*type);
+    begin = end + 1;
+  }
+  return types;
+}
+
 TerrainOptions TerrainOptions::FromConfig(const Config& t) {
   TerrainOptions o;
   const Config map = t.ChildOrEmpty("map");

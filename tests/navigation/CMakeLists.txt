@@ -3,3 +3,9 @@ stride_add_test(navigate_test
   SOURCES navigate_test.cc
   LIBS stride::navigation stride::terrain)
 add_dependencies(navigate_test stride)
+
+# The closed-loop benchmark (stride bench navigate): courses, records, summary.
+stride_add_test(course_bench_test
+  SOURCES course_bench_test.cc
+  LIBS stride::navigation stride::datagen)
+add_dependencies(course_bench_test stride)

@@ -65,7 +65,7 @@ def flat_map(tmp_path_factory):
 
 def test_module_has_its_version_and_calls():
     assert stride.__version__.count(".") == 2
-    for name in ("CostModel", "plan", "terrain", "rollout", "InputError"):
+    for name in ("CostModel", "plan", "terrain", "rollout", "navigate", "InputError"):
         assert hasattr(stride, name)
     assert issubclass(stride.InputError, ValueError)
 
@@ -375,3 +375,25 @@ def test_bad_python_arguments_are_value_errors():
         stride.plan(SHIPPED, 42, (0, 0, 0), (1, 1, 0), robot=ROBOT)
     with pytest.raises(ValueError, match="seed"):
         stride.rollout(ROBOT, {"elevation": np.zeros((80, 80))}, (0, 0, 0), (1, 0, 0), seed=-1)
+
+
+@needs_exe
+def test_navigate_is_stride_navigate(tmp_path, flat_map):
+    config = tmp_path / "planner.yaml"
+    config.write_text("planner:\n  sampling:\n    max_vertices: 300\n    max_time: 600\n")
+    args = ["--weights", SHIPPED, "--map", flat_map, "--start", "-1,0,0", "--goal", "0.5,0,0", "--runs", "2",
+            "--seed", "3", "--config", config, "--robot", ROBOT, "--planner", "no_pruning", "--lookahead", "0.3"]
+    r = cli("navigate", *args, "--json")
+    assert r.returncode == 0, r.stderr
+    want = json.loads(r.stdout.strip().splitlines()[-1])
+    got = stride.navigate(SHIPPED, str(flat_map), (-1, 0, 0), (0.5, 0, 0), robot=ROBOT, planner="no_pruning", runs=2,
+                          seed=3, config=str(config), lookahead=0.3)
+    assert got == want
+    assert got["summary"]["runs"] == 2
+    assert all(run["outcome"] in ("reached", "fell", "stuck", "timeout") for run in got["runs"])
+    # Bad input raises InputError with the program's message.
+    assert "runs" in module_error(stride.navigate, SHIPPED, str(flat_map), (-1, 0, 0), (0.5, 0, 0), robot=ROBOT, runs=0)
+    assert "lookahead" in module_error(stride.navigate, SHIPPED, str(flat_map), (-1, 0, 0), (0.5, 0, 0), robot=ROBOT,
+                                       lookahead=0)
+    assert "unknown planner" in module_error(stride.navigate, SHIPPED, str(flat_map), (-1, 0, 0), (0.5, 0, 0),
+                                             robot=ROBOT, planner="dijkstra")

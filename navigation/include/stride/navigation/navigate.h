@@ -30,6 +30,11 @@ struct NavigateQuery {
   int runs{5};            ///< executions of the one plan, >= 1
   std::uint64_t seed{0};  ///< run r draws its pushes and friction from RandomStream(seed).Fork(r)
   bool record_paths{false};  ///< keep each run's trajectory (TrialResult::path), for pictures
+  /// The benchmark's mode (course_bench.h): a plan without a path returns
+  /// with no runs (the plan's status says why), and a run whose spawn did not
+  /// settle is counted in NavigateResult::invalid_spawns and left out of the
+  /// runs, instead of either throwing.
+  bool keep_going{false};
 };
 
 struct NavigationRun {
@@ -50,6 +55,7 @@ struct NavigateResult {
   double time_limit{0.0};  ///< s, of a run without pushes (each push adds the push allowance)
   double step_time{0.0};   ///< s per physics step (body contact steps to seconds)
   int reached{0}, fell{0}, stuck{0}, timeout{0};
+  int invalid_spawns{0};  ///< runs left out (NavigateQuery::keep_going only)
 };
 
 /// The closed loop's names of the outcomes: "reached", "fell", "stuck", "timeout".
@@ -58,9 +64,10 @@ const char* NavigationOutcomeName(datagen::TrialOutcome outcome);
 /// Plans once, then follows the path `runs` times; `progress` (may be empty)
 /// is called after each run with the number done and that run.
 /// @throws InputError for runs < 1, an unknown planner, a bad file, a start
-///         or goal off the map or inside an obstacle, a plan without a path
-///         (naming the planner's status and why), or a start where the robot
-///         cannot stand (an invalid spawn).
+///         or goal off the map or inside an obstacle, and unless
+///         query.keep_going, a plan without a path (naming the planner's
+///         status and why) or a start where the robot cannot stand (an
+///         invalid spawn).
 NavigateResult Navigate(const terrain::HeightMap& map, const NavigateQuery& query,
                         const std::function<void(int, const NavigationRun&)>& progress = {});
 

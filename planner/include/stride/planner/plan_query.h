@@ -35,6 +35,10 @@ struct PlanQuery {
   std::string robot;      ///< robot file (reachability boxes, stance height)
   std::string config;     ///< planner config (a `planner` section); "" = built-in defaults
   std::int64_t seed{-1};  ///< sampling seed; < 0 keeps the config's
+  /// s; > 0 replaces the config's sampling.max_time (a benchmark that must
+  /// not depend on the machine's load lets the vertex and edge limits stop
+  /// sampling); <= 0 keeps the config's.
+  double max_time{0.0};
   Pose2D start;
   /// One goal, or an exploration path: then the plan goes to the farthest
   /// reachable pose of it (Planner::PlanToFarthest).

@@ -52,6 +52,9 @@ const char* TerrainTypeName(TerrainType type);
 std::optional<TerrainType> ParseTerrainType(const std::string& name);
 /// "flat, slope, ..." for messages and --help.
 std::string TerrainTypeList();
+/// Types from a comma-separated list of names ("rough,stairs").
+/// @throws InputError naming `what` (e.g. "--types") and the unknown name.
+std::vector<TerrainType> ParseTerrainTypes(const std::string& list, const std::string& what);
 
 /// A parameter linear in difficulty: at0 at d = 0, at1 at d = 1.
 struct Ramp {
