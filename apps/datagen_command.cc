@@ -34,9 +34,14 @@ struct DatagenArgs {
 std::string InvalidSpawns(const nlohmann::json& info) {
   const auto& s = info["invalid_spawns"];
   if (s.is_null()) return "unknown (chunks made before spawn redraws were recorded)";
-  return std::to_string(s["redraws"].get<std::int64_t>()) + (s["saturated"].get<bool>() ? "+" : "") +
-         " redraws (" + std::to_string(s["samples"].get<std::int64_t>()) + " of " +
-         std::to_string(info["samples_complete"].get<std::int64_t>()) + " samples)";
+  return std::to_string(s["redraws"].get<std::int64_t>()) +
+         (s["saturated"].get<bool>() ? "+" : "") + " redraws (" +
+         std::to_string(s["samples"].get<std::int64_t>()) + " of " +
+         std::to_string(info["samples_complete"].get<std::int64_t>()) + " samples)" +
+         (s.value("unsettled", std::int64_t{0}) > 0
+              ? "; " + std::to_string(s["unsettled"].get<std::int64_t>()) +
+                    " samples settled at no draw, labelled at the last with those trials as falls"
+              : std::string());
 }
 
 std::string Range(const nlohmann::json& q, const char* unit) {

@@ -22,7 +22,7 @@ datagen:
   sampling:
     goal_radius: 0.6
     start_attempts: 1000
-    spawn_redraws: 20    # redraws of a sample whose spawn did not settle, then an error
+    spawn_redraws: 20    # redraws of a sample whose spawn did not settle, then label the last
     across_features: 0.5 # share of samples whose start-goal segment crosses terrain (datagen.yaml)
   patch:
     size: 50

@@ -251,7 +251,13 @@ nlohmann::json InspectDataset(const std::string& dir, int num_shards) {
   nlohmann::json invalid_spawns = nullptr;
   if (redraws_known)
     invalid_spawns = {
-        {"redraws", spawn_redraws}, {"samples", samples_redrawn}, {"saturated", redraws_saturated}};
+        {"redraws", spawn_redraws},
+        {"samples", samples_redrawn},
+        {"saturated", redraws_saturated},
+        // Samples no draw of which settled (labelled at the last, from the records).
+        {"unsettled", m.contains("label_stats") && m["label_stats"].is_object()
+                          ? m["label_stats"].value("samples_unsettled", std::int64_t{0})
+                          : std::int64_t{0}}};
   const nlohmann::json physics_version =
       m.contains("physics_version") ? m["physics_version"] : nlohmann::json(nullptr);
 

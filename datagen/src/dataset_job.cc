@@ -1,10 +1,8 @@
 #include "stride/datagen/dataset_job.h"
 
 #include <algorithm>
-#include <atomic>
 #include <chrono>
 #include <cmath>
-#include <exception>
 #include <filesystem>
 #include <iostream>
 #include <memory>
@@ -17,6 +15,7 @@
 
 #include "stride/core/config.h"
 #include "stride/core/error.h"
+#include "stride/core/parallel.h"
 #include "stride/core/progress.h"
 #include "stride/core/random.h"
 #include "stride/core/version.h"
@@ -269,15 +268,31 @@ LabelledSample LabelSample(const DatagenOptions& o, Worker& w, std::uint64_t ind
       s.spawn_redraws = redraw;
       break;
     }
-    if (redraw == o.sampling.spawn_redraws)
-      STRIDE_THROW_INPUT("sample " << index << " (terrain " << terrain_id << ", type "
-                                   << terrain::TerrainTypeName(w.draw.type) << ", difficulty "
-                                   << w.draw.difficulty << "): the robot fell or slid while "
-                                   << "settling at all " << redraw + 1
-                                   << " starts drawn (datagen.sampling.spawn_redraws: " << redraw
-                                   << " redraws); raise that key and run the same command "
-                                   << "again, or make the terrain mix or the trial settings "
-                                   << "easier");
+    if (redraw == o.sampling.spawn_redraws) {
+      // No draw settled: the ground does not hold the robot standing with
+      // some trial's friction (a plane steeper than that friction allows:
+      // redraws keep the trials' friction, so no place helps). That is a
+      // property of the terrain, not of a spawn: the last draw is labelled
+      // with all K trials, those that did not settle counting as falls.
+      const auto unsettled_begin = std::chrono::steady_clock::now();
+      w.runner = std::make_unique<RolloutRunner>(*w.map, o.robot, *w.model, o.rollout);
+      s.time_use.setup += SecondsSince(unsettled_begin);
+      const RandomStream base(o.seed, {kTrialTag, index});
+      r = RolloutResult{};
+      for (int k = 0; k < o.trials; ++k) {
+        r.trials.push_back(
+            w.runner->RunTrial(d.start, d.goal, base.Fork(static_cast<std::uint64_t>(k))));
+        const TrialResult& t = r.trials.back();
+        r.steps += t.steps;
+        s.time_use.physics += t.physics_time;
+        s.time_use.controller += t.controller_time;
+      }
+      r.labels = ComputeLabels(r.trials);
+      s.steps += r.steps;
+      s.spawn_redraws = redraw;
+      s.unsettled = true;
+      break;
+    }
   }
 
   const auto window = terrain::FeatureWindowAt(*w.map, {d.start.x, d.start.y}, o.patch.size,
@@ -320,9 +335,9 @@ nlohmann::json WriteChunk(const DatagenOptions& o, const std::string& dir, std::
   std::vector<std::uint32_t> terrain_id;
   std::vector<std::uint64_t> index;
   nlohmann::json stats = {
-      {"samples", n},       {"trials", n * K},     {"outcomes", {0, 0, 0, 0}},
-      {"risk_sum", 0.0},    {"with_success", 0},   {"per_type", nlohmann::json::object()},
-      {"spawn_redraws", 0}, {"samples_redrawn", 0}};
+      {"samples", n},       {"trials", n * K},      {"outcomes", {0, 0, 0, 0}},
+      {"risk_sum", 0.0},    {"with_success", 0},    {"per_type", nlohmann::json::object()},
+      {"spawn_redraws", 0}, {"samples_redrawn", 0}, {"unsettled", nlohmann::json::array()}};
   double time_max = 0, energy_max = 0;
   for (const auto& s : samples) {
     patch.insert(patch.end(), s.patch.begin(), s.patch.end());
@@ -342,6 +357,7 @@ nlohmann::json WriteChunk(const DatagenOptions& o, const std::string& dir, std::
       stats["spawn_redraws"] = stats["spawn_redraws"].get<std::int64_t>() + s.spawn_redraws;
       stats["samples_redrawn"] = stats["samples_redrawn"].get<std::int64_t>() + 1;
     }
+    if (s.unsettled) stats["unsettled"].push_back(s.index);
     for (std::uint8_t code : s.outcome)
       stats["outcomes"][code] = stats["outcomes"][code].get<std::int64_t>() + 1;
     stats["risk_sum"] = stats["risk_sum"].get<double>() + s.risk;
@@ -412,7 +428,8 @@ bool VerifyChunk(const DatagenOptions& o, const std::string& dir, std::int64_t c
 
 nlohmann::json BuildManifest(const DatagenOptions& o, const std::string& dir) {
   nlohmann::json chunks = nlohmann::json::array();
-  std::int64_t completed = 0, trials = 0, with_success = 0, spawn_redraws = 0, samples_redrawn = 0;
+  std::int64_t completed = 0, trials = 0, with_success = 0, spawn_redraws = 0, samples_redrawn = 0,
+               samples_unsettled = 0;
   std::array<std::int64_t, 4> outcomes{};
   double risk_sum = 0, time_max = 0, energy_max = 0;
   nlohmann::json per_type = nlohmann::json::object();
@@ -433,6 +450,8 @@ nlohmann::json BuildManifest(const DatagenOptions& o, const std::string& dir) {
     with_success += s["with_success"].get<std::int64_t>();
     spawn_redraws += s.value("spawn_redraws", std::int64_t{0});
     samples_redrawn += s.value("samples_redrawn", std::int64_t{0});
+    if (s.contains("unsettled"))
+      samples_unsettled += static_cast<std::int64_t>(s["unsettled"].size());
     for (int k = 0; k < 4; ++k) outcomes[k] += s["outcomes"][k].get<std::int64_t>();
     risk_sum += s["risk_sum"].get<double>();
     time_max = std::max(time_max, s["time_max"].get<double>());
@@ -486,6 +505,7 @@ nlohmann::json BuildManifest(const DatagenOptions& o, const std::string& dir) {
                         {"samples_with_success", with_success},
                         {"spawn_redraws", spawn_redraws},
                         {"samples_redrawn", samples_redrawn},
+                        {"samples_unsettled", samples_unsettled},
                         {"outcomes",
                          {{"success", outcomes[0]},
                           {"fall", outcomes[1]},
@@ -648,14 +668,10 @@ JobSummary RunDatagen(const DatagenOptions& o, const std::string& dir, const Job
                    "mix them. Use another --out directory.");
       // The planned size may change: sample i depends on (seed, i) alone, so a
       // dataset grows (or is cut back) by chunks and the chunks it has stay
-      // valid. So may the redraw limit: a sample's bytes do not depend on it,
-      // only whether the job gives up, so a job that gave up resumes with a
-      // higher one and keeps its chunks.
+      // valid. The redraw limit may not: a sample no draw of which settled is
+      // labelled at its last draw.
       auto diff = DiffJson(old.value("config", nlohmann::json::object()), o.resolved);
-      std::erase_if(diff, [](const std::string& d) {
-        return d.starts_with("datagen.samples:") ||
-               d.starts_with("datagen.sampling.spawn_redraws:");
-      });
+      std::erase_if(diff, [](const std::string& d) { return d.starts_with("datagen.samples:"); });
       if (!diff.empty()) {
         std::string keys;
         for (std::size_t k = 0; k < diff.size() && k < 20; ++k) keys += "\n  " + diff[k];
@@ -703,57 +719,44 @@ JobSummary RunDatagen(const DatagenOptions& o, const std::string& dir, const Job
     chunk_state[c].remaining = ChunkCount(o, c);
   }
   std::mutex mutex;  // guards chunk_state bookkeeping and summary
-  std::atomic<std::size_t> next{0};
-  std::atomic<bool> stop{false};
-  std::exception_ptr failure;
   const auto begin = std::chrono::steady_clock::now();
-
-  const auto work = [&] {
-    Worker worker;
-    try {
-      while (!stop) {
-        const std::size_t k = next++;
-        if (k >= queue.size()) break;
-        const std::uint64_t index = queue[k];
-        LabelledSample s = LabelSample(o, worker, index);
-        const auto chunk =
-            static_cast<std::int64_t>(index / static_cast<std::uint64_t>(o.chunk_size));
-        std::vector<LabelledSample> finished;
-        {
-          std::lock_guard<std::mutex> lock(mutex);
-          ++summary.samples_generated;
-          summary.trials += o.trials;
-          for (auto code : s.outcome) ++summary.outcomes[code];
-          summary.time_use.setup += s.time_use.setup;
-          summary.time_use.physics += s.time_use.physics;
-          summary.time_use.controller += s.time_use.controller;
-          summary.time_use.labelling += s.time_use.labelling;
-          ChunkState& st = chunk_state[chunk];
-          st.samples[index - static_cast<std::uint64_t>(chunk * o.chunk_size)] = std::move(s);
-          if (--st.remaining == 0) finished = std::move(st.samples);
-        }
-        if (!finished.empty()) {
-          WriteChunk(o, dir, chunk, finished);
-          {
-            DirectoryLock lock(dir);
-            WriteJsonFileAtomic(manifest_path, BuildManifest(o, dir));
-          }
-          std::lock_guard<std::mutex> lock(mutex);
-          ++summary.chunks_generated;
-        }
-        progress.Advance();
-      }
-    } catch (...) {
+  std::vector<Worker> workers(static_cast<std::size_t>(threads));
+  const auto label = [&](int thread, std::size_t k) {
+    const std::uint64_t index = queue[k];
+    LabelledSample s = LabelSample(o, workers[static_cast<std::size_t>(thread)], index);
+    const auto chunk = static_cast<std::int64_t>(index / static_cast<std::uint64_t>(o.chunk_size));
+    std::vector<LabelledSample> finished;
+    {
       std::lock_guard<std::mutex> lock(mutex);
-      if (!failure) failure = std::current_exception();
-      stop = true;
+      ++summary.samples_generated;
+      summary.trials += o.trials;
+      for (auto code : s.outcome) ++summary.outcomes[code];
+      summary.time_use.setup += s.time_use.setup;
+      summary.time_use.physics += s.time_use.physics;
+      summary.time_use.controller += s.time_use.controller;
+      summary.time_use.labelling += s.time_use.labelling;
+      ChunkState& st = chunk_state[chunk];
+      st.samples[index - static_cast<std::uint64_t>(chunk * o.chunk_size)] = std::move(s);
+      if (--st.remaining == 0) finished = std::move(st.samples);
     }
+    if (!finished.empty()) {
+      WriteChunk(o, dir, chunk, finished);
+      {
+        DirectoryLock lock(dir);
+        WriteJsonFileAtomic(manifest_path, BuildManifest(o, dir));
+      }
+      std::lock_guard<std::mutex> lock(mutex);
+      ++summary.chunks_generated;
+    }
+    progress.Advance();
   };
-  std::vector<std::thread> pool;
-  for (int t = 0; t < threads; ++t) pool.emplace_back(work);
-  for (auto& t : pool) t.join();
+  try {
+    ParallelFor(queue.size(), threads, label);
+  } catch (...) {
+    progress.Finish();
+    throw;
+  }
   progress.Finish();
-  if (failure) std::rethrow_exception(failure);
 
   {
     DirectoryLock lock(dir);

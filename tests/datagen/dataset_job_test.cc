@@ -60,7 +60,7 @@ std::string Quote(const fs::path& p) {
 
 // Per-sample arrays of every chunk of a dataset, concatenated in index order.
 struct Samples {
-  std::vector<double> start, goal, patch, redraws, index;
+  std::vector<double> start, goal, patch, redraws, index, risk, outcome;
 };
 
 Samples ReadSamples(const fs::path& dir) {
@@ -72,6 +72,8 @@ Samples ReadSamples(const fs::path& dir) {
       out->insert(out->end(), v.begin(), v.end());
     };
     append("start", &s.start);
+    append("risk", &s.risk);
+    append("outcome", &s.outcome);
     append("goal", &s.goal);
     append("patch", &s.patch);
     append("index", &s.index);
@@ -378,7 +380,11 @@ TEST_F(DatasetJob, SamplesWithoutRedrawKeepTheirPosesRedrawnOnesGetNewOnes) {
   EXPECT_GT(moved, 0);
 }
 
-TEST_F(DatasetJob, GivesUpAfterTheRedrawLimitNamingSampleAndTerrainThenResumesWithAHigherOne) {
+// A sample none of whose draws settles is a terrain the robot cannot stand
+// on with some trial's friction: it is labelled at its last draw, those
+// trials as falls, rather than stopping the job (a 31 deg plane with the
+// lowest friction of the default range is one).
+TEST_F(DatasetJob, ASampleNoDrawOfWhichSettlesIsLabelledAtTheLastWithThoseTrialsAsFalls) {
   const fs::path ref = dir_ / "ref";
   Run(Config("ref"), ref, 2);
   const Samples s = ReadSamples(ref);
@@ -387,28 +393,32 @@ TEST_F(DatasetJob, GivesUpAfterTheRedrawLimitNamingSampleAndTerrainThenResumesWi
   ASSERT_LT(first, kSamples) << "no invalid spawn: the test terrain no longer provokes any";
 
   const fs::path out = dir_ / "limited";
-  try {
-    Run(Config("none", "    spawn_redraws: 0\n"), out, 1);
-    ADD_FAILURE() << "an invalid spawn with spawn_redraws 0 did not stop the job";
-  } catch (const InputError& e) {
-    const std::string what = e.what();
-    EXPECT_NE(what.find("sample " + std::to_string(first) + " "), std::string::npos) << what;
-    EXPECT_NE(what.find("type slope"), std::string::npos) << what;
-    EXPECT_NE(what.find("datagen.sampling.spawn_redraws"), std::string::npos) << what;
-  }
-  // The same job with the default limit resumes there (the limit may change:
-  // a sample's bytes do not depend on it) and keeps the chunks made before.
-  const JobSummary resumed = Run(Config("again"), out, 2);
-  EXPECT_EQ(resumed.chunks_reused, static_cast<std::int64_t>(first / kChunkSize));
-  for (std::int64_t c = 0; c * kChunkSize < kSamples; ++c)
-    EXPECT_EQ(ReadText(ref / ChunkFileName(c)), ReadText(out / ChunkFileName(c))) << c;
+  const JobSummary limited = Run(Config("none", "    spawn_redraws: 0\n"), out, 2);
+  const Samples l = ReadSamples(out);
+  // Samples that settled at their first draw keep their bytes; the first one
+  // that did not is now labelled there, with at least one fall.
+  for (std::size_t k = 0; k < first; ++k) EXPECT_EQ(l.risk[k], s.risk[k]) << k;
+  EXPECT_EQ(l.redraws[first], 0);
+  int falls = 0;
+  for (int t = 0; t < 2; ++t) falls += l.outcome[first * 2 + t] == 1;
+  EXPECT_GE(falls, 1);
+  EXPECT_GE(l.risk[first], 0.5);
+  const nlohmann::json& stats = limited.manifest["label_stats"];
+  EXPECT_GE(stats["samples_unsettled"].get<int>(), 1);
+  const nlohmann::json rec =
+      ReadJsonFile((out / ChunkRecordName(static_cast<std::int64_t>(first / kChunkSize))).string());
+  const auto unsettled = rec["stats"]["unsettled"].get<std::vector<std::uint64_t>>();
+  EXPECT_NE(std::find(unsettled.begin(), unsettled.end(), first), unsettled.end());
+  EXPECT_EQ(InspectDataset(out.string())["invalid_spawns"]["unsettled"],
+            stats["samples_unsettled"]);
 
-  // Through the program: exit 2 and the message.
-  const Result r =
-      RunStride("datagen --quiet --threads 1 --config " +
-                Quote(Config("cli", "    spawn_redraws: 0\n")) + " --out " + Quote(dir_ / "cli"));
-  EXPECT_EQ(r.code, 2) << r.output;
-  EXPECT_NE(r.output.find("sample " + std::to_string(first) + " "), std::string::npos) << r.output;
+  // The limit is part of the configuration: a resume with another is refused.
+  try {
+    Run(Config("again"), out, 2);
+    ADD_FAILURE() << "a resume with another spawn_redraws was accepted";
+  } catch (const InputError& e) {
+    EXPECT_NE(std::string(e.what()).find("spawn_redraws"), std::string::npos) << e.what();
+  }
 }
 
 TEST_F(DatasetJob, ResumeOverAnotherPhysicsVersionIsRefused) {

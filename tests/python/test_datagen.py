@@ -256,7 +256,7 @@ def test_dataset_info_reports_and_draws(reference, tmp_path):
     assert info["physics_version"] == 8
     redraws = stride_dataset.load_dataset(str(out))["spawn_redraws"]
     assert info["invalid_spawns"] == {"redraws": int(redraws.sum()), "samples": int((redraws > 0).sum()),
-                                      "saturated": False}
+                                      "saturated": False, "unsettled": 0}
     assert set(info["per_type"]) <= {"flat", "rough", "steps"}
     assert png.read_bytes()[:4] == b"\x89PNG"
 

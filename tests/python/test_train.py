@@ -108,6 +108,25 @@ def test_evaluate_scores_weights_against_the_baseline(dataset, tmp_path):
         assert 0 <= block["risk_brier"] <= 1
     assert set(result["per_type"]) <= {"flat", "rough", "steps"}
     assert result["precision"] == {"asked": "fp32", "used": "fp32", "note": ""}
+    assert result["baseline"]["fitted_on"] == "evaluated data"
+    for block in (result, result["baseline"]):
+        assert 0 <= block["risk_ece"] <= 1
+    motions = {m["motion"]: m for m in result["flat_motions"]}
+    assert set(motions) == {"straight 0.25 m", "straight 0.5 m", "sideways 0.5 m", "turn 90 deg", "turn 180 deg"}
+    assert all(0 <= m["risk"] <= 1 and m["time"] >= 0 for m in motions.values())
+    # The baseline fitted on other data (a training set) scores differently
+    # here, and the network's figures do not change.
+    train_set = make_dataset(tmp_path, "t", samples=16)
+    r = subprocess.run([STRIDE, "evaluate", "--weights", str(out), "--data", str(dataset), "--train", str(train_set),
+                        "--json"], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    fitted = json.loads(r.stdout)
+    assert fitted["baseline"]["fitted_on"] == str(train_set) and fitted["baseline"]["fitted_samples"] == 16
+    assert fitted["risk_auroc"] == result["risk_auroc"] and fitted["risk_ece"] == result["risk_ece"]
+    assert fitted["baseline"]["risk_brier"] != result["baseline"]["risk_brier"]
+    r = subprocess.run([STRIDE, "evaluate", "--weights", str(out), "--data", str(dataset), "--train",
+                        str(tmp_path / "nothing")], capture_output=True, text=True)
+    assert r.returncode == 2 and "nothing" in r.stderr
     other = tmp_path / "small.safetensors"
     subprocess.run([sys.executable, os.path.join(ROOT, "weights", "export.py"), "--arch", "stride_small", "--random",
                     "--out", str(other)], check=True, capture_output=True)

@@ -43,7 +43,8 @@ datagen:
                                  # draws found one for a quarter of such samples.
     spawn_redraws: 20            # [0, 1000] new start and goal draws for a sample whose robot fell
                                  # or slid while settling at the start (an invalid spawn, never a
-                                 # label) before the job stops with an error naming the sample.
+                                 # label). If none settles, the last draw is labelled, those
+                                 # trials as falls (a slope too steep for their friction).
                                  # The count per sample is the chunk array `spawn_redraws`.
     across_features: 0.5         # [0, 1] share of samples whose straight start-goal segment crosses
                                  # terrain (ground departing 5 cm from the start's: a step, a rim, a

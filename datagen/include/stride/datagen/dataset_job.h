@@ -61,7 +61,9 @@ struct DatagenOptions {
     double goal_radius{0.6};  ///< m, goals uniform in the disc of this radius around the start
     int start_attempts{1000};  ///< start draws before falling back to torso-clear-only starts
     /// New start and goal draws for a sample whose spawn was invalid (the robot
-    /// fell or slid while settling) before the job gives up. [0, 1000]
+    /// fell or slid while settling). A sample none of whose draws settles
+    /// (LabelledSample::unsettled) is labelled at its last draw, the trials
+    /// that did not settle as falls. [0, 1000]
     int spawn_redraws{20};
     /// Share of samples whose straight start-goal segment must cross terrain
     /// (the ground along it departs from the start's by more than 5 cm: a
@@ -133,8 +135,7 @@ struct JobSummary {
 /// @throws InputError on a config that differs from the directory's
 ///         manifest (naming the keys), a manifest of another physics version
 ///         (kPhysicsVersion), an unwritable directory, a full disk, a shard
-///         index out of range, a sample whose spawn stayed invalid after
-///         sampling.spawn_redraws redraws (naming the sample and its terrain).
+///         index out of range.
 JobSummary RunDatagen(const DatagenOptions& options, const std::string& directory,
                       const JobOptions& job);
 
@@ -164,6 +165,10 @@ struct LabelledSample {
   /// Start and goal redraws the sample needed after invalid spawns (stored as
   /// `spawn_redraws` uint8, saturating at 255; the statistics use this count).
   int spawn_redraws{0};
+  /// No draw settled in sampling.spawn_redraws redraws: the last one is
+  /// labelled with every trial, those whose spawn did not settle as falls
+  /// (the chunk record's stats list such samples under "unsettled").
+  bool unsettled{false};
   std::int64_t steps{0};  ///< physics steps (not stored)
   TimeUse time_use;       ///< the thread time it took (not stored)
 };
