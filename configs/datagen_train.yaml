@@ -8,8 +8,8 @@
 # same directory; the chunks already there are kept.
 datagen:
   seed: 1001
-  samples: 40960         # 160 chunks; ~16 h at ~0.7 samples/s on 2 cores, minutes on a cluster
-  chunk_size: 256        # ~2 min per chunk on 2 cores: a kill loses little
+  samples: 40960         # 160 chunks; ~19 h at ~0.6 samples/s on 2 cores, minutes on a cluster
+  chunk_size: 256        # ~7 min per chunk on 2 cores: a kill loses little
   trials: 12
   robot: robots/anymal_c.yaml
   rollout: rollout.yaml
