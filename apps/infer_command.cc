@@ -57,8 +57,8 @@ void RunInfer(const InferArgs& a) {
   const std::vector<float> edges = LoadEdges(a.edges);
   const auto t0 = std::chrono::steady_clock::now();
   const inference::FeatureMap features =
-      model.ComputeFeatures({map.elevation().data(), map.rows(), map.cols(), map.resolution(),
-                             map.origin().x(), map.origin().y()});
+      model.ComputeMapFeatures({map.elevation().data(), map.rows(), map.cols(), map.resolution(),
+                                map.origin().x(), map.origin().y()});
   const auto t1 = std::chrono::steady_clock::now();
   std::vector<float> costs;
   try {

@@ -166,7 +166,7 @@ py::array_t<float> Query(const inference::CostModel& model, const py::handle& el
   const float* edge_data = e.data();
   {
     py::gil_scoped_release release;
-    const inference::FeatureMap features = model.ComputeFeatures(view);
+    const inference::FeatureMap features = model.ComputeMapFeatures(view);
     try {
       model.QueryEdges(features, edge_data, count, costs, normalized);
     } catch (const InputError& error) {
@@ -180,9 +180,9 @@ py::dict Info(const inference::CostModel& model) {
   const inference::ModelInfo& i = model.info();
   return py::dict("arch"_a = i.arch, "resolution"_a = i.resolution, "patch_size"_a = i.patch_size,
                   "feature_stride"_a = i.feature_stride, "heights"_a = i.heights,
-                  "time_max"_a = i.time_max, "energy_max"_a = i.energy_max,
-                  "feature_channels"_a = i.feature_channels, "parameters"_a = i.parameters,
-                  "isa"_a = i.isa, "precision"_a = i.precision,
+                  "reference"_a = i.reference, "time_max"_a = i.time_max,
+                  "energy_max"_a = i.energy_max, "feature_channels"_a = i.feature_channels,
+                  "parameters"_a = i.parameters, "isa"_a = i.isa, "precision"_a = i.precision,
                   "precision_note"_a = i.precision_note);
 }
 

@@ -135,6 +135,7 @@ def main(argv=None):
     size = rf + 3 * stride + 1
     check_map = random_map(rng, size, size)
     check_edges = random_edges(rng, 16, size, size, RESOLUTION)
+    reference = archs.REFERENCE[archs.HEIGHTS[args.arch]]
     check_out, _ = query(net, arch, check_map, RESOLUTION, (0.0, 0.0), check_edges)
     tensors[CHECK_PREFIX + "map"] = check_map
     tensors[CHECK_PREFIX + "edges"] = check_edges
@@ -142,7 +143,8 @@ def main(argv=None):
     metadata = {
         "stride.arch": json.dumps(arch),
         "stride.input": json.dumps({"resolution": RESOLUTION, "patch_size": rf, "feature_stride": stride,
-                                    "feature_offset": offset, "heights": archs.HEIGHTS[args.arch]}),
+                                    "feature_offset": offset, "heights": archs.HEIGHTS[args.arch],
+                                    "reference": reference}),
         "stride.normalization": json.dumps(normalization),
         "stride.provenance": json.dumps(provenance),
     }

@@ -30,6 +30,7 @@ def dataset_query(model, directory, batch=256):
     out = []
     with torch.no_grad():
         for k in range(0, len(data["index"]), batch):
+            # Patches are relative to the start already, as in training: no reference.
             patch = torch.from_numpy(np.ascontiguousarray(data["patch"][k:k + batch][:, None]))
             s, g = data["start"][k:k + batch], data["goal"][k:k + batch]
             edges = np.zeros((len(s), 6), np.float32)
@@ -72,7 +73,7 @@ def main(argv=None):
     resolution = float(m["resolution"])
     origin = np.asarray(m["origin"], dtype=np.float64).reshape(2)
     edges = np.load(args.edges).astype(np.float32).reshape(-1, 6)
-    out, feats = query(model.net, model.arch, heights, resolution, origin, edges)
+    out, feats = query(model.net, model.arch, heights, resolution, origin, edges, model.input)
     if not args.normalized:
         out[:, 0] *= model.normalization["time_max"]
         out[:, 1] *= model.normalization["energy_max"]

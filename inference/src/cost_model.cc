@@ -151,6 +151,12 @@ CostModel CostModel::FromFile(const SafetensorsFile& file, const std::string& wh
       (input["heights"] != "raw" && input["heights"] != "relative"))
     STRIDE_THROW_INPUT(iw << ": 'heights' must be \"raw\" or \"relative\"");
   info.heights = input["heights"].get<std::string>();
+  if (input.contains("reference")) {
+    if (!input["reference"].is_string() ||
+        (input["reference"] != "none" && input["reference"] != "map_median"))
+      STRIDE_THROW_INPUT(iw << ": 'reference' must be \"none\" or \"map_median\"");
+    info.reference = input["reference"].get<std::string>();
+  }
   const nlohmann::json norm = ParseMetaJson(file, "stride.normalization", what);
   info.time_max = GetPositive(norm, "time_max", what + ": stride.normalization");
   info.energy_max = GetPositive(norm, "energy_max", what + ": stride.normalization");
@@ -269,6 +275,31 @@ CostModel CostModel::FromFile(const SafetensorsFile& file, const std::string& wh
   return options.precision == fp32.precision ? model : CostModel(impl, options);
 }
 
+float CostModel::ReferenceHeight(const MapView& map) const {
+  // A relative network ignores a constant offset, so taking one off costs
+  // nothing and keeps float32 precision on a map at any altitude.
+  const bool subtract = impl_->info.reference == "map_median" || impl_->info.heights == "relative";
+  if (!subtract || map.heights == nullptr || map.rows < 1 || map.cols < 1) return 0.0f;
+  const std::int64_t n = static_cast<std::int64_t>(map.rows) * map.cols;
+  std::vector<float> v(map.heights, map.heights + n);
+  std::erase_if(v, [](float h) { return !std::isfinite(h); });
+  if (v.empty()) return 0.0f;
+  const auto mid = v.begin() + static_cast<std::ptrdiff_t>((v.size() - 1) / 2);
+  std::nth_element(v.begin(), mid, v.end());
+  return *mid;
+}
+
+FeatureMap CostModel::ComputeMapFeatures(const MapView& map, Workspace* workspace) const {
+  const float reference = ReferenceHeight(map);
+  if (reference == 0.0f) return ComputeFeatures(map, workspace);
+  const std::int64_t n = static_cast<std::int64_t>(map.rows) * map.cols;
+  std::vector<float> shifted(map.heights, map.heights + n);
+  for (float& h : shifted) h -= reference;
+  MapView view = map;
+  view.heights = shifted.data();
+  return ComputeFeatures(view, workspace);
+}
+
 FeatureMap CostModel::ComputeFeatures(const MapView& map, Workspace* workspace) const {
   FeatureMap f;
   ComputeFeatures(map, &f, workspace);
@@ -303,6 +334,7 @@ void CostModel::ComputeFeatures(const MapView& map, FeatureMap* features,
   Image& in = ws.images[0];
   in = Allocate(ws, 0, 1, map.rows, map.cols, map.cols, n);
   std::memcpy(in.data, map.heights, sizeof(float) * n);
+
   const kernels::KernelTable& k = *kernels_;
   RunSection(m.map, ws, k, options_.num_threads, nullptr, 0, -1, bf16_);
   const Image& out = ws.images[m.map_output];

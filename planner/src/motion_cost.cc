@@ -65,7 +65,7 @@ void LearnedMotionCost::SetMap(const terrain::HeightMap& map) {
   // Queries come relative to the map origin (MotionCost::Query).
   view.origin_x = 0.0;
   view.origin_y = 0.0;
-  impl_->features = impl_->model.ComputeFeatures(view);
+  impl_->features = impl_->model.ComputeMapFeatures(view);
   impl_->ready = true;
 }
 

@@ -1,3 +1,8 @@
 stride_add_test(planner_test
   SOURCES map_processing_test.cc planner_test.cc reachability_test.cc shared_cost_model_test.cc
   LIBS stride::planner)
+
+# Issue 14, item 4: the same path on a map 100 m higher (exports a raw-height network with Python).
+stride_add_test(height_offset_test
+  SOURCES height_offset_test.cc
+  LIBS stride::planner stride::inference stride::terrain)

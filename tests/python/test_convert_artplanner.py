@@ -125,8 +125,12 @@ def test_converted_network_in_the_engine_matches_the_replica(variant, tmp_path):
     assert r.returncode == 0, r.stderr
     costs = np.load(tmp_path / "costs.npy")
 
+    # A converted network declares stride.input reference map_median: a whole
+    # map goes in less its lower median (ArtPlanner ran on maps near the robot).
+    flat = heights.astype(np.float32).ravel()
+    median = np.partition(flat, (flat.size - 1) // 2)[(flat.size - 1) // 2]
     with torch.no_grad():
-        feats = net.cnn(torch.from_numpy(heights)[None, None])[0]
+        feats = net.cnn(torch.from_numpy((heights.astype(np.float32) - median).astype(np.float32))[None, None])[0]
         _, h, w = feats.shape
         e64 = edges.astype(np.float64)
         u = feature_index(e64[:, 0], origin[0], res, 50, 2, 0, h)

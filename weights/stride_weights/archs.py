@@ -183,6 +183,12 @@ ARCHS = {"artplanner": artplanner, "artplanner_light": artplanner_light, "stride
 # Map-input convention of each architecture (stride.input "heights").
 HEIGHTS = {"artplanner": "raw", "artplanner_light": "raw", "stride_small": "relative",
            "stride_small_padded": "relative", "stride_net": "relative"}
+# What the consumer subtracts from a map before the map pass (stride.input
+# "reference"): raw-height networks saw patches within about a metre of 0
+# (relative to the start, at random offsets of +-1 m), so a map is brought
+# there by its median, as ArtPlanner's deployment brings its map to the robot.
+# Relative networks (zero-sum first convolution) do not depend on an offset.
+REFERENCE = {"raw": "map_median", "relative": "none"}
 
 
 def get_arch(name):

@@ -23,10 +23,32 @@ class LoadedModel:
         self.net.eval()
 
 
-def query(net, arch, heights, resolution, origin, edges):
+def reference_height(heights, input_meta):
+    """What the engine subtracts from a whole map before its map pass
+    (CostModel::ReferenceHeight): the lower median of its finite cells
+    (element (n - 1) // 2 in order) where stride.input's "reference" is
+    "map_median" or its "heights" are "relative", else 0."""
+    reference = input_meta.get("reference", "none")
+    if reference not in ("none", "map_median"):
+        raise ValueError(f"stride.input: unknown reference '{reference}'")
+    if reference == "none" and input_meta.get("heights") != "relative":
+        return np.float32(0.0)
+    flat = np.asarray(heights, dtype=np.float32).ravel()
+    flat = flat[np.isfinite(flat)]
+    if flat.size == 0:
+        return np.float32(0.0)
+    return np.float32(np.partition(flat, (flat.size - 1) // 2)[(flat.size - 1) // 2])
+
+
+def query(net, arch, heights, resolution, origin, edges, input_meta=None):
     """Normalised [B, 3] outputs (time/time_max, energy/energy_max, risk) and
-    the feature map, for a float32 height array and float32 edges [B, 6]."""
+    the feature map, for a float32 height array and float32 edges [B, 6].
+    With `input_meta` (stride.input), the map's reference height comes off
+    first, as the engine's whole-map pass does (stride infer, the planner)."""
     rf, stride, offset = geometry(arch)
+    heights = np.ascontiguousarray(heights, dtype=np.float32)
+    if input_meta is not None:
+        heights = heights - reference_height(heights, input_meta)
     with torch.no_grad():
         feats = net.map_pass(torch.from_numpy(np.ascontiguousarray(heights, dtype=np.float32))[None, None])[0]
         edges = np.asarray(edges, dtype=np.float32).reshape(-1, 6)

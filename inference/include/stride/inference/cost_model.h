@@ -74,6 +74,13 @@ struct ModelInfo {
   int patch_size{0};       ///< receptive field, cells
   int feature_stride{1};
   std::string heights;     ///< input convention: "raw" or "relative"
+  /// What a caller subtracts from a whole map before its map pass
+  /// (stride.input "reference"; "none" where a file does not say):
+  /// "map_median", the lower median of its known cells
+  /// (CostModel::ReferenceHeight), which raw-height networks need so that a
+  /// map at any altitude looks like what they were trained on, or "none".
+  /// The map pass itself is the network's function of the heights it is given.
+  std::string reference{"none"};
   double time_max{1.0};    ///< s: time = network output * time_max
   double energy_max{1.0};  ///< J
   int feature_channels{0};
@@ -139,6 +146,19 @@ class CostModel {
                             const Options& options);
 
   const ModelInfo& info() const;
+
+  /// The height a caller subtracts from a whole map before its map pass:
+  /// the lower median of its finite cells (element (n - 1) / 2 in order)
+  /// where info().reference is "map_median" or the network is relative (it
+  /// ignores an offset; taking one off keeps float32 precision at altitude),
+  /// else 0.
+  float ReferenceHeight(const MapView& map) const;
+
+  /// The map pass of a whole map as a planner or `stride infer` runs it:
+  /// ReferenceHeight(map) subtracted from every cell, then ComputeFeatures.
+  /// The same features for the map shifted by any height (up to float
+  /// rounding) where the file declares a reference. @throws as ComputeFeatures.
+  FeatureMap ComputeMapFeatures(const MapView& map, Workspace* workspace = nullptr) const;
 
   /// The map pass. @throws InputError if the map is smaller than the patch,
   /// holds NaN/inf (inpaint first), or its resolution differs from the model's.
