@@ -349,8 +349,8 @@ TEST_F(DatasetJob, FastHeightFieldGivesBulletsBytesAndTheTimeUseAddsUp) {
   EXPECT_GT(u.controller, 0.0);
   EXPECT_LE(u.setup + u.physics + u.controller, u.labelling);
   EXPECT_LE(u.labelling, job.threads * fast.wall_time);
-  // Physics is most of a trial (the controller is cheap by design).
-  EXPECT_GT(u.physics, u.controller);
+  // How the shares compare is the benchmark's to say (stride bench datagen):
+  // under a sanitizer the instrumented controller outweighs uninstrumented Bullet.
 }
 
 TEST_F(DatasetJob, SamplesWithoutRedrawKeepTheirPosesRedrawnOnesGetNewOnes) {
