@@ -258,39 +258,22 @@ LabelledSample LabelSample(const DatagenOptions& o, Worker& w, std::uint64_t ind
     w.runner = std::make_unique<RolloutRunner>(*w.map, o.robot, *w.model, o.rollout);
     d = DrawPoses(o, *w.map, *w.runner, index, redraw);
     s.time_use.setup += SecondsSince(setup_begin);
-    r = w.runner->Run(d.start, d.goal, o.trials, RandomStream(o.seed, {kTrialTag, index}));
+    // After the last redraw: no draw settled, so the ground does not hold
+    // the robot standing with some trial's friction (a plane steeper than
+    // that friction allows: redraws keep the trials' friction, so no place
+    // helps). That is the terrain's, not a spawn's: this draw is labelled
+    // with all K trials, those that did not settle counting as falls.
+    const bool last = redraw == o.sampling.spawn_redraws;
+    r = w.runner->Run(d.start, d.goal, o.trials, RandomStream(o.seed, {kTrialTag, index}), false,
+                      {}, last);
     s.steps += r.steps;
     for (const TrialResult& t : r.trials) {
       s.time_use.physics += t.physics_time;
       s.time_use.controller += t.controller_time;
     }
-    if (!r.invalid_spawn) {
+    if (!r.invalid_spawn || last) {
       s.spawn_redraws = redraw;
-      break;
-    }
-    if (redraw == o.sampling.spawn_redraws) {
-      // No draw settled: the ground does not hold the robot standing with
-      // some trial's friction (a plane steeper than that friction allows:
-      // redraws keep the trials' friction, so no place helps). That is a
-      // property of the terrain, not of a spawn: the last draw is labelled
-      // with all K trials, those that did not settle counting as falls.
-      const auto unsettled_begin = std::chrono::steady_clock::now();
-      w.runner = std::make_unique<RolloutRunner>(*w.map, o.robot, *w.model, o.rollout);
-      s.time_use.setup += SecondsSince(unsettled_begin);
-      const RandomStream base(o.seed, {kTrialTag, index});
-      r = RolloutResult{};
-      for (int k = 0; k < o.trials; ++k) {
-        r.trials.push_back(
-            w.runner->RunTrial(d.start, d.goal, base.Fork(static_cast<std::uint64_t>(k))));
-        const TrialResult& t = r.trials.back();
-        r.steps += t.steps;
-        s.time_use.physics += t.physics_time;
-        s.time_use.controller += t.controller_time;
-      }
-      r.labels = ComputeLabels(r.trials);
-      s.steps += r.steps;
-      s.spawn_redraws = redraw;
-      s.unsettled = true;
+      s.unsettled = r.invalid_spawn;
       break;
     }
   }

@@ -577,7 +577,8 @@ TrialResult RolloutRunner::Walk(const Pose2& start, const Pose2& goal, double di
 
 RolloutResult RolloutRunner::Run(const Pose2& start, const Pose2& goal, int trials,
                                  const RandomStream& base, bool record_paths,
-                                 const std::function<void(int)>& progress) {
+                                 const std::function<void(int)>& progress,
+                                 bool through_invalid_spawns) {
   if (trials < 1) STRIDE_THROW_INPUT("trials: expected at least 1, got " << trials);
   CheckPoses(start, goal);
   RolloutResult out;
@@ -589,7 +590,7 @@ RolloutResult RolloutRunner::Run(const Pose2& start, const Pose2& goal, int tria
     if (progress) progress(k + 1);
     if (out.trials.back().invalid_spawn) {
       out.invalid_spawn = true;
-      break;
+      if (!through_invalid_spawns) break;
     }
   }
   out.wall_time = std::chrono::duration<double>(std::chrono::steady_clock::now() - begin).count();

@@ -167,8 +167,9 @@ struct Labels {
 Labels ComputeLabels(const std::vector<TrialResult>& trials);
 
 struct RolloutResult {
-  /// A trial's spawn was invalid (TrialResult::invalid_spawn): the run stopped
-  /// there, `trials` ends with that trial and `labels` mean nothing.
+  /// A trial's spawn was invalid (TrialResult::invalid_spawn). Unless asked
+  /// to go on, the run stopped there: `trials` ends with that trial and
+  /// `labels` mean nothing. Gone on, invalid spawns are falls in `labels`.
   bool invalid_spawn{false};
   std::vector<TrialResult> trials;
   Labels labels;
@@ -253,8 +254,10 @@ class RolloutRunner {
 
   /// `trials` trials, trial k drawing from base.Fork(k); checks the poses first.
   /// `progress` (may be empty) is called after each trial with the number done.
+  /// The run stops at the first invalid spawn unless `through_invalid_spawns`.
   RolloutResult Run(const Pose2& start, const Pose2& goal, int trials, const RandomStream& base,
-                    bool record_paths = false, const std::function<void(int)>& progress = {});
+                    bool record_paths = false, const std::function<void(int)>& progress = {},
+                    bool through_invalid_spawns = false);
 
   /// The time limit for a motion from start to goal with `pushes` pushes, s.
   double TimeLimit(const Pose2& start, const Pose2& goal, int pushes = 0) const;
