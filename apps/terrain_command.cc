@@ -60,7 +60,7 @@ void RunGallery(const TerrainArgs& a, const terrain::TerrainOptions& options) {
                {"seed", a.seed}});
   } else {
     std::cout << "wrote " << a.gallery << " (" << types.size() << " types x 3 difficulties, seed "
-              << a.seed << "; hatched: not steppable)\n";
+              << a.seed << "; hatched: not steppable; pale, outlined orange: under a ceiling)\n";
   }
 }
 
@@ -95,24 +95,34 @@ void Run(const TerrainArgs& a) {
   }
   const auto [lo, hi] = map.ElevationRange();
   const double steppable = map.layer("steppable").cast<double>().mean();
+  // Share of cells under an overhang; only maps with a `ceiling` layer report it.
+  const bool has_ceiling = map.HasLayer("ceiling");
+  const double roofed =
+      has_ceiling ? map.layer("ceiling").array().isNaN().cast<double>().mean() : 0.0;
+  const double ceiling_fraction = 1.0 - roofed;
   if (a.json) {
-    PrintJson({{"type", terrain::TerrainTypeName(type)},
-               {"difficulty", d},
-               {"seed", a.seed},
-               {"rows", map.rows()},
-               {"cols", map.cols()},
-               {"resolution", map.resolution()},
-               {"origin", {map.origin().x(), map.origin().y()}},
-               {"elevation_range", {lo, hi}},
-               {"steppable_fraction", steppable},
-               {"out", a.out},
-               {"png", a.png.empty() ? nlohmann::json(nullptr) : nlohmann::json(a.png)}});
+    nlohmann::json j = {{"type", terrain::TerrainTypeName(type)},
+                        {"difficulty", d},
+                        {"seed", a.seed},
+                        {"rows", map.rows()},
+                        {"cols", map.cols()},
+                        {"resolution", map.resolution()},
+                        {"origin", {map.origin().x(), map.origin().y()}},
+                        {"elevation_range", {lo, hi}},
+                        {"steppable_fraction", steppable},
+                        {"out", a.out},
+                        {"png", a.png.empty() ? nlohmann::json(nullptr) : nlohmann::json(a.png)}};
+    if (has_ceiling) j["ceiling_fraction"] = ceiling_fraction;
+    PrintJson(j);
   } else {
+    char roof[48] = "";
+    if (has_ceiling)
+      std::snprintf(roof, sizeof(roof), ", %.0f%% under a ceiling", 100 * ceiling_fraction);
     std::printf(
-        "%s d=%.2f seed %llu: %d x %d cells at %.3g m, heights %.3f..%.3f m, %.0f%% steppable -> "
-        "%s%s%s\n",
+        "%s d=%.2f seed %llu: %d x %d cells at %.3g m, heights %.3f..%.3f m, %.0f%% steppable%s "
+        "-> %s%s%s\n",
         terrain::TerrainTypeName(type), d, static_cast<unsigned long long>(a.seed), map.rows(),
-        map.cols(), map.resolution(), lo, hi, 100 * steppable, a.out.c_str(),
+        map.cols(), map.resolution(), lo, hi, 100 * steppable, roof, a.out.c_str(),
         a.png.empty() ? "" : ", ", a.png.c_str());
   }
 }
@@ -124,7 +134,9 @@ void RegisterTerrainCommand(CLI::App& root) {
   CLI::App* cmd =
       root.add_subcommand("terrain", "Generate a random terrain (height map + steppable layer)");
   cmd->footer("Types: " + terrain::TerrainTypeList() +
-              ".\nWithout --type/--difficulty both are drawn from the seed.\n"
+              ".\nWithout --type/--difficulty both are drawn from the seed (the type among "
+              "all but overhangs,\nwhich is chosen by name: its maps add a 'ceiling' layer, "
+              "the underside of each roof).\n"
               "Examples:\n  stride terrain --type stairs --difficulty 0.5 --seed 1 --out t.npz "
               "--png t.png\n"
               "  stride terrain --gallery gallery.png");
@@ -132,10 +144,11 @@ void RegisterTerrainCommand(CLI::App& root) {
       "--config", args->config,
       "Terrain config (YAML, a 'terrain' section; default: built-in = configs/terrain.yaml)");
   cmd->add_option("--seed", args->seed, "Random seed (default 0)");
-  cmd->add_option("--type", args->type, "Terrain type");
+  cmd->add_option("--type", args->type, "Terrain type (see the list below)");
   cmd->add_option("--difficulty", args->difficulty, "Difficulty in [0, 1]");
-  cmd->add_option("--out", args->out,
-                  "Output map (.npz: elevation, resolution, origin, steppable)");
+  cmd->add_option(
+      "--out", args->out,
+      "Output map (.npz: elevation, resolution, origin, steppable; overhangs: ceiling)");
   cmd->add_option("--png", args->png, "Also write a picture of the map (.png)");
   cmd->add_option("--gallery", args->gallery,
                   "Instead: draw every type at d = 0, 0.5, 1 into one .png");

@@ -30,7 +30,8 @@ datagen:
       pits: 1
       walls: 1
       stepping_stones: 1
-      mixed: 2
+      mixed: 2                   # overhangs (a roof, the `ceiling` layer) are left out: the
+                                 # network's patch holds heights alone and cannot see a roof
 
   sampling:
     goal_radius: 0.6             # m, [0, 10]: goals uniform in this disc around the start, any

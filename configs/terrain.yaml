@@ -90,3 +90,34 @@ terrain:
     mixed:               # rough ground (half the rough type's rms) plus other types on top
       components: 3              # [0, 8] distinct types among slope, steps, stairs, obstacles,
                                  # rails, gaps, pits, walls.
+
+    overhangs:           # the one type with a `ceiling` layer (the underside of an overhang
+                         # above a cell, NaN where open; solid from there up, its top not
+                         # modelled). Straight features in parallel strips across the map, in
+                         # an order drawn from the seed, on gently rough ground. Each underside
+                         # sits its clearance above the highest floor cell beneath it. Walls
+                         # are not steppable; the ceiling does not change `steppable`. A seed
+                         # alone never draws this type: name it with --type overhangs.
+      ground_rms: [0.01, 0.03]   # ramp, m, [0, 1]. RMS of the rough type's noise under everything.
+      wall_thickness: 0.2        # m, [0.01, 5]. Tunnel sides, slab walls, the ramp's side walls.
+      roof_thickness: 0.2        # m, [0, 20]. Walls' tops stand this far above the underside they carry.
+      tunnels:           # a straight tunnel: two walls, a flat roof over the passage, open ends
+        count: 1                 # [0, 100] tunnels.
+        clearance: [1.2, 0.6]    # ramp, m, [0.05, 20]. Floor to roof. ANYmal C's torso box top is
+                                 # 0.645 m standing: at d = 1 it must crouch by >= 5 cm to pass.
+        width: [1.6, 1.0]        # ramp, m, [0.05, 20]. Free width; ANYmal C's feet span ~0.75 m.
+        length: [2.0, 3.5]       # m, [low, high].
+      slabs:             # a wall whose top juts out over the floor on one side: a ledge
+        count: 1                 # [0, 100] slabs.
+        clearance: [1.0, 0.55]   # ramp, m, [0.05, 20]. Floor to the slab's underside; at d = 1
+                                 # ANYmal C must crouch by ~10 cm to walk under it.
+        depth: [0.6, 1.2]        # m, [low, high]. How far the slab juts out beyond its wall.
+        length: [2.0, 4.0]       # m, [low, high].
+      ramps:             # a ramp rising along its length on two side walls, a corridor under it;
+                         # the ceiling is the ramp's underside (its top surface is not modelled)
+        count: 1                 # [0, 100] ramps.
+        low_clearance: [0.8, 0.35]   # ramp, m, [0.05, 20]. Clearance at the low end; at d = 1 it is
+                                     # closed to ANYmal C, so the corridor is a dead end there.
+        high_clearance: [1.6, 1.0]   # ramp, m, [0.05, 20], >= low_clearance. At the high end.
+        width: [1.6, 1.0]        # ramp, m, [0.05, 20]. Free width of the corridor.
+        length: [4.0, 6.0]       # m, [low, high].

@@ -568,8 +568,12 @@ DatagenOptions DatagenOptions::LoadFile(const std::string& path) {
   o.robot = LoadRobot(o.robot_config);
   o.rollout =
       o.rollout_config.empty() ? RolloutOptions{} : RolloutOptions::LoadFile(o.rollout_config);
+  // No mix: every ground type alike. Overhangs only when a mix names them:
+  // the simulation collides with their ceilings, but the cost network's
+  // patch holds heights alone and cannot see what made such a trial fail.
   if (o.terrain.weights.empty())
-    for (auto t : terrain::AllTerrainTypes()) o.terrain.weights[terrain::TerrainTypeName(t)] = 1.0;
+    for (auto t : terrain::GroundTerrainTypes())
+      o.terrain.weights[terrain::TerrainTypeName(t)] = 1.0;
   o.Validate();
   o.Resolve();
   return o;

@@ -24,6 +24,12 @@ namespace {
 
 constexpr int kTerrainGroup = 1;
 constexpr int kRobotGroup = 2;
+// Overhangs (the map's `ceiling` layer): apart from the ground, so rays down
+// (CastRayDown) see the ground only.
+constexpr int kCeilingGroup = 4;
+// m. Thickness of a ceiling column: its top is not modelled, it only has to
+// be solid where the robot can reach it from below or from the side.
+constexpr double kCeilingThickness = 1.0;
 constexpr int kLegs = RobotDescription::kLegs;
 constexpr int kJoints = RobotDescription::kJoints;
 // Collider user indices: 0..3 legs, kBaseIndex base, kTerrainIndex terrain.
@@ -105,6 +111,10 @@ struct RobotSimulation::Bullet {
   std::unique_ptr<btHeightfieldTerrainShape> terrain_shape;
   std::unique_ptr<btTriangleInfoMap> edge_info;
   std::unique_ptr<btCollisionObject> terrain;
+  // The ceiling: one box per run of cells of equal ceiling height along a row.
+  std::vector<std::unique_ptr<btBoxShape>> ceiling_boxes;
+  std::unique_ptr<btCompoundShape> ceiling_shape;
+  std::unique_ptr<btCollisionObject> ceiling;
 
   // Shapes of every body: children of one compound per Bullet link.
   std::vector<std::unique_ptr<btCollisionShape>> shapes;
@@ -125,6 +135,46 @@ struct RobotSimulation::Bullet {
     if (base_collider) world.removeCollisionObject(base_collider.get());
     if (body) world.removeMultiBody(body.get());
     if (terrain) world.removeCollisionObject(terrain.get());
+    if (ceiling) world.removeCollisionObject(ceiling.get());
+  }
+
+  // Boxes hanging from `c`'s cells upward (NaN: open), merged along rows.
+  void AddCeiling(const terrain::HeightMap& map, const terrain::HeightMap::Layer& c) {
+    const double res = map.resolution();
+    ceiling_shape = std::make_unique<btCompoundShape>();
+    for (int i = 0; i < map.rows(); ++i)
+      for (int j = 0; j < map.cols();) {
+        const float under = c(i, j);
+        if (std::isnan(under)) {
+          ++j;
+          continue;
+        }
+        if (std::isinf(under))
+          STRIDE_THROW_INPUT("height map: ceiling cell ("
+                             << i << ", " << j << ") is " << under
+                             << "; expected a height, or NaN where open");
+        int end = j + 1;
+        while (end < map.cols() && c(i, end) == under) ++end;
+        ceiling_boxes.push_back(std::make_unique<btBoxShape>(
+            btVector3(btScalar(0.5 * res), btScalar(0.5 * res * (end - j)),
+                      btScalar(0.5 * kCeilingThickness))));
+        ceiling_boxes.back()->setMargin(0);
+        const Eigen::Vector2d first = map.CellCenter({i, j});
+        btTransform t;
+        t.setIdentity();
+        t.setOrigin(btVector3(btScalar(first.x()), btScalar(first.y() + 0.5 * res * (end - j - 1)),
+                              btScalar(under + 0.5 * kCeilingThickness)));
+        ceiling_shape->addChildShape(t, ceiling_boxes.back().get());
+        j = end;
+      }
+    if (ceiling_boxes.empty()) return;
+    ceiling = std::make_unique<btCollisionObject>();
+    ceiling->setCollisionShape(ceiling_shape.get());
+    ceiling->setFriction(1);
+    ceiling->setRestitution(0);
+    ceiling->setUserIndex(kTerrainIndex);
+    ceiling->setCollisionFlags(ceiling->getCollisionFlags() | btCollisionObject::CF_STATIC_OBJECT);
+    world.addCollisionObject(ceiling.get(), kCeilingGroup, kRobotGroup);
   }
 };
 
@@ -178,6 +228,7 @@ RobotSimulation::RobotSimulation(const terrain::HeightMap& map, const RobotDescr
                                btCollisionObject::CF_STATIC_OBJECT |
                                btCollisionObject::CF_CUSTOM_MATERIAL_CALLBACK);
   b.world.addCollisionObject(b.terrain.get(), kTerrainGroup, kRobotGroup);
+  if (map.HasLayer("ceiling")) b.AddCeiling(map, map.layer("ceiling"));
 
   // --- Robot: one Bullet link per moving body, frames at the principal axes.
   Eigen::Vector3d base_moments;
@@ -248,7 +299,7 @@ RobotSimulation::RobotSimulation(const terrain::HeightMap& map, const RobotDescr
     c->setUserIndex(user_index);
     c->setFriction(btScalar(robot.foot_friction));
     c->setRestitution(0);
-    b.world.addCollisionObject(c.get(), kRobotGroup, kTerrainGroup);
+    b.world.addCollisionObject(c.get(), kRobotGroup, kTerrainGroup | kCeilingGroup);
     return c;
   };
   if (!model.base.shapes.empty()) {

@@ -14,8 +14,9 @@ namespace stride::terrain {
 namespace {
 
 const cv::Scalar kText(30, 30, 30);
-constexpr int kMargin = 6;        // pixels left of (and, without a title, above) the map
-constexpr int kTitleHeight = 26;  // pixels above the map with a title
+const cv::Vec3b kCeilingEdge(0, 140, 255);  // orange (BGR): the outline of a ceiling
+constexpr int kMargin = 6;                  // pixels left of (and, without a title, above) the map
+constexpr int kTitleHeight = 26;            // pixels above the map with a title
 
 std::string Metres(double v) {
   char buf[32];
@@ -68,6 +69,17 @@ cv::Mat RenderHeightMap(const HeightMap& map, const RenderOptions& options) {
   cv::Mat colour;
   cv::applyColorMap(grey, colour, cv::COLORMAP_VIRIDIS);
   const bool hatch = options.mark_unsteppable && map.HasLayer("steppable");
+  const HeightMap::Layer* ceiling =
+      options.mark_ceiling && map.HasLayer("ceiling") ? &map.layer("ceiling") : nullptr;
+  cv::Mat lut;  // the colour of each of the 256 height levels
+  if (ceiling) {
+    cv::Mat levels(1, 256, CV_8UC1);
+    for (int k = 0; k < 256; ++k) levels.at<uchar>(0, k) = static_cast<uchar>(k);
+    cv::applyColorMap(levels, lut, cv::COLORMAP_VIRIDIS);
+  }
+  const auto roofed = [&](int i, int j) {
+    return ceiling && i >= 0 && j >= 0 && i < rows && j < cols && !std::isnan((*ceiling)(i, j));
+  };
   for (int i = 0; i < rows; ++i) {
     for (int j = 0; j < cols; ++j) {
       const int py = H - 1 - j, px = i;
@@ -78,9 +90,23 @@ cv::Mat RenderHeightMap(const HeightMap& map, const RenderOptions& options) {
       }
       const float s = shade.at<float>(py, px);
       for (int k = 0; k < 3; ++k) c[k] = cv::saturate_cast<uchar>(c[k] * s);
+      // Under a ceiling: the ground seen through a pale roof, striped in the
+      // colour of the roof's underside height (same scale as the ground).
+      if (roofed(i, j)) {
+        for (int k = 0; k < 3; ++k) c[k] = cv::saturate_cast<uchar>(0.45 * c[k] + 0.55 * 255);
+        if ((i - j + 6000) % 6 < 2) {
+          const double z = 255.0 * ((*ceiling)(i, j) - lo) / (hi - lo);
+          c = lut.at<cv::Vec3b>(0, cv::saturate_cast<uchar>(z));
+        }
+      }
       if (hatch && map.layer("steppable")(i, j) == 0.0f &&
           ((i + j) % 4 == 0 || (i - j + 4000) % 4 == 0))
         c = cv::Vec3b(40, 40, 220);
+      // The roof's edge: a roofed cell beside an open one (not the map's border).
+      const bool edge =
+          roofed(i, j) && ((i > 0 && !roofed(i - 1, j)) || (i + 1 < rows && !roofed(i + 1, j)) ||
+                           (j > 0 && !roofed(i, j - 1)) || (j + 1 < cols && !roofed(i, j + 1)));
+      if (edge) c = kCeilingEdge;
     }
   }
   cv::Mat big;

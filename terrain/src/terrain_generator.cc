@@ -29,12 +29,14 @@ constexpr TypeName kTypeNames[] = {
     {TerrainType::kWalls, "walls"},
     {TerrainType::kSteppingStones, "stepping_stones"},
     {TerrainType::kMixed, "mixed"},
+    {TerrainType::kOverhangs, "overhangs"},
 };
 
 using Layer = HeightMap::Layer;
 
 // The canvas every generator draws on: cell-centre coordinates in the map
-// frame (centred on 0), the elevation to add to, and the `forbidden` mask.
+// frame (centred on 0), the elevation to add to, the `forbidden` mask, and the
+// `ceiling` (empty unless a generator draws overhangs).
 struct Canvas {
   Canvas(int rows, int cols, double resolution)
       : rows(rows),
@@ -83,6 +85,7 @@ struct Canvas {
   double x0{0}, y0{0};
   Layer height;
   Layer forbidden;
+  Layer ceiling;
 };
 
 double RandomYaw(RandomStream& rng) { return rng.Uniform(-std::numbers::pi, std::numbers::pi); }
@@ -327,6 +330,121 @@ void DrawMixed(const TerrainOptions& o, double d, RandomStream& rng, Canvas& cv)
   }
 }
 
+// --- Overhangs -------------------------------------------------------------------
+// Tunnels, slabs and ramps, one per strip across the map (all strips parallel,
+// at a drawn yaw, in a drawn order), so that with the default counts no
+// feature's walls stand under another's roof. Where they do (more features
+// than fit), the wall wins: a cell whose ceiling is not above its ground
+// loses the ceiling (it is solid from the ground up).
+
+enum class OverhangKind { kTunnel, kSlab, kRamp };
+
+// The highest ground cell among those `inside` picks in the rectangle, or NaN.
+template <typename F>
+double HighestGround(Canvas& cv, double cx, double cy, double yaw, double hu, double hv,
+                     F&& inside) {
+  double top = -std::numeric_limits<double>::infinity();
+  cv.ForEachInRect(cx, cy, yaw, hu, hv, [&](int i, int j, double u, double v) {
+    if (inside(u, v)) top = std::max(top, static_cast<double>(cv.height(i, j)));
+  });
+  return std::isfinite(top) ? top : std::numeric_limits<double>::quiet_NaN();
+}
+
+void DrawOverhangs(const TerrainOptions& o, double d, RandomStream& rng, Canvas& cv) {
+  const TerrainOptions::Overhangs& oh = o.overhangs;
+  RandomStream base = rng.Fork(0);
+  const Layer noise = FractalNoise(cv, o.rough, base);
+  cv.height += noise * static_cast<float>(oh.ground_rms.At(d));
+
+  std::vector<OverhangKind> kinds;
+  kinds.insert(kinds.end(), oh.tunnels.count, OverhangKind::kTunnel);
+  kinds.insert(kinds.end(), oh.slabs.count, OverhangKind::kSlab);
+  kinds.insert(kinds.end(), oh.ramps.count, OverhangKind::kRamp);
+  const int n = static_cast<int>(kinds.size());
+  for (int k = 0; k + 1 < n; ++k)
+    std::swap(kinds[k], kinds[static_cast<std::size_t>(rng.UniformInt(k, n - 1))]);
+  const double yaw = RandomYaw(rng);
+  const double c = std::cos(yaw), s = std::sin(yaw);
+  const double pitch = 2.0 * std::max(cv.HalfX(), cv.HalfY()) / std::max(n, 1);
+  const double t = oh.wall_thickness;
+  constexpr float kOpen = std::numeric_limits<float>::quiet_NaN();
+  constexpr float kNoWall = -std::numeric_limits<float>::infinity();
+  Layer ceiling = Layer::Constant(cv.rows, cv.cols, kOpen);
+  Layer wall_top = Layer::Constant(cv.rows, cv.cols, kNoWall);
+  const auto roof = [&](int i, int j, double underside) {
+    const auto z = static_cast<float>(underside);
+    if (std::isnan(ceiling(i, j)) || z < ceiling(i, j)) ceiling(i, j) = z;
+  };
+  const auto wall = [&](int i, int j, double underside) {
+    wall_top(i, j) = std::max(wall_top(i, j), static_cast<float>(underside + oh.roof_thickness));
+  };
+
+  for (int k = 0; k < n; ++k) {
+    // Layout draws, the same at every d: length, position along the strip,
+    // and which side the slab juts out to or which end the ramp rises to.
+    const double across = (k - (n - 1) / 2.0) * pitch;
+    const auto& length = kinds[k] == OverhangKind::kTunnel ? oh.tunnels.length
+                         : kinds[k] == OverhangKind::kSlab ? oh.slabs.length
+                                                           : oh.ramps.length;
+    const double hu = rng.Uniform(length[0], length[1]) / 2.0;
+    const double along = rng.Uniform(-1.0, 1.0);
+    const double side = rng.Sign();
+    const double depth =
+        kinds[k] == OverhangKind::kSlab ? rng.Uniform(oh.slabs.depth[0], oh.slabs.depth[1]) : 0.0;
+    const double cx = c * along - s * across, cy = s * along + c * across;
+
+    switch (kinds[k]) {
+      case OverhangKind::kTunnel: {
+        const double half = oh.tunnels.width.At(d) / 2.0;
+        const auto passage = [&](double, double v) { return std::abs(v) <= half; };
+        const double floor = HighestGround(cv, cx, cy, yaw, hu, half + t, passage);
+        if (std::isnan(floor)) break;
+        const double underside = floor + oh.tunnels.clearance.At(d);
+        cv.ForEachInRect(cx, cy, yaw, hu, half + t, [&](int i, int j, double u, double v) {
+          passage(u, v) ? roof(i, j, underside) : wall(i, j, underside);
+        });
+        break;
+      }
+      case OverhangKind::kSlab: {
+        // The wall on one side of the strip, the ledge over the rest of it.
+        const double hv = (t + depth) / 2.0;
+        const auto ledge = [&](double, double v) { return side * v > t - hv; };
+        const double floor = HighestGround(cv, cx, cy, yaw, hu, hv, ledge);
+        if (std::isnan(floor)) break;
+        const double underside = floor + oh.slabs.clearance.At(d);
+        cv.ForEachInRect(cx, cy, yaw, hu, hv, [&](int i, int j, double u, double v) {
+          ledge(u, v) ? roof(i, j, underside) : wall(i, j, underside);
+        });
+        break;
+      }
+      case OverhangKind::kRamp: {
+        const double half = oh.ramps.width.At(d) / 2.0;
+        const auto passage = [&](double, double v) { return std::abs(v) <= half; };
+        const double floor = HighestGround(cv, cx, cy, yaw, hu, half + t, passage);
+        if (std::isnan(floor)) break;
+        const double low = oh.ramps.low_clearance.At(d), high = oh.ramps.high_clearance.At(d);
+        cv.ForEachInRect(cx, cy, yaw, hu, half + t, [&](int i, int j, double u, double v) {
+          const double rise = std::clamp(side * u / (2.0 * hu) + 0.5, 0.0, 1.0);
+          const double underside = floor + low + (high - low) * rise;
+          passage(u, v) ? roof(i, j, underside) : wall(i, j, underside);
+        });
+        break;
+      }
+    }
+  }
+
+  for (int i = 0; i < cv.rows; ++i) {
+    for (int j = 0; j < cv.cols; ++j) {
+      if (wall_top(i, j) != kNoWall) {
+        cv.height(i, j) = std::max(cv.height(i, j), wall_top(i, j));
+        cv.forbidden(i, j) = 1;  // wall tops, as in the walls type
+      }
+      if (!(ceiling(i, j) > cv.height(i, j))) ceiling(i, j) = kOpen;
+    }
+  }
+  cv.ceiling = std::move(ceiling);
+}
+
 void Draw(TerrainType type, const TerrainOptions& o, double d, RandomStream& rng, Canvas& cv) {
   switch (type) {
     case TerrainType::kFlat:
@@ -353,6 +471,8 @@ void Draw(TerrainType type, const TerrainOptions& o, double d, RandomStream& rng
       return DrawSteppingStones(o, d, rng, cv);
     case TerrainType::kMixed:
       return DrawMixed(o, d, rng, cv);
+    case TerrainType::kOverhangs:
+      return DrawOverhangs(o, d, rng, cv);
   }
 }
 
@@ -382,6 +502,16 @@ const std::vector<TerrainType>& AllTerrainTypes() {
     return v;
   }();
   return all;
+}
+
+const std::vector<TerrainType>& GroundTerrainTypes() {
+  static const std::vector<TerrainType> ground = [] {
+    std::vector<TerrainType> v;
+    for (TerrainType t : AllTerrainTypes())
+      if (t != TerrainType::kOverhangs) v.push_back(t);
+    return v;
+  }();
+  return ground;
 }
 
 const char* TerrainTypeName(TerrainType type) {
@@ -514,6 +644,39 @@ TerrainOptions TerrainOptions::FromConfig(const Config& t) {
     c.Read("components", &o.mixed.components, 0, 8);
     c.RejectUnknownKeys();
   }
+  {
+    const Config c = types.ChildOrEmpty("overhangs");
+    auto& oh = o.overhangs;
+    ReadRamp(c, "ground_rms", &oh.ground_rms, 0.0, 1.0);
+    c.Read("wall_thickness", &oh.wall_thickness, 0.01, 5.0);
+    c.Read("roof_thickness", &oh.roof_thickness, 0.0, 20.0);
+    {
+      const Config u = c.ChildOrEmpty("tunnels");
+      u.Read("count", &oh.tunnels.count, 0, 100);
+      ReadRamp(u, "clearance", &oh.tunnels.clearance, 0.05, 20.0);
+      ReadRamp(u, "width", &oh.tunnels.width, 0.05, 20.0);
+      ReadRange(u, "length", &oh.tunnels.length, 0.05, 200.0);
+      u.RejectUnknownKeys();
+    }
+    {
+      const Config u = c.ChildOrEmpty("slabs");
+      u.Read("count", &oh.slabs.count, 0, 100);
+      ReadRamp(u, "clearance", &oh.slabs.clearance, 0.05, 20.0);
+      ReadRange(u, "depth", &oh.slabs.depth, 0.05, 20.0);
+      ReadRange(u, "length", &oh.slabs.length, 0.05, 200.0);
+      u.RejectUnknownKeys();
+    }
+    {
+      const Config u = c.ChildOrEmpty("ramps");
+      u.Read("count", &oh.ramps.count, 0, 100);
+      ReadRamp(u, "low_clearance", &oh.ramps.low_clearance, 0.05, 20.0);
+      ReadRamp(u, "high_clearance", &oh.ramps.high_clearance, 0.05, 20.0);
+      ReadRamp(u, "width", &oh.ramps.width, 0.05, 20.0);
+      ReadRange(u, "length", &oh.ramps.length, 0.05, 200.0);
+      u.RejectUnknownKeys();
+    }
+    c.RejectUnknownKeys();
+  }
   types.RejectUnknownKeys();
   t.RejectUnknownKeys();
   o.Validate();
@@ -541,6 +704,48 @@ void TerrainOptions::Validate() const {
     STRIDE_THROW_INPUT("terrain.types.stairs.tread: expected values > 0");
   if (stepping_stones.stone_size.at0 <= 0 || stepping_stones.stone_size.at1 <= 0)
     STRIDE_THROW_INPUT("terrain.types.stepping_stones.stone_size: expected values > 0");
+
+  // Overhangs: a ceiling must lie above the ground, and every piece must have a size.
+  const std::string oh = "terrain.types.overhangs.";
+  const auto positive_ramp = [&](const Ramp& r, const std::string& key) {
+    if (!(r.at0 > 0 && r.at1 > 0 && std::isfinite(r.at0) && std::isfinite(r.at1)))
+      STRIDE_THROW_INPUT(oh << key << ": expected values > 0, got [" << r.at0 << ", " << r.at1
+                            << "]");
+  };
+  const auto positive_range = [&](const std::array<double, 2>& r, const std::string& key) {
+    if (!(r[0] > 0 && r[0] <= r[1] && std::isfinite(r[1])))
+      STRIDE_THROW_INPUT(oh << key << ": expected [low, high] with 0 < low <= high, got [" << r[0]
+                            << ", " << r[1] << "]");
+  };
+  const auto count = [&](int n, const std::string& key) {
+    if (n < 0) STRIDE_THROW_INPUT(oh << key << ": expected a count >= 0, got " << n);
+  };
+  if (!(overhangs.ground_rms.at0 >= 0 && overhangs.ground_rms.at1 >= 0))
+    STRIDE_THROW_INPUT(oh << "ground_rms: expected values >= 0");
+  if (!(overhangs.wall_thickness > 0))
+    STRIDE_THROW_INPUT(oh << "wall_thickness: expected > 0, got " << overhangs.wall_thickness);
+  if (!(overhangs.roof_thickness >= 0))
+    STRIDE_THROW_INPUT(oh << "roof_thickness: expected >= 0, got " << overhangs.roof_thickness);
+  count(overhangs.tunnels.count, "tunnels.count");
+  positive_ramp(overhangs.tunnels.clearance, "tunnels.clearance");
+  positive_ramp(overhangs.tunnels.width, "tunnels.width");
+  positive_range(overhangs.tunnels.length, "tunnels.length");
+  count(overhangs.slabs.count, "slabs.count");
+  positive_ramp(overhangs.slabs.clearance, "slabs.clearance");
+  positive_range(overhangs.slabs.depth, "slabs.depth");
+  positive_range(overhangs.slabs.length, "slabs.length");
+  count(overhangs.ramps.count, "ramps.count");
+  positive_ramp(overhangs.ramps.low_clearance, "ramps.low_clearance");
+  positive_ramp(overhangs.ramps.high_clearance, "ramps.high_clearance");
+  positive_ramp(overhangs.ramps.width, "ramps.width");
+  positive_range(overhangs.ramps.length, "ramps.length");
+  const Ramp& low = overhangs.ramps.low_clearance;
+  const Ramp& high = overhangs.ramps.high_clearance;
+  if (high.at0 < low.at0 || high.at1 < low.at1)
+    STRIDE_THROW_INPUT(oh << "ramps.high_clearance: expected >= low_clearance at d = 0 and d = 1, "
+                             "got ["
+                          << high.at0 << ", " << high.at1 << "] against [" << low.at0 << ", "
+                          << low.at1 << "]");
 }
 
 HeightMap GenerateTerrain(const TerrainOptions& options, TerrainType type, double difficulty,
@@ -557,6 +762,7 @@ HeightMap GenerateTerrain(const TerrainOptions& options, TerrainType type, doubl
   HeightMap map(rows, cols, options.resolution, {canvas.x0, canvas.y0});
   map.elevation() = canvas.height;
   map.SetLayer("steppable", ComputeSteppable(map, options.steppable, &canvas.forbidden));
+  if (canvas.ceiling.size() > 0) map.SetLayer("ceiling", std::move(canvas.ceiling));
   return map;
 }
 
@@ -615,7 +821,9 @@ HeightMap::Layer ComputeSteppable(const HeightMap& map, const SteppableOptions& 
 TerrainChoice ChooseTerrain(const std::string& type, double difficulty, std::uint64_t seed) {
   // Both draws are made whatever is given, so giving one never changes the other.
   RandomStream pick(seed, {0x7e77a1});
-  const auto& all = AllTerrainTypes();
+  // Drawn among the ground types only: the list (and so every seed's draw) is
+  // the same as before overhangs were added.
+  const auto& all = GroundTerrainTypes();
   const std::size_t drawn =
       static_cast<std::size_t>(pick.UniformInt(0, static_cast<std::int64_t>(all.size()) - 1));
   const double drawn_difficulty = pick.Uniform();
@@ -626,7 +834,7 @@ TerrainChoice ChooseTerrain(const std::string& type, double difficulty, std::uin
     const auto parsed = ParseTerrainType(type);
     if (!parsed)
       STRIDE_THROW_INPUT("type: unknown terrain type '" << type << "' (expected one of "
-                                                         << TerrainTypeList() << ")");
+                                                        << TerrainTypeList() << ")");
     choice.type = *parsed;
   }
   choice.difficulty = std::isnan(difficulty) ? drawn_difficulty : difficulty;

@@ -166,5 +166,51 @@ TEST(RobotSimulation, InvalidOptionsAreInputErrors) {
   EXPECT_THROW((RobotSimulation{unknown, DefaultRobot(), DefaultModel()}), InputError);
 }
 
+// A flat floor with a ceiling at `under` over the whole map but a one-cell border.
+terrain::HeightMap MapWithCeiling(float under) {
+  terrain::HeightMap map(50, 50, 0.04, {-1.0, -1.0});
+  auto& c = map.AddLayer("ceiling", std::numeric_limits<float>::quiet_NaN());
+  c.block(1, 1, 48, 48).setConstant(under);
+  return map;
+}
+
+TEST(RobotSimulation, ACeilingIsSolidAndOnlyWhereItIs) {
+  const JointVector q = StandJoints();
+  const auto stand = [&](const terrain::HeightMap& map) {
+    RobotSimulation sim(map, DefaultRobot(), DefaultModel());
+    sim.Reset({0.0, 0.0, 0.6}, 0.0, q);
+    for (int i = 0; i < 400; ++i)
+      sim.Step(600.0 * (q - sim.state().q) - 20.0 * sim.state().qd, Eigen::Vector3d::Zero());
+    return sim.state();
+  };
+  // A ceiling the standing robot does not reach changes nothing, bit for bit.
+  const RobotState open = stand(terrain::HeightMap(50, 50, 0.04, {-1.0, -1.0}));
+  const RobotState high = stand(MapWithCeiling(1.2f));
+  EXPECT_EQ(open.position, high.position);
+  EXPECT_EQ(open.q, high.q);
+  EXPECT_FALSE(high.base_contact);
+  // Lifted by a force of twice its weight, the robot stops under the ceiling.
+  const terrain::HeightMap map = MapWithCeiling(1.2f);
+  RobotSimulation sim(map, DefaultRobot(), DefaultModel());
+  sim.Reset({0.0, 0.0, 0.6}, 0.0, q);
+  bool touched = false;
+  double highest = 0;
+  for (int i = 0; i < 800; ++i) {
+    sim.Step(600.0 * (q - sim.state().q) - 20.0 * sim.state().qd, {0, 0, 2 * 9.81 * 50.0});
+    touched = touched || sim.state().base_contact;
+    highest = std::max(highest, sim.state().position.z());
+  }
+  EXPECT_TRUE(touched);
+  EXPECT_LT(highest, 1.2);
+  EXPECT_GT(highest, 0.9);
+  // Rays down see the ground, not the ceiling.
+  ASSERT_TRUE(sim.CastRayDown({0.1, 0.1}).has_value());
+  EXPECT_NEAR(*sim.CastRayDown({0.1, 0.1}), 0.0, 1e-5);
+
+  terrain::HeightMap bad = MapWithCeiling(1.0f);
+  bad.layer("ceiling")(5, 5) = std::numeric_limits<float>::infinity();
+  EXPECT_THROW(RobotSimulation(bad, DefaultRobot(), DefaultModel()), InputError);
+}
+
 }  // namespace
 }  // namespace stride::datagen

@@ -5,7 +5,11 @@
 // stays behind this interface: nothing here includes a Bullet header.
 //
 // Every URDF collision shape of every body collides with the terrain; the
-// robot does not collide with itself. Joints are driven by the torques the
+// robot does not collide with itself. A map with a `ceiling` layer (the
+// underside of an overhang above each cell, NaN where open) adds the
+// overhangs: static boxes hanging from those heights over the cell squares
+// (1 m thick; their tops are not modelled). Touching them counts as touching
+// the terrain (a base contact is a fall). Joints are driven by the torques the
 // caller commands each step, through the drive model: hard effort and
 // velocity limits from the URDF and a linear torque-speed envelope (see
 // DriveModel in core/robot.h). Joint position limits are the controller's

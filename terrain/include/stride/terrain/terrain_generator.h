@@ -13,7 +13,13 @@
 // 0.05 + 0.2 d m) and go beyond it where robots meet more in the field.
 //
 // Every map carries a ground-truth `steppable` layer (1 steppable, 0 not):
-// see ComputeSteppable.
+// see ComputeSteppable. It describes the ground alone.
+//
+// Maps of the `overhangs` type also carry a `ceiling` layer: per cell, the
+// height (m, map frame) of the underside of an overhang above that cell, NaN
+// where the cell is open to the sky; the overhang is solid from there upward
+// over the whole cell square (its top is not modelled). Where finite, the
+// ceiling lies above the elevation. No other type has a `ceiling` layer.
 
 #include <array>
 #include <cstdint>
@@ -42,11 +48,17 @@ enum class TerrainType {
   kWalls,
   kSteppingStones,
   kMixed,
+  /// Tunnels, overhanging slabs and a corridor under a ramp: the one type with
+  /// a `ceiling` layer. Last, so every other type keeps its id and its bytes.
+  kOverhangs,
 };
 
 /// Every type, in a fixed order (the order of the gallery and of type ids).
 const std::vector<TerrainType>& AllTerrainTypes();
-/// "flat", "slope", ..., "stepping_stones", "mixed".
+/// The types without overhangs (no `ceiling` layer), in the same order: every
+/// type but `overhangs`. ChooseTerrain draws from these.
+const std::vector<TerrainType>& GroundTerrainTypes();
+/// "flat", "slope", ..., "stepping_stones", "mixed", "overhangs".
 const char* TerrainTypeName(TerrainType type);
 /// The type of a name, or nullopt.
 std::optional<TerrainType> ParseTerrainType(const std::string& name);
@@ -141,6 +153,47 @@ struct TerrainOptions {
   struct Mixed {
     int components{3};  ///< feature types added on rough ground
   } mixed;
+  /// Straight features in parallel strips across the map (one strip each, in
+  /// an order drawn from the seed), on gently rough ground. Each underside sits
+  /// `clearance` above the highest floor cell beneath it, so the least
+  /// clearance under it is exactly that value. Walls rise `roof_thickness`
+  /// above the underside they carry and are not steppable.
+  struct Overhangs {
+    Ramp ground_rms{0.01, 0.03};  ///< m, RMS of the rough type's noise, the ground under all
+    double wall_thickness{0.2};   ///< m, every wall (tunnel sides, slab walls, ramp sides)
+    double roof_thickness{0.2};   ///< m, walls' tops above the underside they carry
+    /// A straight tunnel: two walls and a flat roof over the passage between them.
+    struct Tunnels {
+      int count{1};
+      /// m, floor to roof. ANYmal C standing reaches 0.645 m (torso box top):
+      /// at d = 1 (0.6 m) it must crouch by at least 5 cm to pass.
+      Ramp clearance{1.2, 0.6};
+      Ramp width{1.6, 1.0};                    ///< m, free width between the walls
+      std::array<double, 2> length{2.0, 3.5};  ///< m, [low, high], open at both ends
+    } tunnels;
+    /// A wall whose top juts out over the floor on one side: a ledge to walk under.
+    struct Slabs {
+      int count{1};
+      /// m, floor to the slab's underside; at d = 1 (0.55 m) ANYmal C must
+      /// crouch by about 10 cm to walk under it.
+      Ramp clearance{1.0, 0.55};
+      std::array<double, 2> depth{0.6, 1.2};   ///< m, [low, high] overhang beyond the wall
+      std::array<double, 2> length{2.0, 4.0};  ///< m, [low, high]
+    } slabs;
+    /// A ramp rising along its length, carried by two side walls, and the
+    /// corridor beneath it: the ceiling is the ramp's underside, rising
+    /// linearly from the low end's clearance to the high end's. The ramp's top
+    /// surface is not modelled (nothing can walk on it in the map).
+    struct Ramps {
+      int count{1};
+      /// m, clearance at the low end; at d = 1 (0.35 m) the low end is closed
+      /// to ANYmal C even crouched, so the corridor is a dead end from there.
+      Ramp low_clearance{0.8, 0.35};
+      Ramp high_clearance{1.6, 1.0};           ///< m, clearance at the high end
+      Ramp width{1.6, 1.0};                    ///< m, free width of the corridor
+      std::array<double, 2> length{4.0, 6.0};  ///< m, [low, high]
+    } ramps;
+  } overhangs;
 
   /// Reads a `terrain` section; keys absent keep their defaults.
   /// @throws InputError on unknown keys, wrong types, values out of range.
@@ -152,7 +205,8 @@ struct TerrainOptions {
 };
 
 /// Generates one terrain. Deterministic in (options, type, difficulty, seed).
-/// The map is centred on the origin of the map frame and has `steppable`.
+/// The map is centred on the origin of the map frame and has `steppable`;
+/// an `overhangs` map also has `ceiling`.
 /// @throws InputError if difficulty is outside [0, 1] or not finite.
 HeightMap GenerateTerrain(const TerrainOptions& options, TerrainType type, double difficulty,
                           std::uint64_t seed);
@@ -165,6 +219,8 @@ struct TerrainChoice {
 };
 /// `type` by name and `difficulty` as given; an empty `type` or a NaN
 /// `difficulty` is drawn from the seed instead, so a seed alone names a terrain.
+/// A drawn type is one of GroundTerrainTypes(), so a seed names the same
+/// terrain as before `overhangs` existed; `overhangs` is chosen by name only.
 /// @throws InputError naming `type` if the name is unknown, or `difficulty` if
 ///         it is not in [0, 1].
 TerrainChoice ChooseTerrain(const std::string& type, double difficulty, std::uint64_t seed);
