@@ -49,7 +49,7 @@ find_package(yaml-cpp REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
 find_package(PkgConfig REQUIRED)
 
-set(STRIDE_MODULES core terrain datagen inference planner navigation)
+set(STRIDE_MODULES core terrain mapping datagen inference planner navigation)
 foreach(module ${STRIDE_MODULES})
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${module}/CMakeLists.txt)
     add_subdirectory(${module})

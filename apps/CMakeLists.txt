@@ -6,6 +6,7 @@ add_executable(stride
   common.cc
   terrain_command.cc
   map_command.cc
+  scan_command.cc
   rollout_command.cc
   datagen_command.cc
   infer_command.cc
@@ -18,9 +19,12 @@ add_executable(stride
   ${PROJECT_SOURCE_DIR}/bench/plan_bench.cc
   ${PROJECT_SOURCE_DIR}/bench/navigate_bench.cc
   ${PROJECT_SOURCE_DIR}/bench/inpaint_bench.cc
+  ${PROJECT_SOURCE_DIR}/bench/scan_bench.cc
+  ${PROJECT_SOURCE_DIR}/bench/cloud_map_bench.cc
+  ${PROJECT_SOURCE_DIR}/bench/mapping_bench.cc
 )
 target_link_libraries(stride PRIVATE
-  stride::core stride::terrain stride::datagen stride::inference stride::planner stride::navigation
+  stride::core stride::terrain stride::mapping stride::datagen stride::inference stride::planner stride::navigation
   stride::opencv_core stride::opencv_imgproc
   stride::opencv_photo  # stride bench inpaint's peer (Telea)
   CLI11::CLI11 nlohmann_json::nlohmann_json)

@@ -15,8 +15,11 @@ namespace stride::app {
 /// `stride terrain ...`
 void RegisterTerrainCommand(CLI::App& root);
 
-/// `stride map info ...`
+/// `stride map info ...`, `stride map from-cloud ...`, `stride bench from-cloud`
 void RegisterMapCommand(CLI::App& root);
+
+/// `stride scan ...` (a simulated depth sensor's cloud) and `stride bench scan`
+void RegisterScanCommands(CLI::App& root);
 
 /// `stride datagen ...`, `stride dataset info ...`, `stride bench datagen`
 void RegisterDatagenCommands(CLI::App& root);
@@ -24,7 +27,7 @@ void RegisterDatagenCommands(CLI::App& root);
 /// `stride evaluate ...`
 void RegisterEvaluateCommand(CLI::App& root);
 
-/// `stride plan ...`, `stride bench plan`
+/// `stride plan ...`, `stride bench plan`, `stride bench inpaint`, `stride bench mapping`
 void RegisterPlanCommand(CLI::App& root);
 
 /// `stride infer ...` and `stride bench infer ...`

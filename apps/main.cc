@@ -18,6 +18,7 @@ int main(int argc, char** argv) {
 
   stride::app::RegisterTerrainCommand(app);
   stride::app::RegisterMapCommand(app);
+  stride::app::RegisterScanCommands(app);
   stride::app::RegisterRolloutCommands(app);
   stride::app::RegisterDatagenCommands(app);
   stride::app::RegisterInferCommands(app);

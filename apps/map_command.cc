@@ -1,10 +1,19 @@
 // `stride map info`: what a map file holds, checked as every command that reads maps checks it.
+// `stride map from-cloud`: point clouds and their sensor origins into a height map
+// (mapping/cloud_mapper.h), and `stride bench from-cloud` (bench/cloud_map_bench.cc).
 
 #include <cmath>
 #include <cstdio>
+#include <cstdlib>
+#include <limits>
+#include <sstream>
+#include <vector>
 
+#include "../bench/cloud_map_bench.h"
 #include "commands.h"
 #include "stride/core/error.h"
+#include "stride/mapping/cloud_mapper.h"
+#include "stride/mapping/point_cloud.h"
 #include "stride/terrain/map_io.h"
 #include "stride/terrain/render.h"
 
@@ -63,10 +72,135 @@ void RunInfo(const MapInfoArgs& a) {
   if (!a.png.empty()) std::printf("  picture: %s\n", a.png.c_str());
 }
 
+struct FromCloudArgs {
+  std::vector<std::string> clouds;
+  std::vector<std::string> origins;
+  double resolution{std::numeric_limits<double>::quiet_NaN()};  // NaN: the config's
+  std::string out;
+  std::string png;
+  std::string config;
+  bool no_ceiling_filter{false};
+  bool no_virtual_surfaces{false};
+  bool no_overhang_rule{false};
+  bool json{false};
+};
+
+// "x,y,z": three finite numbers.
+Eigen::Vector3d ParsePoint(const std::string& text, const std::string& flag) {
+  Eigen::Vector3d v;
+  std::stringstream in(text);
+  std::string item;
+  int n = 0;
+  while (std::getline(in, item, ',')) {
+    char* end = nullptr;
+    const double x = std::strtod(item.c_str(), &end);
+    if (n >= 3 || item.empty() || end != item.c_str() + item.size() || !std::isfinite(x))
+      STRIDE_THROW_INPUT(flag << ": expected x,y,z (three finite numbers, m), got '" << text
+                              << "'");
+    v[n++] = x;
+  }
+  if (n != 3 || (!text.empty() && text.back() == ','))
+    STRIDE_THROW_INPUT(flag << ": expected x,y,z (three finite numbers, m), got '" << text << "'");
+  return v;
+}
+
+nlohmann::json Range(float lo, float hi) {
+  return std::isnan(lo) ? nlohmann::json(nullptr) : nlohmann::json({lo, hi});
+}
+
+void RunFromCloud(const FromCloudArgs& a) {
+  mapping::CloudMapperOptions options;
+  if (!a.config.empty()) options = mapping::CloudMapperOptions::LoadFile(a.config);
+  if (!std::isnan(a.resolution)) {
+    if (!(a.resolution > 0) || !std::isfinite(a.resolution))
+      STRIDE_THROW_INPUT("--resolution: expected a number > 0 (m per cell), got " << a.resolution);
+    options.resolution = a.resolution;
+  }
+  if (a.no_ceiling_filter) options.ceiling_filter.enabled = false;
+  if (a.no_virtual_surfaces) options.virtual_surfaces.enabled = false;
+  if (a.no_overhang_rule) options.overhang.enabled = false;
+  options.Validate();
+  if (a.clouds.size() != a.origins.size())
+    STRIDE_THROW_INPUT("--cloud and --origin come in pairs (one sensor origin per scan): got "
+                       << a.clouds.size() << " --cloud and " << a.origins.size() << " --origin");
+
+  std::vector<Eigen::Vector3d> origins;
+  for (const auto& o : a.origins) origins.push_back(ParsePoint(o, "--origin"));
+  std::vector<mapping::PointCloud> clouds(a.clouds.size());
+  std::vector<mapping::CloudFileStats> files(a.clouds.size());
+  for (std::size_t k = 0; k < a.clouds.size(); ++k)
+    clouds[k] = mapping::LoadPointCloud(a.clouds[k], &files[k]);
+  std::vector<mapping::ScanView> scans;
+  for (std::size_t k = 0; k < clouds.size(); ++k) scans.push_back({clouds[k], origins[k]});
+
+  mapping::CloudMapStats stats;
+  const terrain::HeightMap map = mapping::MapPointClouds(scans, options, std::nullopt, &stats);
+  terrain::SaveHeightMap(map, a.out);
+  if (!a.png.empty()) {
+    terrain::RenderOptions render;
+    render.title = a.out;
+    terrain::SaveHeightMapPng(map, a.png, render);
+  }
+
+  std::size_t read = 0, non_finite = 0;
+  nlohmann::json scan_list = nlohmann::json::array();
+  for (std::size_t k = 0; k < files.size(); ++k) {
+    read += files[k].points_in_file;
+    non_finite += files[k].non_finite;
+    scan_list.push_back({{"cloud", a.clouds[k]},
+                         {"origin", {origins[k].x(), origins[k].y(), origins[k].z()}},
+                         {"points", files[k].points_in_file},
+                         {"non_finite", files[k].non_finite}});
+  }
+  const double half = 0.5 * map.resolution();
+  const double x0 = map.origin().x() - half, y0 = map.origin().y() - half;
+  const double x1 = x0 + map.Size().x(), y1 = y0 + map.Size().y();
+  const auto [lo, hi] = map.ElevationRange();
+  if (a.json) {
+    nlohmann::json out = {{"scans", scan_list},
+                          {"points_read", read},
+                          {"non_finite", non_finite},
+                          {"kept", stats.kept},
+                          {"ceiling_filtered", stats.ceiling_filtered},
+                          {"overhang_dropped", stats.overhang_dropped},
+                          {"rows", map.rows()},
+                          {"cols", map.cols()},
+                          {"resolution", map.resolution()},
+                          {"origin", {map.origin().x(), map.origin().y()}},
+                          {"extent", {{x0, x1}, {y0, y1}}},
+                          {"elevation_range", Range(lo, hi)},
+                          {"observed_cells", stats.observed_cells},
+                          {"upper_bound_cells", stats.bounded_cells},
+                          {"virtual_surface_cells", stats.virtual_cells},
+                          {"ceiling_cells", stats.ceiling_cells},
+                          {"layers", map.LayerNames()},
+                          {"out", a.out}};
+    if (!a.png.empty()) out["png"] = a.png;
+    PrintJson(out);
+    return;
+  }
+  std::printf(
+      "%zu scan(s): %zu points read (%zu non-finite dropped), %zu kept, %zu filtered as "
+      "ceiling, %zu dropped as overhang\n",
+      scans.size(), read, non_finite, stats.kept, stats.ceiling_filtered, stats.overhang_dropped);
+  std::printf("map %s: %d x %d cells at %.4g m, x %.3f .. %.3f m, y %.3f .. %.3f m\n",
+              a.out.c_str(), map.rows(), map.cols(), map.resolution(), x0, x1, y0, y1);
+  if (std::isnan(lo))
+    std::printf("  elevation: all unknown\n");
+  else
+    std::printf("  elevation: %.3f .. %.3f m\n", lo, hi);
+  std::printf("  observed cells: %zu of %d\n", stats.observed_cells, map.rows() * map.cols());
+  if (options.virtual_surfaces.enabled)
+    std::printf("  upper bounds: %zu cells, virtual surfaces: %zu cells, ceiling: %zu cells\n",
+                stats.bounded_cells, stats.virtual_cells, stats.ceiling_cells);
+  if (!a.png.empty()) std::printf("  picture: %s\n", a.png.c_str());
+}
+
 }  // namespace
 
 void RegisterMapCommand(CLI::App& root) {
-  CLI::App* map = root.add_subcommand("map", "Inspect map files (.npz)");
+  CLI::App* map =
+      root.add_subcommand("map", "Inspect map files (.npz), or make one from point clouds");
   map->require_subcommand(1);
   auto args = std::make_shared<MapInfoArgs>();
   CLI::App* info = map->add_subcommand(
@@ -76,6 +210,36 @@ void RegisterMapCommand(CLI::App& root) {
   info->add_option("--png", args->png, "Also draw the map into this .png");
   info->add_flag("--json", args->json, "Print the result as JSON");
   info->callback([args] { RunInfo(*args); });
+
+  auto cloud = std::make_shared<FromCloudArgs>();
+  CLI::App* from = map->add_subcommand(
+      "from-cloud",
+      "Map point clouds (.pcd, .npy) seen from known sensor origins into a height map: ceiling "
+      "filter, overhang rule, upper bounds and virtual surfaces");
+  from->add_option("--cloud", cloud->clouds,
+                   "Point cloud in the map frame (.pcd ascii/binary, or .npy N x 3); repeat "
+                   "with --origin for several scans")
+      ->required()
+      ->allow_extra_args(false);
+  from->add_option("--origin", cloud->origins,
+                   "Sensor origin x,y,z (m, map frame) of the --cloud of the same position")
+      ->required()
+      ->allow_extra_args(false);
+  from->add_option("--resolution", cloud->resolution, "m per cell (default: the config's, 0.04)");
+  from->add_option("--out", cloud->out, "Map file to write (.npz)")->required();
+  from->add_option("--png", cloud->png, "Also draw the map into this .png");
+  from->add_option("--config", cloud->config,
+                   "Mapper settings (YAML with a `mapping` section, e.g. configs/mapping.yaml)");
+  from->add_flag("--no-ceiling-filter", cloud->no_ceiling_filter,
+                 "Keep points above the rising ceiling threshold");
+  from->add_flag("--no-virtual-surfaces", cloud->no_virtual_surfaces,
+                 "Write no upper_bound or virtual_surface layer");
+  from->add_flag("--no-overhang-rule", cloud->no_overhang_rule,
+                 "Keep points that lie above a ray through their cell");
+  from->add_flag("--json", cloud->json, "Print the result as JSON");
+  from->callback([cloud] { RunFromCloud(*cloud); });
+
+  RegisterCloudMapBench(root);
 }
 
 }  // namespace stride::app

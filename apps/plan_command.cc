@@ -7,6 +7,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include "../bench/inpaint_bench.h"
+#include "../bench/mapping_bench.h"
 #include "../bench/plan_bench.h"
 #include "commands.h"
 #include "plan_picture.h"
@@ -103,6 +104,7 @@ void RegisterPlanCommand(CLI::App& root) {
 
   RegisterPlanBench(root);
   RegisterInpaintBench(root);
+  RegisterMappingBench(root);
 }
 
 }  // namespace stride::app

@@ -1,5 +1,5 @@
 # stride as a library: shared libraries, and the installed CMake package
-# (find_package(stride CONFIG) -> stride::core, config, terrain, datagen,
+# (find_package(stride CONFIG) -> stride::core, config, terrain, mapping, datagen,
 # inference, planner, navigation). Each shared library lists only its own public
 # dependencies in its link interface; private ones (Bullet, FCL, Ceres,
 # OpenCV, libzip) stay inside it.
@@ -35,8 +35,8 @@ function(stride_install_package)
     message(STATUS "stride: static libraries: no install rules (their link interface would drag every private dependency along)")
     return()
   endif()
-  set(targets stride_core stride_config stride_terrain stride_datagen stride_inference stride_planner
-    stride_navigation)
+  set(targets stride_core stride_config stride_terrain stride_mapping stride_datagen stride_inference
+    stride_planner stride_navigation)
   stride_relative_rpath(lib_rpath ${CMAKE_INSTALL_LIBDIR})
   stride_relative_rpath(bin_rpath ${CMAKE_INSTALL_BINDIR})
   set_target_properties(${targets} PROPERTIES
@@ -47,7 +47,7 @@ function(stride_install_package)
     LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
     ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR}
     RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
-  foreach(module core terrain datagen inference planner navigation)
+  foreach(module core terrain mapping datagen inference planner navigation)
     install(DIRECTORY ${PROJECT_SOURCE_DIR}/${module}/include/stride
       DESTINATION ${CMAKE_INSTALL_INCLUDEDIR} FILES_MATCHING PATTERN "*.h")
   endforeach()

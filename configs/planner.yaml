@@ -11,6 +11,15 @@ planner:
     drop_height: 0.3        # m, [0, 10]: a drop deeper than this is dangerous; walls and
                             # smaller drops get no margin (the torso check handles walls)
     min_island: 0.1         # m, [0, 10]: steppable patches smaller than this square are removed
+    virtual_surfaces: true  # sensed maps (`stride map from-cloud`): unobserved cells take their
+                            # `virtual_surface` (the sensor rays' upper bound, kept only where it
+                            # lies above the sensor: paper, "Virtual Surfaces") instead of inpainting
+    unknown_hole_size: 0.1  # m, [0, 10]: holes of unknown cells narrower than this count as known
+                            # (filled; footholds where steppable): a depth sensor's gaps of a cell
+                            # or two between scan lines. An occluded trench is wider and stays
+                            # unknown; 0: no unknown cell is ever a foothold
+    margin_around_unknown: true  # feet keep safety_margin from unknown regions too: from a low
+                            # sensor a trench or a cliff is often only a hole in the map
 
   sampling:                 # lazy sampling: vertices checked, edges not
     max_vertices: 10000     # [2, 1e7] N: stop at this many valid vertices

@@ -3,6 +3,7 @@
 #   npz          .npy arrays and .npz map files
 #   dataset      a dataset directory: manifest.json + a chunk
 #   yaml         robot, terrain, rollout, planner and datagen configs
+#   pcd          point clouds (.pcd ascii/binary, .npy) and the cloud-to-map step
 #
 # Every build gets fuzz_<target>_replay (standalone_driver.cc: any compiler),
 # registered as the CTest test fuzz.<target>: it replays the committed corpus
@@ -17,16 +18,18 @@
 # fuzz_<target>, a coverage-guided libFuzzer binary over the same, fully
 # sanitized, library code (scripts/fuzz.sh runs them).
 
-set(stride_fuzz_targets safetensors npz dataset yaml)
+set(stride_fuzz_targets safetensors npz dataset yaml pcd)
 set(stride_fuzz_libs_safetensors stride::inference)
 set(stride_fuzz_libs_npz stride::terrain)
 set(stride_fuzz_libs_dataset stride::datagen stride::terrain)
 set(stride_fuzz_libs_yaml stride::config stride::terrain stride::datagen stride::planner)
+set(stride_fuzz_libs_pcd stride::mapping)
 # Seconds of mutation after the replay, per test.
 set(stride_fuzz_seconds_safetensors 20)
 set(stride_fuzz_seconds_npz 10)
 set(stride_fuzz_seconds_dataset 10)
 set(stride_fuzz_seconds_yaml 10)
+set(stride_fuzz_seconds_pcd 10)
 
 foreach(target ${stride_fuzz_targets})
   set(harness ${CMAKE_CURRENT_SOURCE_DIR}/${target}_fuzz.cc)

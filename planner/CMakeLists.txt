@@ -17,5 +17,5 @@ set_target_properties(stride_planner PROPERTIES EXPORT_NAME planner)
 target_include_directories(stride_planner PUBLIC
   $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_link_libraries(stride_planner
-  PUBLIC stride::core stride::config stride::terrain stride::inference Eigen3::Eigen nlohmann_json::nlohmann_json
+  PUBLIC stride::core stride::config stride::terrain stride::mapping stride::inference Eigen3::Eigen nlohmann_json::nlohmann_json
   PRIVATE fcl Ceres::ceres stride::opencv_core stride::opencv_imgproc)

@@ -16,7 +16,7 @@
 # once fixed.
 set -euo pipefail
 cd "$(dirname "$0")/.."
-all_targets=(safetensors npz dataset yaml)
+all_targets=(safetensors npz dataset yaml pcd)
 if [[ $# -ne 2 || ! $2 =~ ^[0-9]+$ ]]; then
   echo "usage: scripts/fuzz.sh ${all_targets[*]// /|}|all SECONDS" >&2
   exit 2

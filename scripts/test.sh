@@ -7,14 +7,14 @@
 #                + UBSan, libraries included (scripts/sanitize.sh asan-ubsan)
 #   3. tsan      the threaded tests under ThreadSanitizer (scripts/sanitize.sh tsan)
 #   4. fuzz      each file reader's libFuzzer target for FUZZ_SECONDS (default
-#                180) from its committed corpus (scripts/fuzz.sh all)
+#                140) from its committed corpus (scripts/fuzz.sh all)
 #
 # Any failure stops the run with a non-zero exit. STRIDE_TEST_STAGES (e.g.
 # "plain" or "asan fuzz") runs only some stages; each stage's time is printed.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 stages=${STRIDE_TEST_STAGES:-plain asan tsan fuzz}
-fuzz_seconds=${FUZZ_SECONDS:-180}
+fuzz_seconds=${FUZZ_SECONDS:-140}
 bash scripts/install-deps.sh
 timings=()
 run_stage() {

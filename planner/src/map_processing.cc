@@ -2,12 +2,14 @@
 
 #include <algorithm>
 #include <cmath>
-#include <utility>
-#include <vector>
+#include <limits>
 #include <opencv2/core.hpp>
 #include <opencv2/imgproc.hpp>
+#include <utility>
+#include <vector>
 
 #include "stride/core/error.h"
+#include "stride/mapping/layers.h"
 
 namespace stride::planner {
 namespace {
@@ -126,12 +128,28 @@ void MapProcessingOptions::Validate() const {
   check(safety_margin, "safety_margin");
   check(drop_height, "drop_height");
   check(min_island, "min_island");
+  check(unknown_hole_size, "unknown_hole_size");
 }
 
-terrain::HeightMap ProcessMap(const terrain::HeightMap& input, const MapProcessingOptions& o) {
+terrain::HeightMap ProcessMap(const terrain::HeightMap& given, const MapProcessingOptions& o) {
   o.Validate();
-  const int rows = input.rows(), cols = input.cols();
-  const double res = input.resolution();
+  const int rows = given.rows(), cols = given.cols();
+  const double res = given.resolution();
+
+  // 0. Virtual surfaces: unknown cells with a bound above the sensor take it.
+  terrain::HeightMap with_virtual = given;
+  Layer virtual_layer = Layer::Zero(rows, cols);
+  if (o.virtual_surfaces && given.HasLayer(mapping::kVirtualSurfaceLayer)) {
+    const Layer& v = given.layer(mapping::kVirtualSurfaceLayer);
+    Layer& e = with_virtual.elevation();
+    for (int i = 0; i < rows; ++i)
+      for (int j = 0; j < cols; ++j)
+        if (std::isnan(e(i, j)) && std::isfinite(v(i, j))) {
+          e(i, j) = v(i, j);
+          virtual_layer(i, j) = 1.0f;
+        }
+  }
+  const terrain::HeightMap& input = with_virtual;
   terrain::HeightMap out = input;
 
   // 1. Unknown cells: filled so the map pass sees a full map.
@@ -145,13 +163,30 @@ terrain::HeightMap ProcessMap(const terrain::HeightMap& input, const MapProcessi
       unknown.at<uchar>(i, j) = std::isnan(v) ? 255 : 0;
     }
   FillUnknownHeights(&out.elevation());
+  // Small holes of unknown cells (narrower than unknown_hole_size: the gaps
+  // between a depth sensor's scan lines, a lost return) are closed: their
+  // filled heights count as known. Larger unknown regions stay unknown:
+  // filled for the cost network, never footholds (an occluded trench looks
+  // like one).
+  if (o.unknown_hole_size > 0) {
+    cv::Mat known = ~unknown, known_closed;
+    cv::morphologyEx(known, known_closed, cv::MORPH_CLOSE, Disc(o.unknown_hole_size / 2, res),
+                     cv::Point(-1, -1), 1, cv::BORDER_REPLICATE);
+    unknown &= ~known_closed;
+  }
   Layer unknown_layer(rows, cols);
   for (int i = 0; i < rows; ++i)
     for (int j = 0; j < cols; ++j) unknown_layer(i, j) = unknown.at<uchar>(i, j) ? 1.0f : 0.0f;
 
-  // 2. Foothold: the map's ground truth when it has one, else geometry.
+  // 2. Foothold: the map's ground truth when it has one, else geometry (on the
+  //    heights with small holes filled and large unknown regions unknown).
+  terrain::HeightMap geometry = out;
+  for (int i = 0; i < rows; ++i)
+    for (int j = 0; j < cols; ++j)
+      if (unknown.at<uchar>(i, j))
+        geometry.elevation()(i, j) = std::numeric_limits<float>::quiet_NaN();
   Layer base = input.HasLayer("steppable") ? input.layer("steppable")
-                                           : terrain::ComputeSteppable(input, o.geometric);
+                                           : terrain::ComputeSteppable(geometry, o.geometric);
   cv::Mat steppable(rows, cols, CV_8UC1);
   for (int i = 0; i < rows; ++i)
     for (int j = 0; j < cols; ++j)
@@ -164,7 +199,8 @@ terrain::HeightMap ProcessMap(const terrain::HeightMap& input, const MapProcessi
 
   // 4. Safety margin around dangerous drops only: unsteppable cells lying
   //    more than drop_height below the highest steppable ground near them
-  //    (wall tops are not steppable, so walls get no margin).
+  //    (wall tops are not steppable, so walls get no margin), and unknown
+  //    regions.
   const cv::Mat margin = Disc(o.safety_margin, res);
   cv::Mat h(rows, cols, CV_32FC1), ground(rows, cols, CV_32FC1), local_max;
   for (int i = 0; i < rows; ++i)
@@ -178,6 +214,9 @@ terrain::HeightMap ProcessMap(const terrain::HeightMap& input, const MapProcessi
     for (int j = 0; j < cols; ++j)
       if (!closed.at<uchar>(i, j) && local_max.at<float>(i, j) - h.at<float>(i, j) > o.drop_height)
         danger.at<uchar>(i, j) = 255;
+  // Unknown regions too (paper, "Safety Threshold": a drop seen from a low
+  // sensor is often only a hole in the map): feet keep the margin from them.
+  if (o.margin_around_unknown) danger |= unknown;
   cv::Mat near_danger;
   cv::dilate(danger, near_danger, margin, cv::Point(-1, -1), 1, cv::BORDER_CONSTANT, cv::Scalar(0));
   cv::Mat safe = closed & ~near_danger & ~unknown;
@@ -194,6 +233,7 @@ terrain::HeightMap ProcessMap(const terrain::HeightMap& input, const MapProcessi
     }
   out.SetLayer("foothold", foothold);
   out.SetLayer("unknown", unknown_layer);
+  out.SetLayer("virtual", virtual_layer);
   return out;
 }
 

@@ -452,6 +452,9 @@ PlannerOptions PlannerOptions::FromConfig(const Config& c) {
     m.Read("safety_margin", &o.map.safety_margin, 0.0, 10.0);
     m.Read("drop_height", &o.map.drop_height, 0.0, 10.0);
     m.Read("min_island", &o.map.min_island, 0.0, 10.0);
+    m.Read("virtual_surfaces", &o.map.virtual_surfaces);
+    m.Read("unknown_hole_size", &o.map.unknown_hole_size, 0.0, 10.0);
+    m.Read("margin_around_unknown", &o.map.margin_around_unknown);
     m.RejectUnknownKeys();
   }
   {

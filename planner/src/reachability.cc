@@ -11,6 +11,7 @@
 #include <unordered_map>
 
 #include "stride/core/error.h"
+#include "stride/mapping/layers.h"
 
 namespace stride::planner {
 namespace {
@@ -19,19 +20,61 @@ using Layer = terrain::HeightMap::Layer;
 
 void CheckInputs(const terrain::HeightMap& map, const Layer& foothold) {
   if (foothold.rows() != map.rows() || foothold.cols() != map.cols())
-    STRIDE_THROW_INPUT("reachability: foothold layer is " << foothold.rows() << " x " << foothold.cols()
-                                                          << ", the map " << map.rows() << " x " << map.cols());
+    STRIDE_THROW_INPUT("reachability: foothold layer is "
+                       << foothold.rows() << " x " << foothold.cols() << ", the map " << map.rows()
+                       << " x " << map.cols());
   if (!map.elevation().allFinite())
     STRIDE_THROW_INPUT("reachability: the map has unknown cells; fill them (map processing) first");
+  if (map.HasLayer(mapping::kCeilingLayer)) {
+    const Layer& c = map.layer(mapping::kCeilingLayer);
+    for (Eigen::Index k = 0; k < c.size(); ++k)
+      if (std::isinf(c.data()[k]))
+        STRIDE_THROW_INPUT("reachability: ceiling cell "
+                           << k << " is " << c.data()[k]
+                           << "; expected a height, or NaN where open");
+  }
+}
+
+// A ceiling column's cell square, [x0, x1] x [y0, y1], and a height far above
+// anything the torso reaches: the column's top.
+constexpr double kColumnHeight = 100.0;
+
+// Separating-axis test between an oriented box (centre, axes as columns of r,
+// half extents) and an axis-aligned box (centre, half extents); touching
+// counts as meeting (Gottschalk's 15 axes).
+bool BoxMeetsAlignedBox(const Eigen::Vector3d& centre, const Eigen::Matrix3d& r,
+                        const Eigen::Vector3d& half, const Eigen::Vector3d& aligned_centre,
+                        const Eigen::Vector3d& aligned_half) {
+  const Eigen::Vector3d d = centre - aligned_centre;
+  const Eigen::Matrix3d a = r.cwiseAbs();
+  for (int k = 0; k < 3; ++k) {  // the aligned box's axes
+    if (std::abs(d[k]) > aligned_half[k] + a.row(k).dot(half)) return false;
+  }
+  for (int k = 0; k < 3; ++k) {  // the oriented box's axes
+    if (std::abs(r.col(k).dot(d)) > half[k] + a.col(k).dot(aligned_half)) return false;
+  }
+  for (int i = 0; i < 3; ++i)  // e_i x r_k
+    for (int k = 0; k < 3; ++k) {
+      const Eigen::Vector3d axis = Eigen::Vector3d::Unit(i).cross(r.col(k));
+      if (axis.squaredNorm() < 1e-18) continue;
+      const double reach_aligned = aligned_half.dot(axis.cwiseAbs());
+      double reach_box = 0;
+      for (int m = 0; m < 3; ++m) reach_box += half[m] * std::abs(r.col(m).dot(axis));
+      if (std::abs(d.dot(axis)) > reach_aligned + reach_box) return false;
+    }
+  return true;
 }
 
 // The height of the triangulated cell-centre surface at (x, y): each quad
 // (i, j)-(i+1, j+1) is split along that diagonal. nullopt off the grid, or
 // when `mask` is given and the triangle has a vertex outside it.
-std::optional<double> SurfaceHeight(const terrain::HeightMap& map, double x, double y, const Layer* mask) {
-  const double u = (x - map.origin().x()) / map.resolution(), v = (y - map.origin().y()) / map.resolution();
+std::optional<double> SurfaceHeight(const terrain::HeightMap& map, double x, double y,
+                                    const Layer* mask) {
+  const double u = (x - map.origin().x()) / map.resolution(),
+               v = (y - map.origin().y()) / map.resolution();
   if (!(u >= 0) || !(v >= 0) || u > map.rows() - 1 || v > map.cols() - 1) return std::nullopt;
-  const int i = std::min(static_cast<int>(u), map.rows() - 2), j = std::min(static_cast<int>(v), map.cols() - 2);
+  const int i = std::min(static_cast<int>(u), map.rows() - 2),
+            j = std::min(static_cast<int>(v), map.cols() - 2);
   if (i < 0 || j < 0) return std::nullopt;
   const double fu = u - i, fv = v - j;
   const Layer& h = map.elevation();
@@ -47,8 +90,8 @@ std::optional<double> SurfaceHeight(const terrain::HeightMap& map, double x, dou
 // Separating-axis test between an oriented box (centre, axes as columns of
 // r, half extents) and the solid prism under a surface triangle, cut off at
 // `floor`: exact for two convex polytopes.
-bool BoxMeetsPrism(const Eigen::Vector3d& centre, const Eigen::Matrix3d& r, const Eigen::Vector3d& half,
-                   const Eigen::Vector3d tri[3], double floor) {
+bool BoxMeetsPrism(const Eigen::Vector3d& centre, const Eigen::Matrix3d& r,
+                   const Eigen::Vector3d& half, const Eigen::Vector3d tri[3], double floor) {
   Eigen::Vector3d v[6];
   for (int k = 0; k < 3; ++k) {
     v[k] = tri[k];
@@ -58,7 +101,8 @@ bool BoxMeetsPrism(const Eigen::Vector3d& centre, const Eigen::Matrix3d& r, cons
     const double n2 = axis.squaredNorm();
     if (n2 < 1e-18) return false;
     const double c = centre.dot(axis);
-    const double e = half.x() * std::abs(r.col(0).dot(axis)) + half.y() * std::abs(r.col(1).dot(axis)) +
+    const double e = half.x() * std::abs(r.col(0).dot(axis)) +
+                     half.y() * std::abs(r.col(1).dot(axis)) +
                      half.z() * std::abs(r.col(2).dot(axis));
     double lo = v[0].dot(axis), hi = lo;
     for (int k = 1; k < 6; ++k) {
@@ -90,7 +134,8 @@ bool BoxMeetsPrism(const Eigen::Vector3d& centre, const Eigen::Matrix3d& r, cons
 }  // namespace
 
 Eigen::Matrix3d Pose3::Rotation() const {
-  return (Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ()) * Eigen::AngleAxisd(pitch, Eigen::Vector3d::UnitY()) *
+  return (Eigen::AngleAxisd(yaw, Eigen::Vector3d::UnitZ()) *
+          Eigen::AngleAxisd(pitch, Eigen::Vector3d::UnitY()) *
           Eigen::AngleAxisd(roll, Eigen::Vector3d::UnitX()))
       .toRotationMatrix();
 }
@@ -109,10 +154,11 @@ struct FclReachabilityChecker::Impl {
   const terrain::HeightMap& map;
   Layer foothold;
   ReachabilityBoxes boxes;
-  std::shared_ptr<Mesh> all, steppable;
-  std::unique_ptr<fcl::CollisionObjectd> all_object, steppable_object;
+  std::shared_ptr<Mesh> all, steppable, ceiling;
+  std::unique_ptr<fcl::CollisionObjectd> all_object, steppable_object, ceiling_object;
 
-  Impl(const terrain::HeightMap& m, const Layer& f, const ReachabilityBoxes& b) : map(m), foothold(f), boxes(b) {
+  Impl(const terrain::HeightMap& m, const Layer& f, const ReachabilityBoxes& b)
+      : map(m), foothold(f), boxes(b) {
     std::vector<fcl::Vector3d> vertices;
     vertices.reserve(static_cast<std::size_t>(map.rows()) * map.cols());
     for (int i = 0; i < map.rows(); ++i)
@@ -167,23 +213,77 @@ struct FclReachabilityChecker::Impl {
       steppable = build(tris_steppable);
       steppable_object = std::make_unique<fcl::CollisionObjectd>(steppable);
     }
+    if (map.HasLayer(mapping::kCeilingLayer)) BuildCeiling(map.layer(mapping::kCeilingLayer));
   }
 
-  // True when the box touches the solid under the surface (restricted to
-  // steppable triangles with `steppable_only`).
-  bool Touches(const BoxDescription& box, const Eigen::Vector3d& p, const Eigen::Matrix3d& r, bool steppable_only) const {
-    const fcl::CollisionObjectd* terrain = steppable_only ? steppable_object.get() : all_object.get();
-    if (!terrain) return false;
-    const Eigen::Vector3d centre = p + r * box.center;
+  // Every ceiling column as the 12 triangles of its faces (the faces shared
+  // by neighbouring columns included, so a box inside their union still
+  // crosses a face unless it lies within one column: see TouchesCeiling).
+  void BuildCeiling(const Layer& c) {
+    std::vector<fcl::Vector3d> verts;
+    std::vector<fcl::Triangle> tris;
+    const double half = 0.5 * map.resolution();
+    for (int i = 0; i < map.rows(); ++i)
+      for (int j = 0; j < map.cols(); ++j) {
+        if (std::isnan(c(i, j))) continue;
+        const auto centre = map.CellCenter({i, j});
+        const std::size_t v0 = verts.size();
+        for (int k = 0; k < 8; ++k)
+          verts.emplace_back(centre.x() + ((k & 1) ? half : -half),
+                             centre.y() + ((k & 2) ? half : -half),
+                             (k & 4) ? c(i, j) + kColumnHeight : double(c(i, j)));
+        // Faces by corner bits: x (1), y (2), z (4).
+        const int faces[6][4] = {{0, 1, 3, 2}, {4, 5, 7, 6}, {0, 1, 5, 4},
+                                 {2, 3, 7, 6}, {0, 2, 6, 4}, {1, 3, 7, 5}};
+        for (const auto& f : faces) {
+          tris.emplace_back(v0 + f[0], v0 + f[1], v0 + f[2]);
+          tris.emplace_back(v0 + f[0], v0 + f[2], v0 + f[3]);
+        }
+      }
+    if (tris.empty()) return;
+    ceiling = std::make_shared<Mesh>();
+    ceiling->beginModel(static_cast<int>(tris.size()), static_cast<int>(verts.size()));
+    ceiling->addSubModel(verts, tris);
+    ceiling->endModel();
+    ceiling_object = std::make_unique<fcl::CollisionObjectd>(ceiling);
+  }
+
+  // True when FCL finds the box crossing a face of `object`.
+  static bool Crosses(const BoxDescription& box, const Eigen::Vector3d& centre,
+                      const Eigen::Matrix3d& r, const fcl::CollisionObjectd& object) {
     auto shape = std::make_shared<fcl::Boxd>(box.size.x(), box.size.y(), box.size.z());
     fcl::Transform3d tf = fcl::Transform3d::Identity();
     tf.linear() = r;
     tf.translation() = centre;
-    fcl::CollisionObjectd object(shape, tf);
+    fcl::CollisionObjectd query(shape, tf);
     fcl::CollisionRequestd request;
     fcl::CollisionResultd result;
-    fcl::collide(&object, terrain, request, result);
-    if (result.isCollision()) return true;
+    fcl::collide(&query, &object, request, result);
+    return result.isCollision();
+  }
+
+  bool TouchesCeiling(const BoxDescription& box, const Eigen::Vector3d& p,
+                      const Eigen::Matrix3d& r) const {
+    if (!ceiling_object) return false;
+    const Eigen::Vector3d centre = p + r * box.center;
+    if (Crosses(box, centre, r, *ceiling_object)) return true;
+    // No face crossed: the box is outside every column or inside one.
+    if (const auto cell = map.IndexAt(centre.head<2>())) {
+      const float c = map.layer(mapping::kCeilingLayer)(cell->i, cell->j);
+      return !std::isnan(c) && centre.z() >= c;
+    }
+    return false;
+  }
+
+  // True when the box touches the solid under the surface (restricted to
+  // steppable triangles with `steppable_only`).
+  bool Touches(const BoxDescription& box, const Eigen::Vector3d& p, const Eigen::Matrix3d& r,
+               bool steppable_only) const {
+    const fcl::CollisionObjectd* terrain =
+        steppable_only ? steppable_object.get() : all_object.get();
+    if (!terrain) return false;
+    const Eigen::Vector3d centre = p + r * box.center;
+    if (Crosses(box, centre, r, *terrain)) return true;
     // No crossing of the solid's boundary: the box is wholly outside or
     // wholly inside it, and its centre tells which.
     const auto h = SurfaceHeight(map, centre.x(), centre.y(), steppable_only ? &foothold : nullptr);
@@ -203,7 +303,8 @@ FclReachabilityChecker::~FclReachabilityChecker() = default;
 ReachabilityResult FclReachabilityChecker::Check(const Pose3& pose) const {
   const Eigen::Matrix3d r = pose.Rotation();
   ReachabilityResult out;
-  out.torso_clear = !impl_->Touches(impl_->boxes.torso, pose.position, r, false);
+  out.torso_clear = !impl_->Touches(impl_->boxes.torso, pose.position, r, false) &&
+                    !impl_->TouchesCeiling(impl_->boxes.torso, pose.position, r);
   for (std::size_t k = 0; k < out.foot_contact.size(); ++k)
     out.foot_contact[k] = impl_->Touches(impl_->boxes.feet[k], pose.position, r, true);
   return out;
@@ -211,10 +312,12 @@ ReachabilityResult FclReachabilityChecker::Check(const Pose3& pose) const {
 
 // --- Grid checker ----------------------------------------------------------------
 
-GridReachabilityChecker::GridReachabilityChecker(const terrain::HeightMap& map, const Layer& foothold,
+GridReachabilityChecker::GridReachabilityChecker(const terrain::HeightMap& map,
+                                                 const Layer& foothold,
                                                  const ReachabilityBoxes& boxes)
     : map_(map), foothold_(foothold), raw_foothold_(foothold), boxes_(boxes) {
   CheckInputs(map, foothold);
+  if (map.HasLayer(mapping::kCeilingLayer)) ceiling_ = &map.layer(mapping::kCeilingLayer);
   // The steppable surface is the triangulated one over steppable cell
   // centres (as the FCL reference builds it: a triangle exists when its three
   // corners are steppable). A cell centre is a foothold sample when the
@@ -224,7 +327,7 @@ GridReachabilityChecker::GridReachabilityChecker(const terrain::HeightMap& map, 
     return a >= 0 && b >= 0 && a < rows && b < cols && foothold(a, b) != 0.0f;
   };
   // The other two corners of each triangle around (i, j).
-  const int tri[6][4] = {{1, 0, 1, 1},  {0, 1, 1, 1},   {-1, 0, 0, 1},
+  const int tri[6][4] = {{1, 0, 1, 1},  {0, 1, 1, 1},    {-1, 0, 0, 1},
                          {0, -1, 1, 0}, {-1, -1, 0, -1}, {-1, -1, -1, 0}};
   for (int i = 0; i < rows; ++i)
     for (int j = 0; j < cols; ++j) {
@@ -235,17 +338,23 @@ GridReachabilityChecker::GridReachabilityChecker(const terrain::HeightMap& map, 
     }
 }
 
-bool GridReachabilityChecker::Touches(const BoxDescription& box, const Eigen::Vector3d& p, const Eigen::Matrix3d& r,
-                                      const Layer* mask) const {
+bool GridReachabilityChecker::Touches(const BoxDescription& box, const Eigen::Vector3d& p,
+                                      const Eigen::Matrix3d& r, const Layer* mask) const {
   const Eigen::Vector3d centre = p + r * box.center;
   const Eigen::Vector3d half = box.size / 2;
   // xy bounding rectangle of the rotated box.
   const Eigen::Vector3d extent = r.cwiseAbs() * half;
   const double res = map_.resolution();
-  const int i0 = std::max(0, static_cast<int>(std::ceil((centre.x() - extent.x() - map_.origin().x()) / res)));
-  const int i1 = std::min(map_.rows() - 1, static_cast<int>(std::floor((centre.x() + extent.x() - map_.origin().x()) / res)));
-  const int j0 = std::max(0, static_cast<int>(std::ceil((centre.y() - extent.y() - map_.origin().y()) / res)));
-  const int j1 = std::min(map_.cols() - 1, static_cast<int>(std::floor((centre.y() + extent.y() - map_.origin().y()) / res)));
+  const int i0 =
+      std::max(0, static_cast<int>(std::ceil((centre.x() - extent.x() - map_.origin().x()) / res)));
+  const int i1 =
+      std::min(map_.rows() - 1,
+               static_cast<int>(std::floor((centre.x() + extent.x() - map_.origin().x()) / res)));
+  const int j0 =
+      std::max(0, static_cast<int>(std::ceil((centre.y() - extent.y() - map_.origin().y()) / res)));
+  const int j1 =
+      std::min(map_.cols() - 1,
+               static_cast<int>(std::floor((centre.y() + extent.y() - map_.origin().y()) / res)));
   // Along the vertical line through (x, y): q(t) = a + t b in the box frame.
   const Eigen::Vector3d b = r.transpose() * Eigen::Vector3d::UnitZ();
   for (int i = i0; i <= i1; ++i) {
@@ -253,7 +362,8 @@ bool GridReachabilityChecker::Touches(const BoxDescription& box, const Eigen::Ve
       if (mask && (*mask)(i, j) == 0.0f) continue;
       const Eigen::Vector2d c = map_.CellCenter({i, j});
       const Eigen::Vector3d a = r.transpose() * (Eigen::Vector3d(c.x(), c.y(), 0.0) - centre);
-      double lo = -std::numeric_limits<double>::infinity(), hi = std::numeric_limits<double>::infinity();
+      double lo = -std::numeric_limits<double>::infinity(),
+             hi = std::numeric_limits<double>::infinity();
       bool empty = false;
       for (int k = 0; k < 3 && !empty; ++k) {
         if (std::abs(b[k]) < 1e-12) {
@@ -275,7 +385,8 @@ bool GridReachabilityChecker::Touches(const BoxDescription& box, const Eigen::Ve
   double lowest = std::numeric_limits<double>::infinity();
   for (int k = 0; k < 8; ++k)
     lowest = std::min(lowest, centre.z() + ((k & 1) ? 1 : -1) * r(2, 0) * half.x() +
-                                  ((k & 2) ? 1 : -1) * r(2, 1) * half.y() + ((k & 4) ? 1 : -1) * r(2, 2) * half.z());
+                                  ((k & 2) ? 1 : -1) * r(2, 1) * half.y() +
+                                  ((k & 4) ? 1 : -1) * r(2, 2) * half.z());
   const auto& h = map_.elevation();
   const auto usable = [&](int a, int b) { return !mask || raw_foothold_(a, b) != 0.0f; };
   const int a0 = std::max(0, i0 - 1), a1 = std::min(map_.rows() - 2, i1);
@@ -303,10 +414,39 @@ bool GridReachabilityChecker::Touches(const BoxDescription& box, const Eigen::Ve
   return false;
 }
 
+bool GridReachabilityChecker::HitsCeiling(const BoxDescription& box, const Eigen::Vector3d& p,
+                                          const Eigen::Matrix3d& r) const {
+  const Eigen::Vector3d centre = p + r * box.center;
+  const Eigen::Vector3d half = box.size / 2;
+  const Eigen::Vector3d extent = r.cwiseAbs() * half;
+  const double top = centre.z() + extent.z();
+  const double res = map_.resolution();
+  // Cells whose square [centre - res/2, centre + res/2] meets the footprint's bounding rectangle.
+  const auto first = [&](double lo, double origin) {
+    return static_cast<int>(std::floor((lo - origin) / res + 0.5));
+  };
+  const int i0 = std::max(0, first(centre.x() - extent.x(), map_.origin().x()));
+  const int i1 = std::min(map_.rows() - 1, first(centre.x() + extent.x(), map_.origin().x()));
+  const int j0 = std::max(0, first(centre.y() - extent.y(), map_.origin().y()));
+  const int j1 = std::min(map_.cols() - 1, first(centre.y() + extent.y(), map_.origin().y()));
+  const Layer& c = *ceiling_;
+  for (int i = i0; i <= i1; ++i)
+    for (int j = j0; j <= j1; ++j) {
+      const float under = c(i, j);
+      if (!(under <= top)) continue;  // NaN (open) or above the box
+      const Eigen::Vector2d xy = map_.CellCenter({i, j});
+      const Eigen::Vector3d column_centre(xy.x(), xy.y(), under + 0.5 * kColumnHeight);
+      const Eigen::Vector3d column_half(0.5 * res, 0.5 * res, 0.5 * kColumnHeight);
+      if (BoxMeetsAlignedBox(centre, r, half, column_centre, column_half)) return true;
+    }
+  return false;
+}
+
 ReachabilityResult GridReachabilityChecker::Check(const Pose3& pose) const {
   const Eigen::Matrix3d r = pose.Rotation();
   ReachabilityResult out;
-  out.torso_clear = !Touches(boxes_.torso, pose.position, r, nullptr);
+  out.torso_clear = !Touches(boxes_.torso, pose.position, r, nullptr) &&
+                    !(ceiling_ && HitsCeiling(boxes_.torso, pose.position, r));
   for (std::size_t k = 0; k < out.foot_contact.size(); ++k)
     out.foot_contact[k] = Touches(boxes_.feet[k], pose.position, r, &foothold_);
   return out;

@@ -6,3 +6,8 @@ stride_add_test(planner_test
 stride_add_test(height_offset_test
   SOURCES height_offset_test.cc
   LIBS stride::planner stride::inference stride::terrain)
+
+# Planning on sensed maps (simulated sensor -> mapper -> planner) through `stride bench mapping`.
+stride_add_test(sensed_map_test
+  SOURCES sensed_map_test.cc
+  LIBS stride::core nlohmann_json::nlohmann_json)

@@ -37,6 +37,66 @@ TEST(MapProcessing, UnknownCellsAreFilledAndMarked) {
 
 // Issue 16: infinite heights are bad input, named as such, not inpainted
 // nor passed on to the cost network.
+TEST(MapProcessing, VirtualSurfacesReplaceInpaintingWhereTheMapHasThem) {
+  // An incline rising along x at 0.2 m/m; its upper part (i >= 50) unobserved,
+  // with a virtual surface 2 cm above the true slope over i in [50, 80).
+  const float nan = std::numeric_limits<float>::quiet_NaN();
+  HeightMap m(100, 60, 0.04, {0, 0}, 0.0f);
+  HeightMap::Layer& v = m.AddLayer("virtual_surface", nan);
+  for (int i = 0; i < 100; ++i)
+    for (int j = 0; j < 60; ++j) {
+      const float slope = 0.2f * 0.04f * static_cast<float>(i);
+      m.elevation()(i, j) = i < 50 ? slope : nan;
+      if (i >= 50 && i < 80) v(i, j) = slope + 0.02f;
+    }
+  const HeightMap p = ProcessMap(m, {});
+  EXPECT_EQ(p.elevation()(60, 30), v(60, 30));
+  EXPECT_EQ(p.layer("virtual")(60, 30), 1.0f);
+  EXPECT_EQ(p.layer("unknown")(60, 30), 0.0f);
+  EXPECT_EQ(p.layer("foothold")(65, 30), 1.0f);  // a foothold: the planner may go up there
+  EXPECT_EQ(p.layer("unknown")(90, 30), 1.0f);   // beyond the rays: unknown, filled, no foothold
+  EXPECT_EQ(p.layer("foothold")(90, 30), 0.0f);
+  EXPECT_EQ(p.layer("virtual")(20, 30), 0.0f);
+  // Switched off: the same cells are unknown and not footholds.
+  MapProcessingOptions off;
+  off.virtual_surfaces = false;
+  const HeightMap q = ProcessMap(m, off);
+  EXPECT_EQ(q.layer("unknown")(60, 30), 1.0f);
+  EXPECT_EQ(q.layer("foothold")(65, 30), 0.0f);
+  EXPECT_EQ(q.layer("virtual")(60, 30), 0.0f);
+}
+
+TEST(MapProcessing, SmallUnknownHolesAreClosedAndLargeOnesKeepAMargin) {
+  // Flat ground with scan-line gaps (every third row unknown for x > 1 m) and
+  // a large unknown block (an occluded trench) at i in [60, 70).
+  const float nan = std::numeric_limits<float>::quiet_NaN();
+  HeightMap m(100, 100, 0.04, {0, 0}, 0.0f);
+  for (int i = 25; i < 50; i += 3)
+    for (int j = 0; j < 100; ++j) m.elevation()(i, j) = nan;
+  for (int i = 60; i < 70; ++i)
+    for (int j = 0; j < 100; ++j) m.elevation()(i, j) = nan;
+  const MapProcessingOptions o;
+  ASSERT_GT(o.unknown_hole_size, 0.04);
+  const HeightMap p = ProcessMap(m, o);
+  // A one-cell gap is closed: known, a foothold.
+  EXPECT_EQ(p.layer("unknown")(28, 50), 0.0f);
+  EXPECT_EQ(p.layer("foothold")(28, 50), 1.0f);
+  // The block stays unknown, and feet keep safety_margin (0.3 m) from it.
+  EXPECT_EQ(p.layer("unknown")(65, 50), 1.0f);
+  EXPECT_EQ(p.layer("foothold")(65, 50), 0.0f);
+  EXPECT_EQ(p.layer("foothold")(55, 50), 0.0f);  // 0.2 m before it
+  EXPECT_EQ(p.layer("foothold")(51, 50), 1.0f);  // 0.36 m before it
+  EXPECT_EQ(p.layer("foothold")(78, 50), 1.0f);  // 0.36 m after it
+  // Switched off: every unknown cell stays off the footholds, and no margin.
+  MapProcessingOptions off;
+  off.unknown_hole_size = 0;
+  off.margin_around_unknown = false;
+  const HeightMap q = ProcessMap(m, off);
+  EXPECT_EQ(q.layer("unknown")(28, 50), 1.0f);
+  EXPECT_EQ(q.layer("foothold")(28, 50), 0.0f);
+  EXPECT_EQ(q.layer("foothold")(57, 50), 1.0f);
+}
+
 TEST(MapProcessing, InfiniteHeightIsAnInputErrorNamingTheCell) {
   HeightMap m = Flat();
   m.elevation()(3, 7) = -std::numeric_limits<float>::infinity();
@@ -86,7 +146,8 @@ TEST(FillUnknownHeights, ScatteredUnknownOnAPlaneIsFilledClosely) {
   RandomStream rng(3);
   int unknown = 0;
   for (int k = 0; k < h.size(); ++k)
-    if (rng.Uniform(0.0, 1.0) < 0.6) h.data()[k] = std::numeric_limits<float>::quiet_NaN(), ++unknown;
+    if (rng.Uniform(0.0, 1.0) < 0.6)
+      h.data()[k] = std::numeric_limits<float>::quiet_NaN(), ++unknown;
   const HeightMap::Layer input = h;
   EXPECT_EQ(FillUnknownHeights(&h), unknown);
   EXPECT_TRUE(h.allFinite());
@@ -107,7 +168,8 @@ TEST(FillUnknownHeights, LargeBlockOnAPlaneStaysCloseToIt) {
   EXPECT_LT(InnerError(h, truth), 0.08f);
   // Smooth: no step between neighbouring filled cells beyond the slope's.
   for (int i = 30; i < 90; ++i)
-    for (int j = 31; j < 90; ++j) ASSERT_LT(std::abs(h(i, j) - h(i, j - 1)), 0.03f) << i << ", " << j;
+    for (int j = 31; j < 90; ++j)
+      ASSERT_LT(std::abs(h(i, j) - h(i, j - 1)), 0.03f) << i << ", " << j;
 }
 
 TEST(FillUnknownHeights, OneKnownCellFillsEverythingAndNoneIsAnError) {
@@ -151,9 +213,9 @@ TEST(MapProcessing, MarginAroundDropsButNotAroundWalls) {
   for (int i : {39, 55, 109, 120}) s.row(i).setZero();  // the faces
   const HeightMap p = ProcessMap(m, {});
   const auto& f = p.layer("foothold");
-  EXPECT_EQ(f(35, 70), 0.0f);   // 0.2 m from the trench: inside the 0.3 m margin
-  EXPECT_EQ(f(30, 70), 1.0f);   // 0.4 m away
-  EXPECT_EQ(f(61, 70), 0.0f);   // the far side too
+  EXPECT_EQ(f(35, 70), 0.0f);  // 0.2 m from the trench: inside the 0.3 m margin
+  EXPECT_EQ(f(30, 70), 1.0f);  // 0.4 m away
+  EXPECT_EQ(f(61, 70), 0.0f);  // the far side too
   EXPECT_EQ(f(68, 70), 1.0f);
   EXPECT_EQ(f(106, 70), 1.0f);  // 0.12 m from the wall: no margin
   EXPECT_EQ(f(123, 70), 1.0f);
@@ -163,13 +225,15 @@ TEST(MapProcessing, MarginAroundDropsButNotAroundWalls) {
 TEST(PoseLifting, PlaneFitGivesHeightRollAndPitch) {
   HeightMap m(100, 100, 0.04, {-2, -2});
   for (int i = 0; i < 100; ++i)
-    for (int j = 0; j < 100; ++j) m.elevation()(i, j) = static_cast<float>(0.3 * m.CellCenter({i, j}).x() + 1.0);
+    for (int j = 0; j < 100; ++j)
+      m.elevation()(i, j) = static_cast<float>(0.3 * m.CellCenter({i, j}).x() + 1.0);
   const Eigen::Vector3d normal = Eigen::Vector3d(-0.3, 0, 1).normalized();
   for (double yaw : {0.0, 0.7, 1.5708, -2.5}) {
     const auto p = LiftPose(m, 0.2, -0.1, yaw, {});
     ASSERT_TRUE(p.has_value());
     EXPECT_NEAR((p->Rotation() * Eigen::Vector3d::UnitZ() - normal).norm(), 0.0, 1e-3) << yaw;
-    EXPECT_NEAR((p->position - Eigen::Vector3d(0.2, -0.1, 1.06) - 0.5 * normal).norm(), 0.0, 1e-3) << yaw;
+    EXPECT_NEAR((p->position - Eigen::Vector3d(0.2, -0.1, 1.06) - 0.5 * normal).norm(), 0.0, 1e-3)
+        << yaw;
     EXPECT_NEAR(p->yaw, yaw, 1e-12);
   }
   EXPECT_LT(LiftPose(m, 0.2, -0.1, 0.0, {})->pitch, 0.0);  // uphill ahead: nose up

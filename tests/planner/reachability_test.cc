@@ -18,8 +18,10 @@ ReachabilityBoxes TestBoxes() {
   // ANYmal-like (configs/robots/anymal_c.yaml): base frame at the base centre.
   ReachabilityBoxes b;
   b.torso = {{0, 0, 0}, {0.8, 0.45, 0.25}};
-  b.feet = {BoxDescription{{0.28, 0.2, -0.5}, {0.25, 0.15, 0.2}}, BoxDescription{{0.28, -0.2, -0.5}, {0.25, 0.15, 0.2}},
-            BoxDescription{{-0.28, 0.2, -0.5}, {0.25, 0.15, 0.2}}, BoxDescription{{-0.28, -0.2, -0.5}, {0.25, 0.15, 0.2}}};
+  b.feet = {BoxDescription{{0.28, 0.2, -0.5}, {0.25, 0.15, 0.2}},
+            BoxDescription{{0.28, -0.2, -0.5}, {0.25, 0.15, 0.2}},
+            BoxDescription{{-0.28, 0.2, -0.5}, {0.25, 0.15, 0.2}},
+            BoxDescription{{-0.28, -0.2, -0.5}, {0.25, 0.15, 0.2}}};
   return b;
 }
 
@@ -85,7 +87,8 @@ TEST(Reachability, GridCheckerAgreesWithFclOnRandomPoses) {
   const FclReachabilityChecker fcl(m, foothold, boxes);
   const GridReachabilityChecker grid(m, foothold, boxes);
   const double res = m.resolution();
-  const GridReachabilityChecker bigger(m, foothold, Grow(boxes, res)), smaller(m, foothold, Grow(boxes, -res));
+  const GridReachabilityChecker bigger(m, foothold, Grow(boxes, res)),
+      smaller(m, foothold, Grow(boxes, -res));
   RandomStream rng(3);
   const int n = 100000;
   int agree = 0, valid = 0, near_edge = 0;
@@ -95,8 +98,8 @@ TEST(Reachability, GridCheckerAgreesWithFclOnRandomPoses) {
     const double ground = m.HeightAt({x, y});
     // Poses as the planner lifts them: stance height over the ground, roll and
     // pitch perturbed by ArtPlanner's 3.3 and 10 degrees.
-    const Pose3 p = At(x, y, ground + 0.5 + rng.Normal(0, 0.03), rng.Uniform(-3.14, 3.14), rng.Normal(0, 0.058),
-                       rng.Normal(0, 0.175));
+    const Pose3 p = At(x, y, ground + 0.5 + rng.Normal(0, 0.03), rng.Uniform(-3.14, 3.14),
+                       rng.Normal(0, 0.058), rng.Normal(0, 0.175));
     const auto t0 = std::chrono::steady_clock::now();
     const ReachabilityResult a = fcl.Check(p);
     const auto t1 = std::chrono::steady_clock::now();
@@ -115,18 +118,97 @@ TEST(Reachability, GridCheckerAgreesWithFclOnRandomPoses) {
     bool explained = true;
     if (a.torso_clear != b.torso_clear) explained = explained && hi.torso_clear != lo.torso_clear;
     for (int f = 0; f < 4; ++f)
-      if (a.foot_contact[f] != b.foot_contact[f]) explained = explained && hi.foot_contact[f] != lo.foot_contact[f];
+      if (a.foot_contact[f] != b.foot_contact[f])
+        explained = explained && hi.foot_contact[f] != lo.foot_contact[f];
     EXPECT_TRUE(explained) << "pose " << x << ", " << y << ", " << p.position.z();
     near_edge += explained;
   }
   const double agreement = static_cast<double>(agree) / n;
   RecordProperty("agreement", std::to_string(agreement));
-  std::printf("reachability: %d poses, %.4f%% agree, %d valid, %d disagreements near an edge; "
-              "FCL %.1f us/pose, grid %.1f us/pose\n",
-              n, 100 * agreement, valid, near_edge, 1e6 * fcl_s / n, 1e6 * grid_s / n);
+  std::printf(
+      "reachability: %d poses, %.4f%% agree, %d valid, %d disagreements near an edge; "
+      "FCL %.1f us/pose, grid %.1f us/pose\n",
+      n, 100 * agreement, valid, near_edge, 1e6 * fcl_s / n, 1e6 * grid_s / n);
   EXPECT_GE(agreement, 0.999);
   EXPECT_GT(valid, n / 20);  // the test is not all-invalid poses
   EXPECT_LT(valid, n - n / 20);
+}
+
+// A flat floor with a slab overhang: ceiling at `under` over x in [0.4, 1.2).
+HeightMap MapWithSlab(float under) {
+  HeightMap m(100, 100, 0.04, {-2, -2}, 0.0f);
+  HeightMap::Layer& c = m.AddLayer("ceiling", std::numeric_limits<float>::quiet_NaN());
+  for (int i = 60; i < 80; ++i)
+    for (int j = 0; j < 100; ++j) c(i, j) = under;
+  return m;
+}
+
+template <typename Checker>
+void ExpectCeilingCases() {
+  const HeightMap::Layer foothold = HeightMap::Layer::Ones(100, 100);
+  // Torso 0.25 m tall, centred 0.5 m up: its top at 0.625 m.
+  const HeightMap low = MapWithSlab(0.6f), high = MapWithSlab(0.7f);
+  const Checker under_low(low, foothold, TestBoxes()), under_high(high, foothold, TestBoxes());
+  EXPECT_FALSE(under_low.Check(At(0.8, 0, 0.5)).torso_clear);  // the slab cuts the torso's top
+  EXPECT_TRUE(under_high.IsValid(At(0.8, 0, 0.5)));            // 7.5 cm to spare
+  EXPECT_TRUE(under_low.IsValid(At(0.8, 0, 0.45)));            // crouched: 2.5 cm to spare
+  // Beside the slab: its edge is at x = 0.38 m (the square of cell 60), the
+  // torso's front at x = -0.05 + 0.4 = 0.35 m. Yawed 90 degrees it is narrower.
+  EXPECT_TRUE(under_low.IsValid(At(-0.05, 0, 0.5)));
+  EXPECT_FALSE(under_low.Check(At(0.0, 0, 0.5)).torso_clear);
+  EXPECT_TRUE(under_low.IsValid(At(0.13, 0, 0.5, M_PI / 2)));
+  // Pitched up 15 degrees under the high slab: the front corner rises into it.
+  EXPECT_FALSE(under_high.Check(At(0.8, 0, 0.5, 0, 0, -0.26)).torso_clear);
+  // Wholly inside the slab (a column far above): not clear either.
+  EXPECT_FALSE(under_low.Check(At(0.8, 0, 5.0)).torso_clear);
+}
+
+TEST(FclReachability, CeilingCases) { ExpectCeilingCases<FclReachabilityChecker>(); }
+TEST(GridReachability, CeilingCases) { ExpectCeilingCases<GridReachabilityChecker>(); }
+
+TEST(Reachability, RejectsAnInfiniteCeiling) {
+  HeightMap m = MapWithSlab(0.6f);
+  m.layer("ceiling")(3, 3) = std::numeric_limits<float>::infinity();
+  EXPECT_THROW(GridReachabilityChecker(m, HeightMap::Layer::Ones(100, 100), TestBoxes()),
+               InputError);
+}
+
+TEST(Reachability, GridCheckerAgreesWithFclUnderRandomCeilings) {
+  // Flat ground (the torso never reaches it here) under patches of ceiling,
+  // flat or tilted, at random heights around the torso's top.
+  HeightMap m(160, 160, 0.04, {-3.2, -3.2}, 0.0f);
+  HeightMap::Layer& c = m.AddLayer("ceiling", std::numeric_limits<float>::quiet_NaN());
+  RandomStream layout(11);
+  for (int patch = 0; patch < 40; ++patch) {
+    const int i0 = static_cast<int>(layout.UniformInt(0, m.rows() - 30)),
+              j0 = static_cast<int>(layout.UniformInt(0, m.cols() - 30));
+    const int di = static_cast<int>(layout.UniformInt(3, 30)),
+              dj = static_cast<int>(layout.UniformInt(3, 30));
+    const double base = layout.Uniform(0.5, 0.9), tilt = layout.Uniform(-0.01, 0.01);
+    for (int i = i0; i < i0 + di; ++i)
+      for (int j = j0; j < j0 + dj; ++j) c(i, j) = static_cast<float>(base + tilt * (i - i0));
+  }
+  const HeightMap::Layer foothold = HeightMap::Layer::Ones(m.rows(), m.cols());
+  const ReachabilityBoxes boxes = TestBoxes();
+  const FclReachabilityChecker fcl(m, foothold, boxes);
+  const GridReachabilityChecker grid(m, foothold, boxes);
+  RandomStream rng(4);
+  const int n = 20000;
+  int agree = 0, blocked = 0;
+  for (int k = 0; k < n; ++k) {
+    const double x = rng.Uniform(-3.0, 3.0), y = rng.Uniform(-3.0, 3.0);
+    const Pose3 p = At(x, y, 0.5 + rng.Normal(0, 0.03), rng.Uniform(-3.14, 3.14),
+                       rng.Normal(0, 0.058), rng.Normal(0, 0.175));
+    const bool a = fcl.Check(p).torso_clear, b = grid.Check(p).torso_clear;
+    agree += a == b;
+    blocked += !a;
+  }
+  std::printf("ceiling: %d poses, %d torso checks agree, %d blocked\n", n, agree, blocked);
+  // Both tests are exact against the same columns: only poses touching within
+  // rounding could differ.
+  EXPECT_GE(agree, n - 2);
+  EXPECT_GT(blocked, n / 10);
+  EXPECT_LT(blocked, n - n / 10);
 }
 
 }  // namespace

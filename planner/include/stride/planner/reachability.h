@@ -15,9 +15,14 @@
 //    test against the few triangles that could still reach it. It agrees
 //    with FCL (tested on 100 000 random poses) at about 6x the speed.
 // Both keep a reference to the map: it must outlive them.
+//
+// Overhangs: a map with a `ceiling` layer (the underside of an overhang above
+// each cell, NaN where open; solid from there upward over the whole cell
+// square) also has the torso checked against those columns: exactly, as an
+// oriented box against axis-aligned boxes in the grid checker, and as a mesh
+// of the columns' faces in FCL. Feet are not checked against the ceiling.
 
 #include <Eigen/Geometry>
-
 #include <array>
 #include <memory>
 
@@ -30,7 +35,7 @@ namespace stride::planner {
 /// then roll about x (R = Rz(yaw) Ry(pitch) Rx(roll)).
 struct Pose3 {
   Eigen::Vector3d position{Eigen::Vector3d::Zero()};  ///< base centre, m
-  double roll{0.0}, pitch{0.0}, yaw{0.0};              ///< rad
+  double roll{0.0}, pitch{0.0}, yaw{0.0};             ///< rad
   Eigen::Matrix3d Rotation() const;
 };
 
@@ -91,10 +96,18 @@ class GridReachabilityChecker : public ReachabilityChecker {
   /// the box's lowest point on the vertical line through each cell centre
   /// under it against the cell's height, then, only for triangles high enough
   /// to matter, an exact separating-axis test.
-  bool Touches(const BoxDescription& box, const Eigen::Vector3d& position, const Eigen::Matrix3d& rotation,
-               const terrain::HeightMap::Layer* mask) const;
+  bool Touches(const BoxDescription& box, const Eigen::Vector3d& position,
+               const Eigen::Matrix3d& rotation, const terrain::HeightMap::Layer* mask) const;
+
+  /// True when `box` (base frame) reaches into a ceiling column (map_ has a
+  /// `ceiling` layer): for each cell whose square the box's footprint meets and
+  /// whose ceiling is not above the box's highest point, a separating-axis test
+  /// of the oriented box against the column.
+  bool HitsCeiling(const BoxDescription& box, const Eigen::Vector3d& position,
+                   const Eigen::Matrix3d& rotation) const;
 
   const terrain::HeightMap& map_;
+  const terrain::HeightMap::Layer* ceiling_{nullptr};  ///< map_'s `ceiling`, when it has one
   terrain::HeightMap::Layer foothold_;      ///< cell centres the steppable surface reaches
   terrain::HeightMap::Layer raw_foothold_;  ///< the caller's layer: triangle corners
   ReachabilityBoxes boxes_;
