@@ -372,7 +372,9 @@ TEST(CloudMapper, WhatTheFiltersDropIsTheCeilingLayer) {
         EXPECT_EQ(ceiling(i, j), 1.0f) << c.transpose();
         roofed += ceiling(i, j) == 1.0f;
       }
-      if (open) EXPECT_TRUE(std::isnan(ceiling(i, j))) << c.transpose();
+      if (open) {
+        EXPECT_TRUE(std::isnan(ceiling(i, j))) << c.transpose();
+      }
     }
   EXPECT_GT(roofed, 6000);  // 140 x 47 cells
   // A wall's face 1 m from one sensor (which filters its top) and 4 m from
