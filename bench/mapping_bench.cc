@@ -66,8 +66,8 @@ struct Scenario {
 
 // 8 m x 8 m at 4 cm, centred on 0, with `steppable` from its geometry and
 // `forbidden` cells (wall tops).
-HeightMap Finish(HeightMap m, const Layer& forbidden) {
-  m.SetLayer("steppable", terrain::ComputeSteppable(m, terrain::SteppableOptions{}, &forbidden));
+HeightMap Finish(HeightMap m, const Layer* forbidden = nullptr) {
+  m.SetLayer("steppable", terrain::ComputeSteppable(m, terrain::SteppableOptions{}, forbidden));
   return m;
 }
 
@@ -90,7 +90,7 @@ HeightMap TunnelMap(double clearance) {
         forbidden(i, j) = 1.0f;
       }
     }
-  return Finish(std::move(m), forbidden);
+  return Finish(std::move(m), &forbidden);
 }
 
 // Flat for x < 0.5 m, then a plane rising along +x at `degrees`.
@@ -101,7 +101,7 @@ HeightMap InclineMap(double degrees) {
     for (int j = 0; j < m.cols(); ++j)
       m.elevation()(i, j) =
           static_cast<float>(std::max(0.0, m.CellCenter({i, j}).x() - 0.5) * slope);
-  return Finish(std::move(m), Layer::Zero(m.rows(), m.cols()));
+  return Finish(std::move(m));
 }
 
 constexpr double kCliffEdge = 1.5;  // m, x of the cliff's edge
@@ -112,7 +112,7 @@ HeightMap CliffMap(double drop) {
   for (int i = 0; i < m.rows(); ++i)
     for (int j = 0; j < m.cols(); ++j)
       if (m.CellCenter({i, j}).x() > kCliffEdge) m.elevation()(i, j) = static_cast<float>(-drop);
-  return Finish(std::move(m), Layer::Zero(m.rows(), m.cols()));
+  return Finish(std::move(m));
 }
 
 std::vector<planner::Pose2D> GoalsAhead(const planner::Pose2D& start, double length, double step) {

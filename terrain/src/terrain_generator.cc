@@ -769,6 +769,9 @@ HeightMap GenerateTerrain(const TerrainOptions& options, TerrainType type, doubl
 HeightMap::Layer ComputeSteppable(const HeightMap& map, const SteppableOptions& o,
                                   const HeightMap::Layer* forbidden) {
   const int rows = map.rows(), cols = map.cols();
+  if (forbidden && (forbidden->rows() != rows || forbidden->cols() != cols))
+    STRIDE_THROW_INPUT("steppable: the forbidden layer is " << forbidden->rows() << " x " << forbidden->cols()
+                                                            << ", the map " << rows << " x " << cols);
   const Layer& h = map.elevation();
   const double res = map.resolution();
   const double max_gradient = std::tan(std::min(o.max_slope, std::numbers::pi / 2 - 1e-9));

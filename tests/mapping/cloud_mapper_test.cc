@@ -239,8 +239,12 @@ TEST(CloudMapper, UpperBoundsEqualBruteForceOnARandomCloud) {
   RandomStream rng(5);
   PointCloud a, b;
   for (int k = 0; k < 1500; ++k) {
-    a.points.emplace_back(rng.Uniform(-1.5, 3.5), rng.Uniform(-1.5, 3.0), rng.Uniform(-1.0, 1.5));
-    b.points.emplace_back(rng.Uniform(-1.5, 3.5), rng.Uniform(-1.5, 3.0), rng.Uniform(-1.0, 1.5));
+    a.points.push_back(
+        Eigen::Vector3d{rng.Uniform(-1.5, 3.5), rng.Uniform(-1.5, 3.0), rng.Uniform(-1.0, 1.5)}
+            .cast<float>());
+    b.points.push_back(
+        Eigen::Vector3d{rng.Uniform(-1.5, 3.5), rng.Uniform(-1.5, 3.0), rng.Uniform(-1.0, 1.5)}
+            .cast<float>());
   }
   // Axis-aligned and diagonal rays too.
   a.points.emplace_back(2.0f, 0.7f, 0.0f);
@@ -555,7 +559,9 @@ TEST(CloudMapper, BoundingGeometryHoldsEveryPointWithinACell) {
   RandomStream rng(9);
   PointCloud cloud;
   for (int k = 0; k < 2000; ++k)
-    cloud.points.emplace_back(rng.Uniform(-3.7, 2.9), rng.Uniform(10.1, 13.3), rng.Uniform(-1, 0));
+    cloud.points.push_back(
+        Eigen::Vector3d{rng.Uniform(-3.7, 2.9), rng.Uniform(10.1, 13.3), rng.Uniform(-1, 0)}
+            .cast<float>());
   Eigen::Vector3f lo = cloud.points[0], hi = lo;
   for (const auto& p : cloud.points) lo = lo.cwiseMin(p), hi = hi.cwiseMax(p);
   for (double res : {0.04, 0.1, 0.37}) {

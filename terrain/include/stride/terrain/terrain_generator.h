@@ -229,6 +229,7 @@ TerrainChoice ChooseTerrain(const std::string& type, double difficulty, std::uin
 /// max_slope, within edge_margin of a vertical edge (a 4-neighbour height
 /// jump above edge_height), unknown (NaN), or marked in `forbidden` (non-zero:
 /// floors of deep gaps and pits, wall tops); 1 elsewhere.
+/// @throws InputError if `forbidden` is not the map's shape.
 HeightMap::Layer ComputeSteppable(const HeightMap& map, const SteppableOptions& options,
                                   const HeightMap::Layer* forbidden = nullptr);
 
