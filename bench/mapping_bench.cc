@@ -214,6 +214,12 @@ class Bench {
     return m;
   }
 
+  // Whether the scenario's start is a valid pose on the ground truth.
+  bool StartIsValid(const Scenario& s, const Judge& judge) const {
+    const auto p = planner::LiftPose(judge.plain, s.start.x, s.start.y, s.start.yaw, lift_);
+    return p && judge.without_margin.IsValid(*p);
+  }
+
   Outcome Run(int p, const Scenario& s, const Judge& judge) {
     Outcome out;
     out.map = MapFor(p, s, judge, &out);
@@ -344,14 +350,7 @@ void Run(const BenchArgs& a) {
   for (std::size_t k = 0; k < scenarios.size(); ++k) {
     const Scenario& s = scenarios[k];
     const Judge judge(s.truth, bench.options(), bench.robot());
-    const bool start_valid = [&] {
-      planner::LiftOptions lift;
-      lift.stance_height = bench.options().stance_height;
-      lift.footprint = bench.robot().torso_box.size.head<2>();
-      lift.max_tilt = bench.options().max_tilt;
-      const auto p = planner::LiftPose(judge.plain, s.start.x, s.start.y, s.start.yaw, lift);
-      return p && judge.without_margin.IsValid(*p);
-    }();
+    const bool start_valid = bench.StartIsValid(s, judge);
     nlohmann::json record = {{"scenario", s.name}, {"start_valid", start_valid}};
     if (!start_valid) {
       record["skipped"] = "the start is not a valid pose on the ground truth";

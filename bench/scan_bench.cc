@@ -121,7 +121,7 @@ void Run(const ScanBenchArgs& a) {
     // of 1 m x 1.6 m blocks, so upward rays meet undersides and sides.
     terrain::HeightMap roofed = terrains[0].map;
     auto& c =
-        roofed.AddLayer(mapping::Raycaster::kCeilingLayer, std::numeric_limits<float>::quiet_NaN());
+        roofed.AddLayer(mapping::kCeilingLayer, std::numeric_limits<float>::quiet_NaN());
     RandomStream rng(a.seed, {99});
     for (int i = 0; i < roofed.rows(); ++i)
       for (int j = 0; j < roofed.cols(); ++j)

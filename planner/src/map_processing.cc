@@ -137,11 +137,11 @@ terrain::HeightMap ProcessMap(const terrain::HeightMap& given, const MapProcessi
   const double res = given.resolution();
 
   // 0. Virtual surfaces: unknown cells with a bound above the sensor take it.
-  terrain::HeightMap with_virtual = given;
+  terrain::HeightMap out = given;
   Layer virtual_layer = Layer::Zero(rows, cols);
   if (o.virtual_surfaces && given.HasLayer(mapping::kVirtualSurfaceLayer)) {
     const Layer& v = given.layer(mapping::kVirtualSurfaceLayer);
-    Layer& e = with_virtual.elevation();
+    Layer& e = out.elevation();
     for (int i = 0; i < rows; ++i)
       for (int j = 0; j < cols; ++j)
         if (std::isnan(e(i, j)) && std::isfinite(v(i, j))) {
@@ -149,14 +149,12 @@ terrain::HeightMap ProcessMap(const terrain::HeightMap& given, const MapProcessi
           virtual_layer(i, j) = 1.0f;
         }
   }
-  const terrain::HeightMap& input = with_virtual;
-  terrain::HeightMap out = input;
 
   // 1. Unknown cells: filled so the map pass sees a full map.
   cv::Mat unknown(rows, cols, CV_8UC1);
   for (int i = 0; i < rows; ++i)
     for (int j = 0; j < cols; ++j) {
-      const float v = input.elevation()(i, j);
+      const float v = out.elevation()(i, j);
       if (std::isinf(v))
         STRIDE_THROW_INPUT("map processing: elevation cell (" << i << ", " << j << ") is " << v
                                                               << "; heights must be finite, or NaN for unknown");
@@ -180,12 +178,13 @@ terrain::HeightMap ProcessMap(const terrain::HeightMap& given, const MapProcessi
 
   // 2. Foothold: the map's ground truth when it has one, else geometry (on the
   //    heights with small holes filled and large unknown regions unknown).
-  terrain::HeightMap geometry = out;
+  terrain::HeightMap geometry(rows, cols, res, given.origin());
+  geometry.elevation() = out.elevation();
   for (int i = 0; i < rows; ++i)
     for (int j = 0; j < cols; ++j)
       if (unknown.at<uchar>(i, j))
         geometry.elevation()(i, j) = std::numeric_limits<float>::quiet_NaN();
-  Layer base = input.HasLayer("steppable") ? input.layer("steppable")
+  Layer base = given.HasLayer("steppable") ? given.layer("steppable")
                                            : terrain::ComputeSteppable(geometry, o.geometric);
   cv::Mat steppable(rows, cols, CV_8UC1);
   for (int i = 0; i < rows; ++i)

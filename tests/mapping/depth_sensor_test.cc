@@ -224,8 +224,7 @@ TEST(DepthSensor, DropoutFractionAndRangeNoiseAsConfigured) {
 
 TEST(DepthSensor, DomeLidarSeesTheCeiling) {
   HeightMap map(200, 200, 0.04, {-4.0, -4.0}, 0.0f);
-  auto& c = map.AddLayer(stride::mapping::Raycaster::kCeilingLayer,
-                         std::numeric_limits<float>::quiet_NaN());
+  auto& c = map.AddLayer(stride::mapping::kCeilingLayer, std::numeric_limits<float>::quiet_NaN());
   for (int i = 0; i < 200; ++i)
     for (int j = 120; j < 160; ++j) c(i, j) = 1.5f;  // a roof over y in [0.78, 2.38]
   const Scan scan = stride::mapping::SimulateScan(

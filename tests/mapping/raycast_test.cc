@@ -22,6 +22,7 @@ using Eigen::Vector2d;
 using Eigen::Vector3d;
 using stride::RandomStream;
 using stride::mapping::HitKind;
+using stride::mapping::kCeilingLayer;
 using stride::mapping::Raycaster;
 using stride::mapping::RayHit;
 using stride::terrain::HeightMap;
@@ -226,8 +227,7 @@ TEST(Raycast, UnknownCornerRemovesTheQuad) {
 }
 
 HeightMap WithSlab(HeightMap map, double underside) {
-  HeightMap::Layer& c =
-      map.AddLayer(Raycaster::kCeilingLayer, std::numeric_limits<float>::quiet_NaN());
+  HeightMap::Layer& c = map.AddLayer(kCeilingLayer, std::numeric_limits<float>::quiet_NaN());
   for (int i = 40; i <= 60; ++i)
     for (int j = 0; j < map.cols(); ++j) c(i, j) = static_cast<float>(underside);
   return map;
@@ -334,7 +334,7 @@ void ExpectCastersAgree(const HeightMap& map, std::uint64_t seed, int rays) {
   }
   EXPECT_LT(worst, 1e-4);
   EXPECT_GT(ground, rays / 4);
-  if (map.HasLayer(Raycaster::kCeilingLayer)) {
+  if (map.HasLayer(kCeilingLayer)) {
     EXPECT_GT(ceiling, rays / 50);
   }
 }
@@ -349,8 +349,7 @@ TEST(Raycast, FastEqualsPlainDdaOnGeneratedTerrain) {
     ExpectCastersAgree(map, 7, 20000);
     // With a ceiling: slabs at random heights above the ground over a third of the cells.
     HeightMap roofed = map;
-    HeightMap::Layer& c =
-        roofed.AddLayer(Raycaster::kCeilingLayer, std::numeric_limits<float>::quiet_NaN());
+    HeightMap::Layer& c = roofed.AddLayer(kCeilingLayer, std::numeric_limits<float>::quiet_NaN());
     RandomStream rng(11);
     for (int i = 0; i < map.rows(); ++i)
       for (int j = 0; j < map.cols(); ++j)

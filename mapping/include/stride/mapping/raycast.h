@@ -38,6 +38,7 @@
 #include <limits>
 #include <vector>
 
+#include "stride/mapping/layers.h"  // kCeilingLayer: the layer read as the ceiling
 #include "stride/terrain/height_map.h"
 
 namespace stride::mapping {
@@ -63,9 +64,6 @@ struct RayHit {
 /// allocation-free: thread-safe for concurrent casts.
 class Raycaster {
  public:
-  /// The layer read as the ceiling (see the file comment).
-  static constexpr const char* kCeilingLayer = "ceiling";
-
   /// Builds the pyramids (O(cells)).
   explicit Raycaster(const terrain::HeightMap& map);
 
