@@ -18,6 +18,7 @@ add_library(stride_inference
   src/fft_conv.cc
   src/executor.cc
   src/cost_model.cc
+  src/incremental.cc
 )
 add_library(stride::inference ALIAS stride_inference)
 set_target_properties(stride_inference PROPERTIES EXPORT_NAME inference)

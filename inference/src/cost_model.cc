@@ -64,8 +64,9 @@ void CheckEdgeShape(const std::vector<std::size_t>& shape, const std::string& wh
   if (shape.size() == 2 && shape[1] == 6) return;
   std::ostringstream got;
   for (std::size_t k = 0; k < shape.size(); ++k) got << (k ? ", " : "") << shape[k];
-  STRIDE_THROW_INPUT(what << ": edges must be an array [B, 6] (start x, y, yaw, goal x, y, yaw), got "
-                          << "shape [" << got.str() << "]");
+  STRIDE_THROW_INPUT(
+      what << ": edges must be an array [B, 6] (start x, y, yaw, goal x, y, yaw), got "
+           << "shape [" << got.str() << "]");
 }
 
 void MotionFeatures(const float edge[6], double out[10]) noexcept {
@@ -290,14 +291,15 @@ float CostModel::ReferenceHeight(const MapView& map) const {
 }
 
 FeatureMap CostModel::ComputeMapFeatures(const MapView& map, Workspace* workspace) const {
-  const float reference = ReferenceHeight(map);
-  if (reference == 0.0f) return ComputeFeatures(map, workspace);
-  const std::int64_t n = static_cast<std::int64_t>(map.rows) * map.cols;
-  std::vector<float> shifted(map.heights, map.heights + n);
-  for (float& h : shifted) h -= reference;
-  MapView view = map;
-  view.heights = shifted.data();
-  return ComputeFeatures(view, workspace);
+  return ComputeMapFeatures(map, ReferenceHeight(map), workspace);
+}
+
+FeatureMap CostModel::ComputeMapFeatures(const MapView& map, float reference,
+                                         Workspace* workspace) const {
+  FeatureMap f;
+  CheckMapInput(*impl_, map, reference);
+  MapPass(map, reference, {0, 0, map.rows, map.cols}, &f, workspace);
+  return f;
 }
 
 FeatureMap CostModel::ComputeFeatures(const MapView& map, Workspace* workspace) const {
@@ -306,9 +308,9 @@ FeatureMap CostModel::ComputeFeatures(const MapView& map, Workspace* workspace) 
   return f;
 }
 
-void CostModel::ComputeFeatures(const MapView& map, FeatureMap* features,
-                                Workspace* workspace) const {
-  const Impl& m = *impl_;
+void CheckMapInput(const CostModel::Impl& m, const MapView& map, float reference) {
+  if (!std::isfinite(reference))
+    STRIDE_THROW_INPUT("map pass: the reference height must be finite, got " << reference);
   if (map.heights == nullptr || map.rows < m.rf || map.cols < m.rf)
     STRIDE_THROW_INPUT("map pass: the map ("
                        << map.rows << " x " << map.cols
@@ -318,22 +320,47 @@ void CostModel::ComputeFeatures(const MapView& map, FeatureMap* features,
     STRIDE_THROW_INPUT("map pass: map resolution "
                        << map.resolution << " m differs from the model's " << m.info.resolution
                        << " m");
+  // What the network reads is the height minus the reference (the same
+  // float for a reference of 0).
   const std::int64_t n = static_cast<std::int64_t>(map.rows) * map.cols;
   for (std::int64_t i = 0; i < n; ++i)
-    if (!std::isfinite(map.heights[i]))
+    if (!std::isfinite(map.heights[i] - reference))
       STRIDE_THROW_INPUT("map pass: cell ("
                          << i / map.cols << ", " << i % map.cols
                          << ") is not finite (NaN = unknown): inpaint the map first");
-  if (const Cost c = MapPassCost(m, map.rows, map.cols); !c.too_small.empty())
-    STRIDE_THROW_INPUT("map pass: the map (" << map.rows << " x " << map.cols
+}
+
+void CostModel::ComputeFeatures(const MapView& map, FeatureMap* features,
+                                Workspace* workspace) const {
+  CheckMapInput(*impl_, map, 0.0f);
+  MapPass(map, 0.0f, {0, 0, map.rows, map.cols}, features, workspace);
+}
+
+void CostModel::MapPass(const MapView& map, float reference, const CellRect& crop,
+                        FeatureMap* features, Workspace* workspace) const {
+  const Impl& m = *impl_;
+  STRIDE_CHECK(crop.row0 >= 0 && crop.col0 >= 0 && crop.rows >= m.rf && crop.cols >= m.rf &&
+               crop.row0 + crop.rows <= map.rows && crop.col0 + crop.cols <= map.cols);
+  if (const Cost c = MapPassCost(m, crop.rows, crop.cols); !c.too_small.empty())
+    STRIDE_THROW_INPUT("map pass: the map (" << crop.rows << " x " << crop.cols
                                              << " cells) is too small for this network: layer '"
                                              << c.too_small << "' would have an empty output");
   Workspace local;
   Workspace::Impl& ws = workspace != nullptr ? workspace->impl() : local.impl();
   ws.images.assign(m.map.num_values, Image{});
   Image& in = ws.images[0];
-  in = Allocate(ws, 0, 1, map.rows, map.cols, map.cols, n);
-  std::memcpy(in.data, map.heights, sizeof(float) * n);
+  in = Allocate(ws, 0, 1, crop.rows, crop.cols, crop.cols,
+                static_cast<std::int64_t>(crop.rows) * crop.cols);
+  for (int i = 0; i < crop.rows; ++i) {
+    const float* src =
+        map.heights + static_cast<std::int64_t>(crop.row0 + i) * map.cols + crop.col0;
+    float* dst = in.data + static_cast<std::int64_t>(i) * crop.cols;
+    if (reference == 0.0f) {
+      std::memcpy(dst, src, sizeof(float) * crop.cols);
+    } else {
+      for (int j = 0; j < crop.cols; ++j) dst[j] = src[j] - reference;
+    }
+  }
 
   const kernels::KernelTable& k = *kernels_;
   RunSection(m.map, ws, k, options_.num_threads, nullptr, 0, -1, bf16_);
@@ -346,7 +373,9 @@ void CostModel::ComputeFeatures(const MapView& map, FeatureMap* features,
     for (int y = 0; y < out.h; ++y)
       std::memcpy(&f.values[(static_cast<std::size_t>(c) * out.h + y) * out.w],
                   out.data + c * out.ps + y * out.rs, sizeof(float) * out.w);
-  f.resolution = map.resolution, f.origin_x = map.origin_x, f.origin_y = map.origin_y;
+  f.resolution = map.resolution;
+  f.origin_x = map.origin_x + crop.row0 * map.resolution;
+  f.origin_y = map.origin_y + crop.col0 * map.resolution;
   f.stride = m.stride, f.offset = m.offset, f.window = m.rf;
 }
 

@@ -112,7 +112,8 @@ struct Workspace::Impl {
   std::vector<std::vector<float>> bands;  ///< per-thread rows of a conv fused with its pool
   std::vector<std::uint32_t> pairs;       ///< a bf16 conv's input as channel pairs
   std::vector<std::vector<std::uint32_t>> fft_pairs;  ///< per-thread bf16 spectra of one bin
-  std::vector<Impl> threads;              ///< per-thread spaces of a multi-threaded edge query
+  std::vector<Impl> threads;  ///< per-thread spaces of a multi-threaded edge query
+  FeatureMap crop;            ///< the features of one crop (UpdateFeatures)
 
   float* Buffer(int id, std::int64_t floats) {
     if (static_cast<int>(buffers.size()) <= id) buffers.resize(id + 1);
@@ -134,5 +135,10 @@ struct CostModel::Impl {
   /// in bf16 (the fp32 ones stay: the first conv and every fallback use them).
   mutable std::once_flag bf16_packed;
 };
+
+/// The checks of a map before its map pass: heights given, at least the
+/// receptive field, the model's resolution, and every height minus
+/// `reference` finite (`reference` too). @throws InputError saying which.
+void CheckMapInput(const CostModel::Impl& m, const MapView& map, float reference);
 
 }  // namespace stride::inference

@@ -29,7 +29,6 @@
 #include <vector>
 
 #include "stride/core/angle.h"
-
 #include "stride/inference/safetensors.h"
 
 namespace stride::inference {
@@ -67,13 +66,21 @@ struct FeatureMap {
   }
 };
 
+/// A rectangle of map cells: rows [row0, row0 + rows) x cols [col0, col0 + cols).
+struct CellRect {
+  int row0{0};
+  int col0{0};
+  int rows{0};
+  int cols{0};
+};
+
 /// What a weights file declares (stride.input, stride.normalization, ...).
 struct ModelInfo {
   std::string arch;        ///< architecture name ("artplanner", ...)
   double resolution{0.0};  ///< m per cell the network was trained at
   int patch_size{0};       ///< receptive field, cells
   int feature_stride{1};
-  std::string heights;     ///< input convention: "raw" or "relative"
+  std::string heights;  ///< input convention: "raw" or "relative"
   /// What a caller subtracts from a whole map before its map pass
   /// (stride.input "reference"; "none" where a file does not say):
   /// "map_median", the lower median of its known cells
@@ -159,6 +166,58 @@ class CostModel {
   /// The same features for the map shifted by any height (up to float
   /// rounding) where the file declares a reference. @throws as ComputeFeatures.
   FeatureMap ComputeMapFeatures(const MapView& map, Workspace* workspace = nullptr) const;
+  /// The same with an explicit `reference` (m, finite) subtracted from every
+  /// cell instead of ReferenceHeight(map): a replanner holds one reference
+  /// over a sequence of maps so that UpdateFeatures can reuse features.
+  /// @throws as ComputeFeatures, or InputError if `reference` is not finite.
+  FeatureMap ComputeMapFeatures(const MapView& map, float reference,
+                                Workspace* workspace = nullptr) const;
+
+  /// The map pass of a scrolled, partly changed map, reusing the features of
+  /// the previous map: a replanner's robot-centred map moves by a few cells
+  /// per update and gets new sensor data in places, and a feature needs
+  /// recomputing only where its window changed.
+  ///
+  /// On entry `*features` holds ComputeMapFeatures(previous, reference) of
+  /// the previous map (same model, same `reference`, same rows x cols and
+  /// resolution as `map`). The new map's cell (i, j) shows the ground of the
+  /// previous map's cell (i + shift_rows, j + shift_cols): a map whose origin
+  /// moved by +shift_rows * resolution along x (the robot walked towards +x)
+  /// has a positive shift_rows. `changed` lists rectangles of the NEW map
+  /// whose heights differ from the previous map's at the same ground (cells
+  /// that are new ground, outside the previous map, need not be listed);
+  /// empty rectangles are ignored.
+  ///
+  /// On return `*features` is ComputeMapFeatures(map, reference), origin
+  /// from `map`: features whose window lies wholly inside the previous map
+  /// and meets no changed rectangle are moved within `features->values`
+  /// (never reallocated); the others are recomputed by map passes on crops
+  /// of `map` that cover them (rectangles merged while one crop costs no
+  /// more than two), each crop starting on a multiple of the feature stride
+  /// so that its features are exactly the whole map's, and pasted. Crops
+  /// run one after another, each on Options::num_threads threads.
+  /// Everything is recomputed (one whole map pass) when nothing can be
+  /// reused: a shift that is not a multiple of the feature stride (no new
+  /// window is an old one) or as large as the map,
+  /// `*features` of another size, resolution or model (channels, stride,
+  /// window), a padded network (its border features depend on where the map
+  /// ends), or crops that would cost as much as the whole pass.
+  ///
+  /// The result equals ComputeMapFeatures(map, reference) bit for bit where
+  /// the network runs direct convolutions. An FFT convolution
+  /// (Options::fft_convolution: kernels of 9x9 and up, e.g. ArtPlanner's
+  /// 15x15) tiles a crop from the crop's own corner, so its rounding differs
+  /// from the whole map's there: same values within float rounding (tested
+  /// to 1e-5 of the features' RMS).
+  ///
+  /// That `*features` comes from this model and from a map that relates to
+  /// `map` as described is the caller's promise; only its shape is checked.
+  /// @throws InputError naming the argument: `features` null, a rectangle of
+  /// `changed` with a negative size or outside the map, `reference` not
+  /// finite; or as ComputeFeatures for a bad map.
+  void UpdateFeatures(const MapView& map, float reference, int shift_rows, int shift_cols,
+                      const std::vector<CellRect>& changed, FeatureMap* features,
+                      Workspace* workspace = nullptr) const;
 
   /// The map pass. @throws InputError if the map is smaller than the patch,
   /// holds NaN/inf (inpaint first), or its resolution differs from the model's.
@@ -189,6 +248,11 @@ class CostModel {
 
  private:
   explicit CostModel(std::shared_ptr<const Impl> impl, Options options);
+  /// The one map pass behind the public ones: the network on the cells of
+  /// `crop` (inside the map, at least the receptive field; the map already
+  /// checked) minus `reference`, into `features` (origin at the crop's first cell).
+  void MapPass(const MapView& map, float reference, const CellRect& crop, FeatureMap* features,
+               Workspace* workspace) const;
   std::shared_ptr<const Impl> impl_;
   Options options_;
   ModelInfo info_;
