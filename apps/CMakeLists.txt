@@ -13,10 +13,12 @@ add_executable(stride
   evaluate_command.cc
   plan_command.cc
   plan_picture.cc
+  replan_walk.cc
   navigate_command.cc
   ${PROJECT_SOURCE_DIR}/bench/rollout_bench.cc
   ${PROJECT_SOURCE_DIR}/bench/datagen_bench.cc
   ${PROJECT_SOURCE_DIR}/bench/plan_bench.cc
+  ${PROJECT_SOURCE_DIR}/bench/replan_bench.cc
   ${PROJECT_SOURCE_DIR}/bench/navigate_bench.cc
   ${PROJECT_SOURCE_DIR}/bench/inpaint_bench.cc
   ${PROJECT_SOURCE_DIR}/bench/scan_bench.cc
@@ -25,7 +27,7 @@ add_executable(stride
 )
 target_link_libraries(stride PRIVATE
   stride::core stride::terrain stride::mapping stride::datagen stride::inference stride::planner stride::navigation
-  stride::opencv_core stride::opencv_imgproc
+  stride::opencv_core stride::opencv_imgproc stride::opencv_imgcodecs  # map from-image reads images
   stride::opencv_photo  # stride bench inpaint's peer (Telea)
   CLI11::CLI11 nlohmann_json::nlohmann_json)
 

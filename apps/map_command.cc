@@ -1,11 +1,16 @@
 // `stride map info`: what a map file holds, checked as every command that reads maps checks it.
 // `stride map from-cloud`: point clouds and their sensor origins into a height map
 // (mapping/cloud_mapper.h), and `stride bench from-cloud` (bench/cloud_map_bench.cc).
+// `stride map from-image`: a grey-level elevation image (a height-map PNG) into a map file.
 
 #include <cmath>
 #include <cstdio>
 #include <cstdlib>
+#include <filesystem>
 #include <limits>
+#include <opencv2/core.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
 #include <sstream>
 #include <vector>
 
@@ -196,11 +201,124 @@ void RunFromCloud(const FromCloudArgs& a) {
   if (!a.png.empty()) std::printf("  picture: %s\n", a.png.c_str());
 }
 
+struct FromImageArgs {
+  std::string image;
+  double resolution{0.04};
+  double min_height{std::numeric_limits<double>::quiet_NaN()};
+  double max_height{std::numeric_limits<double>::quiet_NaN()};
+  std::string out;
+  std::string png;
+  bool json{false};
+};
+
+// An elevation image as grid_map's image_to_gridmap demo reads one: grey
+// level v of an 8- or 16-bit image (colour converted to grey) is the height
+// min + (max - min) v / v_max, so black is min and white max; where a
+// 4-channel image's alpha is below half its full scale the cell is unknown
+// (NaN). Pixel (row r, column c) is cell (r, c): image rows run along +x,
+// columns along +y (DESIGN.md's map frame), and the map is centred on the
+// origin of the map frame, as generated terrains are. (grid_map's converter
+// puts row 0 at +x and column 0 at +y instead: the same picture turned by
+// 180 degrees about z, not mirrored.)
+terrain::HeightMap MapFromImage(const FromImageArgs& a, int* bits, int* channels) {
+  if (!(a.resolution > 0) || !std::isfinite(a.resolution))
+    STRIDE_THROW_INPUT("--resolution: expected a number > 0 (m per cell), got " << a.resolution);
+  if (!std::isfinite(a.min_height) || !std::isfinite(a.max_height) ||
+      !(a.min_height < a.max_height))
+    STRIDE_THROW_INPUT(
+        "--min-height, --max-height: expected finite heights (m) with min < max, got "
+        << a.min_height << " and " << a.max_height);
+  std::error_code ec;
+  const auto status = std::filesystem::status(a.image, ec);
+  if (!std::filesystem::exists(status))
+    STRIDE_THROW_INPUT(a.image << ": cannot read: no such file");
+  if (std::filesystem::is_directory(status))
+    STRIDE_THROW_INPUT(a.image << ": cannot read: is a directory");
+  const cv::Mat image = cv::imread(a.image, cv::IMREAD_UNCHANGED);
+  if (image.empty())
+    STRIDE_THROW_INPUT(a.image << ": cannot read as an image (expected a PNG or another format "
+                                  "OpenCV reads, 8- or 16-bit)");
+  if (image.depth() != CV_8U && image.depth() != CV_16U)
+    STRIDE_THROW_INPUT(a.image << ": expected 8- or 16-bit pixels, got OpenCV depth "
+                               << image.depth());
+  if (image.channels() != 1 && image.channels() != 3 && image.channels() != 4)
+    STRIDE_THROW_INPUT(a.image << ": expected 1 (grey), 3 (colour) or 4 (colour and alpha) "
+                                  "channels, got "
+                               << image.channels());
+  *bits = image.depth() == CV_8U ? 8 : 16;
+  *channels = image.channels();
+  const double full = image.depth() == CV_8U ? 255.0 : 65535.0;
+  cv::Mat pixels;
+  image.convertTo(pixels, CV_32F);  // grey from colour without rounding
+  cv::Mat grey, alpha;
+  if (image.channels() == 1) {
+    grey = pixels;
+  } else if (image.channels() == 3) {
+    cv::cvtColor(pixels, grey, cv::COLOR_BGR2GRAY);
+  } else {
+    cv::cvtColor(pixels, grey, cv::COLOR_BGRA2GRAY);
+    cv::extractChannel(pixels, alpha, 3);
+  }
+  const double res = a.resolution;
+  terrain::HeightMap map(image.rows, image.cols, res,
+                         {-(image.rows - 1) * res / 2.0, -(image.cols - 1) * res / 2.0});
+  const double span = a.max_height - a.min_height;
+  for (int i = 0; i < image.rows; ++i)
+    for (int j = 0; j < image.cols; ++j)
+      map.elevation()(i, j) =
+          !alpha.empty() && alpha.at<float>(i, j) < full / 2
+              ? std::numeric_limits<float>::quiet_NaN()
+              : static_cast<float>(a.min_height + span * (grey.at<float>(i, j) / full));
+  return map;
+}
+
+void RunFromImage(const FromImageArgs& a) {
+  int bits = 0, channels = 0;
+  const terrain::HeightMap map = MapFromImage(a, &bits, &channels);
+  terrain::SaveHeightMap(map, a.out);
+  if (!a.png.empty()) {
+    terrain::RenderOptions render;
+    render.title = a.out;
+    terrain::SaveHeightMapPng(map, a.png, render);
+  }
+  const auto [lo, hi] = map.ElevationRange();
+  const auto& e = map.elevation();
+  const long unknown =
+      static_cast<long>(e.unaryExpr([](float v) { return std::isnan(v) ? 1.0f : 0.0f; }).sum());
+  if (a.json) {
+    nlohmann::json out = {{"image", a.image},
+                          {"bits", bits},
+                          {"channels", channels},
+                          {"rows", map.rows()},
+                          {"cols", map.cols()},
+                          {"resolution", map.resolution()},
+                          {"origin", {map.origin().x(), map.origin().y()}},
+                          {"size", {map.Size().x(), map.Size().y()}},
+                          {"height_range", {a.min_height, a.max_height}},
+                          {"elevation_range", Range(lo, hi)},
+                          {"unknown_cells", unknown},
+                          {"out", a.out}};
+    if (!a.png.empty()) out["png"] = a.png;
+    PrintJson(out);
+    return;
+  }
+  std::printf("%s: %d x %d pixels, %d-bit, %d channel(s)\n", a.image.c_str(), map.rows(),
+              map.cols(), bits, channels);
+  std::printf("map %s: %d x %d cells at %.4g m (%.3g x %.3g m), origin (%.3f, %.3f)\n",
+              a.out.c_str(), map.rows(), map.cols(), map.resolution(), map.Size().x(),
+              map.Size().y(), map.origin().x(), map.origin().y());
+  if (std::isnan(lo))
+    std::printf("  elevation: all unknown\n");
+  else
+    std::printf("  elevation: %.3f .. %.3f m, %ld unknown cells\n", lo, hi, unknown);
+  if (!a.png.empty()) std::printf("  picture: %s\n", a.png.c_str());
+}
+
 }  // namespace
 
 void RegisterMapCommand(CLI::App& root) {
-  CLI::App* map =
-      root.add_subcommand("map", "Inspect map files (.npz), or make one from point clouds");
+  CLI::App* map = root.add_subcommand(
+      "map", "Inspect map files (.npz), or make one from point clouds or an image");
   map->require_subcommand(1);
   auto args = std::make_shared<MapInfoArgs>();
   CLI::App* info = map->add_subcommand(
@@ -238,6 +356,23 @@ void RegisterMapCommand(CLI::App& root) {
                  "Keep points that lie above a ray through their cell");
   from->add_flag("--json", cloud->json, "Print the result as JSON");
   from->callback([cloud] { RunFromCloud(*cloud); });
+
+  auto img = std::make_shared<FromImageArgs>();
+  CLI::App* from_image = map->add_subcommand(
+      "from-image",
+      "Make a map from an elevation image: grey level (8 or 16 bit; colour is converted to grey) "
+      "linear from --min-height (black) to --max-height (white); alpha below half is unknown. "
+      "Pixel (row, column) is cell (i, j): rows along +x, columns along +y; the map is centred "
+      "on the origin");
+  from_image->add_option("image", img->image, "Elevation image (.png, 8- or 16-bit)")->required();
+  from_image->add_option("--resolution", img->resolution, "m per cell (pixel side)")
+      ->capture_default_str();
+  from_image->add_option("--min-height", img->min_height, "Height of black (m)")->required();
+  from_image->add_option("--max-height", img->max_height, "Height of white (m)")->required();
+  from_image->add_option("--out", img->out, "Map file to write (.npz)")->required();
+  from_image->add_option("--png", img->png, "Also draw the map into this .png");
+  from_image->add_flag("--json", img->json, "Print the result as JSON");
+  from_image->callback([img] { RunFromImage(*img); });
 
   RegisterCloudMapBench(root);
 }

@@ -9,10 +9,14 @@
 #include "../bench/inpaint_bench.h"
 #include "../bench/mapping_bench.h"
 #include "../bench/plan_bench.h"
+#include "../bench/replan_bench.h"
 #include "commands.h"
 #include "plan_picture.h"
+#include "replan_walk.h"
 #include "stride/core/error.h"
+#include "stride/core/robot.h"
 #include "stride/datagen/dataset_files.h"
+#include "stride/inference/cost_model.h"
 #include "stride/planner/plan_query.h"
 #include "stride/planner/planner.h"
 #include "stride/terrain/map_io.h"
@@ -28,9 +32,92 @@ struct PlanArgs {
   int threads{0};
   std::string precision{"fp32"};
   bool shortest{false};
+  int replan{0};  // > 0: walk and replan this many times (ReplanWalk)
+  ReplanWalkOptions walk;
 };
 
 planner::Pose2D ToPose(const std::array<double, 3>& p) { return {p[0], p[1], p[2]}; }
+
+void WriteJson(const std::string& path, const nlohmann::json& value) {
+  std::ofstream f(path);
+  if (!f) STRIDE_THROW_INPUT(path << ": cannot write");
+  f << value.dump(1) << "\n";
+  if (!f) STRIDE_THROW_INPUT(path << ": write failed");
+}
+
+// `--replan N`: the robot walks on --map, replanning on a robot-centred
+// window of it at each update (Planner::Replan).
+void RunReplan(const PlanArgs& a, const terrain::HeightMap& world,
+               const planner::PlanQuery& query) {
+  if (query.goals.size() != 1)
+    STRIDE_THROW_INPUT("--replan takes one --goal, not an exploration path");
+  const RobotDescription robot = LoadRobot(query.robot);
+  planner::PlannerOptions options = query.config.empty()
+                                        ? planner::PlannerOptions{}
+                                        : planner::PlannerOptions::LoadFile(query.config);
+  if (query.seed >= 0) options.sampling.seed = static_cast<std::uint64_t>(query.seed);
+  planner::PlanAnswer answer;
+  std::unique_ptr<planner::MotionCost> cost;
+  if (query.shortest) {
+    answer.time_max = 10.0;
+    cost = std::make_unique<planner::ShortestPathCost>(robot.max_speed, robot.max_yaw_rate,
+                                                       answer.time_max);
+  } else {
+    if (query.weights.empty())
+      STRIDE_THROW_INPUT("--weights: a weights file is required (or --shortest)");
+    auto learned =
+        std::make_unique<planner::LearnedMotionCost>(query.weights, query.threads, query.precision);
+    answer.time_max = learned->model().info().time_max;
+    answer.energy_max = learned->model().info().energy_max;
+    cost = std::move(learned);
+  }
+  planner::Planner planner(robot, *cost, options);
+  ReplanWalkOptions walk = a.walk;
+  walk.updates = a.replan;
+  // The window scrolls by whole features of the network, so its map pass can be reused.
+  if (!query.shortest)
+    walk.quantum = static_cast<planner::LearnedMotionCost&>(*cost).model().info().feature_stride;
+  const std::vector<ReplanStep> steps =
+      ReplanWalk(world, planner, nullptr, query.start, query.goals.front(), walk);
+  nlohmann::json updates = nlohmann::json::array();
+  for (std::size_t k = 0; k < steps.size(); ++k) {
+    const ReplanStep& s = steps[k];
+    const auto& st = s.warm.stats;
+    std::printf(
+        "update %zu: start %.2f,%.2f goal %.2f,%.2f: %s, %s, %.4f s, %d vertices (%d carried, %d "
+        "checked again), %lld cells changed\n",
+        k, s.start.x, s.start.y, s.goal.x, s.goal.y, planner::PlanStatusName(s.warm.status),
+        st.warm ? "warm" : "cold", st.total_s, st.vertices, st.carried, st.revalidated,
+        static_cast<long long>(st.changed_cells));
+    updates.push_back({{"start", {s.start.x, s.start.y, s.start.yaw}},
+                       {"goal", {s.goal.x, s.goal.y, s.goal.yaw}},
+                       {"status", planner::PlanStatusName(s.warm.status)},
+                       {"warm", st.warm},
+                       {"total_s", st.total_s},
+                       {"vertices", st.vertices},
+                       {"carried", st.carried},
+                       {"revalidated", st.revalidated},
+                       {"changed_cells", st.changed_cells}});
+  }
+  const ReplanStep& last = steps.back();
+  answer.result = last.warm;
+  answer.reached = last.warm.status == planner::PlanStatus::kSuccess ? 0 : -1;
+  if (!a.out.empty()) {
+    nlohmann::json out = planner::PlanJson(answer, false);
+    out["updates"] = updates;
+    WriteJson(a.out, out);
+  }
+  if (!a.png.empty()) {
+    char title[160];
+    std::snprintf(title, sizeof(title), "update %zu of %s: %s, %s, %.3f s", steps.size() - 1,
+                  a.map.c_str(), planner::PlanStatusName(last.warm.status),
+                  last.warm.stats.warm ? "warm" : "cold", last.warm.stats.total_s);
+    terrain::RenderOptions render;
+    terrain::WritePng(a.png,
+                      DrawPlan(last.map, last.warm, last.start, {last.goal}, title, &render));
+  }
+  std::printf("%s\n", planner::PlanSummary(answer).c_str());
+}
 
 void Run(const PlanArgs& a) {
   const terrain::HeightMap map = terrain::LoadHeightMap(a.map);
@@ -56,15 +143,11 @@ void Run(const PlanArgs& a) {
     if (a.goal.empty()) STRIDE_THROW_INPUT("--goal is required (or --exploration-path FILE)");
     query.goals.push_back(ToPose(ParsePose(a.goal, "--goal")));
   }
+  if (a.replan > 0) return RunReplan(a, map, query);
   const planner::PlanAnswer answer = planner::RunPlanQuery(map, query);
   const planner::PlanResult& r = answer.result;
   const nlohmann::json out = planner::PlanJson(answer, !a.exploration.empty());
-  if (!a.out.empty()) {
-    std::ofstream f(a.out);
-    if (!f) STRIDE_THROW_INPUT(a.out << ": cannot write");
-    f << out.dump(1) << "\n";
-    if (!f) STRIDE_THROW_INPUT(a.out << ": write failed");
-  }
+  if (!a.out.empty()) WriteJson(a.out, out);
   const auto& s = r.stats;
   if (!a.png.empty()) {
     char title[160];
@@ -100,9 +183,23 @@ void RegisterPlanCommand(CLI::App& root) {
                   "Dot products of the cost network: fp32 (default) or bf16 (fp32 where the CPU lacks bf16)")
       ->check(CLI::IsMember({"fp32", "bf16"}));
   cmd->add_flag("--shortest", a->shortest, "No motion cost: the shortest valid path (the paper's baseline)");
+  cmd->add_option(
+      "--replan", a->replan,
+      "Walk towards --goal replanning N times on a robot-centred window of --map that scrolls as "
+      "the "
+      "robot walks (warm replans); --out then also lists the updates, --png shows the last");
+  cmd->add_option("--window", a->walk.window, "--replan: m, side of the robot-centred map")
+      ->capture_default_str();
+  cmd->add_option("--step", a->walk.step, "--replan: m walked along the path between updates")
+      ->capture_default_str();
+  cmd->add_option("--new-data", a->walk.new_data,
+                  "--replan: m, side of a square re-measured (1 cm noise) per update near the "
+                  "robot; 0: none")
+      ->capture_default_str();
   cmd->callback([a] { Run(*a); });
 
   RegisterPlanBench(root);
+  RegisterReplanBench(root);
   RegisterInpaintBench(root);
   RegisterMappingBench(root);
 }

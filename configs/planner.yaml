@@ -2,6 +2,10 @@
 # ArtPlanner's published parameters). Any key may be left out; an unknown key
 # is an error. Lengths in m, times in s, angles in rad.
 planner:
+  time_budget:              # one query end to end: processing, sampling, cost query, search,
+                            # refinement. Sampling stops at 60% of it, the refinement gets the rest
+    base: 1.0               # s, (0, 1e6]: a map of up to 64 m^2 (8 m x 8 m)
+    per_m2: 0.0013          # s, [0, 1e3]: more per m^2 of map beyond (20 m: 1.44 s, 40 m: 3.0 s)
   max_tilt: 0.6             # rad, [0, 1.5]: poses whose fitted ground plane is steeper (roll or
                             # pitch) are invalid; the robot cannot stand on more than ~34 deg
   map:                      # height-map processing
@@ -22,15 +26,22 @@ planner:
                             # sensor a trench or a cliff is often only a hole in the map
 
   sampling:                 # lazy sampling: vertices checked, edges not
-    max_vertices: 10000     # [2, 1e7] N: stop at this many valid vertices
-    max_edges: 50000        # [1, 1e8] M: ... or this many directed edges (the batch of the
-                            # cost query, so it bounds the query time)
+    vertex_density: 60      # [0, 1e6] per m^2: stop at this many valid vertices per m^2 of the
+                            # area samples come from (cells a robot could stand on, and unknown
+                            # ones), so a large map gets the graph of a small one, many times
+                            # over; 0: only max_vertices
+    max_vertices: 200000    # [2, 1e7] N: ... and never more valid vertices than this
+    max_edges: 3000000      # [1, 1e8] M: ... or this many directed edges (the batch of the
+                            # cost query, so it bounds the query time and memory)
     max_time: 2.0           # s, [0.001, 3600] T: ... or after this long
     max_samples: 200000     # [1, 1e8] draws at most (maps with almost no valid pose)
     edge_length: 0.5        # m, [0.01, 10]: longest edge (the cost network's training range)
     neighbours: 12          # [1, 1000] k nearest vertices within edge_length get edges
     density_sigma: 0.49     # m, [0.01, 10]: Gaussian of the inverse-density sampling bias
     unknown_share: 0.1      # [0, 1]: at most this share of samples in unknown cells
+    heading_bias: 0.75      # [0, 1]: this share of samples faces the goal (give or take
+                            # heading_sigma), the rest any way: paths then do not spin
+    heading_sigma: 0.3      # rad, [0, 10]
     seed: 0                 # the sampling is deterministic for a seed (while T is not hit)
 
   cost:                     # c = w_time t + w_energy e + w_risk r (t, e normalised by the

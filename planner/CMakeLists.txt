@@ -9,6 +9,7 @@ add_library(stride_planner
   src/motion_cost.cc
   src/plan_query.cc
   src/planner.cc
+  src/sampling.cc
   src/pose_lifting.cc
   src/reachability.cc
 )

@@ -237,3 +237,86 @@ terrain::HeightMap ProcessMap(const terrain::HeightMap& given, const MapProcessi
 }
 
 }  // namespace stride::planner
+
+namespace stride::planner {
+namespace {
+
+// The input cells (index, weight) under a tent filter of half-width
+// `support` input cells centred at input coordinate `u`, clipped to [0, n).
+std::vector<std::pair<int, float>> TentTaps(double u, double support, int n) {
+  std::vector<std::pair<int, float>> taps;
+  for (int i = std::max(0, static_cast<int>(std::ceil(u - support)));
+       i <= std::min(n - 1, static_cast<int>(std::floor(u + support))); ++i) {
+    const double w = 1.0 - std::abs(i - u) / support;
+    if (w > 0) taps.emplace_back(i, static_cast<float>(w));
+  }
+  return taps;
+}
+
+// The input cells whose square overlaps an output cell centred at input
+// coordinate `u` and `half` input cells wide on each side.
+std::pair<int, int> Overlap(double u, double half, int n) {
+  return {std::max(0, static_cast<int>(std::floor(u - half + 0.5 + 1e-9))),
+          std::min(n - 1, static_cast<int>(std::ceil(u + half - 0.5 - 1e-9)))};
+}
+
+}  // namespace
+
+terrain::HeightMap ResampleMap(const terrain::HeightMap& input, double resolution) {
+  if (!(resolution > 0) || !std::isfinite(resolution))
+    STRIDE_THROW_INPUT("resample: resolution must be a number > 0 (m per cell), got "
+                       << resolution);
+  const double r0 = input.resolution(), ratio = resolution / r0;
+  const int rows = std::max(1, static_cast<int>(std::lround(input.rows() / ratio)));
+  const int cols = std::max(1, static_cast<int>(std::lround(input.cols() / ratio)));
+  // The first output cell's lower edge is the input's.
+  const Eigen::Vector2d origin = input.origin() + Eigen::Vector2d::Constant((resolution - r0) / 2);
+  terrain::HeightMap out(rows, cols, resolution, origin);
+  // Output cell k's centre in input cell coordinates.
+  const auto at_input = [&](int k) { return (k + 0.5) * ratio - 0.5; };
+  const double support = std::max(1.0, ratio);
+  std::vector<std::vector<std::pair<int, float>>> row_taps(rows), col_taps(cols);
+  for (int i = 0; i < rows; ++i) row_taps[i] = TentTaps(at_input(i), support, input.rows());
+  for (int j = 0; j < cols; ++j) col_taps[j] = TentTaps(at_input(j), support, input.cols());
+
+  const auto resample = [&](const Layer& in) {
+    const bool mask = (in.array() == 0.0f || in.array() == 1.0f).all();
+    Layer o(rows, cols);
+    for (int i = 0; i < rows; ++i)
+      for (int j = 0; j < cols; ++j) {
+        float sum = 0.0f, weight = 0.0f;
+        for (const auto& [a, wa] : row_taps[i])
+          for (const auto& [b, wb] : col_taps[j]) {
+            const float v = in(a, b);
+            if (std::isnan(v)) continue;
+            sum += wa * wb * v;
+            weight += wa * wb;
+          }
+        const float mean = weight > 0 ? sum / weight : std::numeric_limits<float>::quiet_NaN();
+        o(i, j) = mask ? (mean >= 0.5f ? 1.0f : 0.0f) : mean;
+      }
+    return o;
+  };
+  const auto lowest = [&](const Layer& in) {
+    Layer o(rows, cols);
+    for (int i = 0; i < rows; ++i) {
+      const auto [a0, a1] = Overlap(at_input(i), ratio / 2, input.rows());
+      for (int j = 0; j < cols; ++j) {
+        const auto [b0, b1] = Overlap(at_input(j), ratio / 2, input.cols());
+        float low = std::numeric_limits<float>::quiet_NaN();
+        for (int a = a0; a <= a1; ++a)
+          for (int b = b0; b <= b1; ++b)
+            if (!std::isnan(in(a, b)) && !(in(a, b) >= low)) low = in(a, b);
+        o(i, j) = low;
+      }
+    }
+    return o;
+  };
+  out.elevation() = resample(input.elevation());
+  for (const auto& name : input.LayerNames())
+    out.SetLayer(name, name == mapping::kCeilingLayer ? lowest(input.layer(name))
+                                                      : resample(input.layer(name)));
+  return out;
+}
+
+}  // namespace stride::planner

@@ -33,6 +33,7 @@ PlanAnswer RunPlanQuery(const terrain::HeightMap& map, const PlanQuery& plan_que
   if (query.seed >= 0) options.sampling.seed = static_cast<std::uint64_t>(query.seed);
   if (query.max_time > 0) {
     options.sampling.max_time = query.max_time;
+    options.time_budget = {query.max_time / kSamplingShare, 0.0};
     options.Validate();
   }
   if (query.goals.empty()) STRIDE_THROW_INPUT("goal: at least one goal pose is required");
@@ -79,12 +80,16 @@ nlohmann::json PlanJson(const PlanAnswer& answer, bool exploration) {
                         {"cost", r.cost},
                         {"cost_before_refinement", r.cost_before_refinement},
                         {"max_risk", r.max_risk},
+                        {"heading_change", r.heading_change},
                         {"stats",
                          {{"vertices", s.vertices},
                           {"edges", s.edges},
                           {"pruned", s.pruned},
                           {"samples", s.samples},
                           {"sampling_stop", s.sampling_stop},
+                          {"sampling_area", s.sampling_area},
+                          {"vertex_target", s.vertex_target},
+                          {"budget_s", s.budget_s},
                           {"processing_s", s.processing_s},
                           {"sampling_s", s.sampling_s},
                           {"cost_query_s", s.cost_query_s},

@@ -10,11 +10,13 @@
 #include <queue>
 #include <unordered_map>
 
+#include "sampling.h"
 #include "stride/core/angle.h"
 #include "stride/core/config.h"
 #include "stride/core/error.h"
 #include "stride/core/random.h"
 #include "stride/inference/cost_model.h"
+#include "stride/mapping/layers.h"
 
 namespace stride::planner {
 namespace {
@@ -34,43 +36,6 @@ struct Scene {
     const auto p = LiftPose(map, x, y, yaw, lift);
     if (!p || !checker.IsValid(*p)) return std::nullopt;
     return p;
-  }
-};
-
-// Vertices in a bucket grid for neighbour queries.
-struct Graph {
-  std::vector<Pose3> poses;
-  std::vector<std::array<int, 2>> edges;  // directed
-  double bucket{0.5};
-  std::unordered_map<std::int64_t, std::vector<int>> buckets;
-
-  std::int64_t Key(int bx, int by) const { return (static_cast<std::int64_t>(bx) << 32) ^ (by & 0xffffffff); }
-  std::pair<int, int> Bucket(const Pose3& p) const {
-    return {static_cast<int>(std::floor(p.position.x() / bucket)), static_cast<int>(std::floor(p.position.y() / bucket))};
-  }
-  // Adds a vertex connected to its k nearest neighbours within `radius` (both directions).
-  int Add(const Pose3& p, double radius, int k) {
-    const int id = static_cast<int>(poses.size());
-    const auto [bx, by] = Bucket(p);
-    std::vector<std::pair<double, int>> near;
-    for (int dx = -1; dx <= 1; ++dx)
-      for (int dy = -1; dy <= 1; ++dy) {
-        const auto it = buckets.find(Key(bx + dx, by + dy));
-        if (it == buckets.end()) continue;
-        for (int other : it->second) {
-          const double d = (poses[other].position.head<2>() - p.position.head<2>()).norm();
-          if (d <= radius && d > 1e-6) near.emplace_back(d, other);
-        }
-      }
-    std::sort(near.begin(), near.end());
-    if (static_cast<int>(near.size()) > k) near.resize(k);
-    poses.push_back(p);
-    buckets[Key(bx, by)].push_back(id);
-    for (const auto& [d, other] : near) {
-      edges.push_back({id, other});
-      edges.push_back({other, id});
-    }
-    return id;
   }
 };
 
@@ -98,100 +63,6 @@ const char* InvalidReason(const terrain::HeightMap& raw, const Scene& scene, con
   if (!p) return "not steppable";
   return scene.checker.Check(*p).torso_clear ? "not steppable" : "collision";
 }
-
-// Sampling distribution over cells: (traversability filter) x (inverse vertex
-// density), with the share of unknown cells capped (ArtPlanner's sampler).
-class CellSampler {
- public:
-  CellSampler(const terrain::HeightMap& map, const Layer& foothold, const Layer& unknown,
-              const PlannerOptions::Sampling& o)
-      : map_(map), unknown_(unknown), o_(o) {
-    const int rows = map.rows(), cols = map.cols();
-    // A robot centred here could have feet on footholds: foothold within 0.4 m.
-    const int r = std::max(1, static_cast<int>(std::lround(0.4 / map.resolution())));
-    filter_ = Layer::Zero(rows, cols);
-    Layer row_max = Layer::Zero(rows, cols);
-    for (int i = 0; i < rows; ++i)
-      for (int j = 0; j < cols; ++j) {
-        float m = 0;
-        for (int b = std::max(0, j - r); b <= std::min(cols - 1, j + r) && m == 0; ++b) m = std::max(m, foothold(i, b));
-        row_max(i, j) = m;
-      }
-    for (int i = 0; i < rows; ++i)
-      for (int j = 0; j < cols; ++j) {
-        float m = 0;
-        for (int a = std::max(0, i - r); a <= std::min(rows - 1, i + r) && m == 0; ++a) m = std::max(m, row_max(a, j));
-        filter_(i, j) = m > 0 || unknown(i, j) != 0 ? 1.0f : 0.0f;
-      }
-    cell_ = o.density_sigma / 2;
-    drows_ = static_cast<int>(std::ceil(rows * map.resolution() / cell_)) + 1;
-    dcols_ = static_cast<int>(std::ceil(cols * map.resolution() / cell_)) + 1;
-    density_.assign(static_cast<std::size_t>(drows_) * dcols_, 0.0);
-    Rebuild();
-  }
-
-  bool empty() const { return total_ <= 0; }
-
-  void AddVertex(const Eigen::Vector3d& p) {
-    const double u = (p.x() - map_.origin().x()) / cell_, v = (p.y() - map_.origin().y()) / cell_;
-    const int reach = static_cast<int>(std::ceil(3 * o_.density_sigma / cell_));
-    const int ci = static_cast<int>(std::lround(u)), cj = static_cast<int>(std::lround(v));
-    for (int a = std::max(0, ci - reach); a <= std::min(drows_ - 1, ci + reach); ++a)
-      for (int b = std::max(0, cj - reach); b <= std::min(dcols_ - 1, cj + reach); ++b) {
-        const double d2 = ((a - u) * (a - u) + (b - v) * (b - v)) * cell_ * cell_;
-        density_[static_cast<std::size_t>(a) * dcols_ + b] += std::exp(-d2 / (2 * o_.density_sigma * o_.density_sigma));
-      }
-  }
-
-  // Cumulative weights from the current density.
-  void Rebuild() {
-    const int rows = map_.rows(), cols = map_.cols();
-    known_cdf_.assign(static_cast<std::size_t>(rows) * cols, 0.0);
-    unknown_cdf_.assign(static_cast<std::size_t>(rows) * cols, 0.0);
-    double known = 0, unknown = 0;
-    for (int i = 0; i < rows; ++i)
-      for (int j = 0; j < cols; ++j) {
-        const std::size_t k = static_cast<std::size_t>(i) * cols + j;
-        const int a = static_cast<int>(std::lround(i * map_.resolution() / cell_));
-        const int b = static_cast<int>(std::lround(j * map_.resolution() / cell_));
-        const double w = filter_(i, j) / (1.0 + density_[static_cast<std::size_t>(a) * dcols_ + b]);
-        if (unknown_(i, j) != 0) {
-          unknown += w;
-        } else {
-          known += w;
-        }
-        known_cdf_[k] = known;
-        unknown_cdf_[k] = unknown;
-      }
-    known_total_ = known;
-    unknown_total_ = unknown;
-    total_ = known + unknown;
-  }
-
-  // A position drawn from the distribution.
-  Eigen::Vector2d Draw(RandomStream& rng) const {
-    const double share = unknown_total_ / std::max(total_, 1e-300);
-    const bool use_unknown = unknown_total_ > 0 && (known_total_ <= 0 || rng.Uniform() < std::min(share, o_.unknown_share));
-    const auto& cdf = use_unknown ? unknown_cdf_ : known_cdf_;
-    const double target = rng.Uniform() * (use_unknown ? unknown_total_ : known_total_);
-    const auto it = std::upper_bound(cdf.begin(), cdf.end(), target);
-    const auto k = static_cast<int>(std::min<std::ptrdiff_t>(it - cdf.begin(), static_cast<std::ptrdiff_t>(cdf.size()) - 1));
-    const int i = k / map_.cols(), j = k % map_.cols();
-    const Eigen::Vector2d c = map_.CellCenter({i, j});
-    return c + map_.resolution() * Eigen::Vector2d(rng.Uniform(-0.5, 0.5), rng.Uniform(-0.5, 0.5));
-  }
-
- private:
-  const terrain::HeightMap& map_;
-  const Layer& unknown_;
-  const PlannerOptions::Sampling& o_;
-  Layer filter_;
-  double cell_{0.25};
-  int drows_{0}, dcols_{0};
-  std::vector<double> density_;
-  std::vector<double> known_cdf_, unknown_cdf_;
-  double known_total_{0}, unknown_total_{0}, total_{0};
-};
 
 // Edge coordinates go to the cost relative to the map origin, subtracted in
 // double: float32 of a UTM-frame coordinate (5e6 m) has a 0.5 m step.
@@ -292,6 +163,46 @@ terrain::HeightMap AtZeroOrigin(const terrain::HeightMap& map) {
   return local;
 }
 
+// Cells a map may have at the cost's resolution after resampling: 200 m x
+// 200 m at 4 cm (1.6 GB of layers beyond that).
+constexpr double kMaxResampledCells = 25e6;
+
+// The resolution the planner works at: the cost's (MotionCost::Resolution),
+// to which a map at another one is resampled, else the map's own.
+// @throws InputError if the resampled map would be too large, or the cost refuses it.
+double WorkingResolution(const MotionCost& cost, const terrain::HeightMap& map) {
+  const double want = cost.Resolution();
+  const double res = want > 0 ? want : map.resolution();
+  const double cells =
+      map.rows() * (map.resolution() / res) * map.cols() * (map.resolution() / res);
+  if (cells > kMaxResampledCells)
+    STRIDE_THROW_INPUT(
+        "map of " << map.rows() * map.resolution() << " m x " << map.cols() * map.resolution()
+                  << " m would have " << cells << " cells at the cost's " << res
+                  << " m resolution, more than the " << kMaxResampledCells << " the planner takes");
+  cost.CheckResolution(res);
+  return res;
+}
+
+// The map with its origin at 0 (AtZeroOrigin), resampled to `resolution` if it has another.
+terrain::HeightMap LocalMap(const terrain::HeightMap& map, double resolution) {
+  terrain::HeightMap local = AtZeroOrigin(map);
+  if (std::abs(resolution - map.resolution()) <= 1e-9 * resolution) return local;
+  return ResampleMap(local, resolution);
+}
+
+// `layer` of `from` on the cells of `to` (the same ground at another
+// resolution), each cell taking the value of the cell of `from` its centre
+// falls in; 0 off `from`.
+Layer OnCellsOf(const Layer& layer, const terrain::HeightMap& from, const terrain::HeightMap& to) {
+  Layer out = Layer::Zero(to.rows(), to.cols());
+  for (int i = 0; i < to.rows(); ++i)
+    for (int j = 0; j < to.cols(); ++j)
+      if (const auto cell = from.IndexAt(to.CellCenter({i, j})))
+        out(i, j) = layer(cell->i, cell->j);
+  return out;
+}
+
 // A pose lifted onto the map without a reachability check (no graph): on
 // the plane fitted under its footprint where there is one, else level at the
 // height under its centre; nullopt off the map.
@@ -311,8 +222,11 @@ std::optional<Pose3> LiftedPose(const Scene& scene, double x, double y, double y
 // every edge stays under the risk threshold, and the cost went down;
 // otherwise (no graph) only if the cost went down, the poses lifted onto the
 // map where they can be.
-void RefinePath(const Scene& scene, const MotionCost& cost, const PlannerOptions& options, bool checked,
-                const Eigen::Vector2d& origin, std::vector<Pose3>* path_io, PlanResult* result_io) {
+// The refinement stops at `deadline` (the query's time budget), and is
+// skipped when it has passed.
+void RefinePath(const Scene& scene, const MotionCost& cost, const PlannerOptions& options,
+                bool checked, const Eigen::Vector2d& origin, Clock::time_point deadline,
+                std::vector<Pose3>* path_io, PlanResult* result_io) {
   std::vector<Pose3>& path = *path_io;
   PlanResult& result = *result_io;
   const auto& w = options.cost;
@@ -325,7 +239,9 @@ void RefinePath(const Scene& scene, const MotionCost& cost, const PlannerOptions
   // Refinement: move the intermediate poses to lower the summed cost plus a
   // smoothness term; keep the result only if every pose stays valid, every
   // edge stays under the risk threshold, and the cost went down.
-  if (options.refinement.enabled && path.size() > 2 && options.refinement.iterations > 0) {
+  const double time_left = Seconds(Clock::now(), deadline);
+  if (options.refinement.enabled && path.size() > 2 && options.refinement.iterations > 0 &&
+      time_left > 0) {
     std::vector<std::array<double, 3>> x(path.size());
     for (std::size_t k = 0; k < path.size(); ++k)
       x[k] = {path[k].position.x() - origin.x(), path[k].position.y() - origin.y(), path[k].yaw};
@@ -341,6 +257,7 @@ void RefinePath(const Scene& scene, const MotionCost& cost, const PlannerOptions
     problem.SetParameterBlockConstant(x.back().data());
     ceres::Solver::Options solver;
     solver.max_num_iterations = options.refinement.iterations;
+    solver.max_solver_time_in_seconds = time_left;
     solver.linear_solver_type = ceres::DENSE_QR;
     solver.logging_type = ceres::SILENT;
     ceres::Solver::Summary summary;
@@ -381,38 +298,174 @@ void RefinePath(const Scene& scene, const MotionCost& cost, const PlannerOptions
   result.path = path;
   result.max_risk = 0;
   for (const auto& e : result.edges) result.max_risk = std::max(result.max_risk, static_cast<double>(e.risk));
+  result.heading_change = 0;
+  for (std::size_t k = 0; k + 1 < path.size(); ++k)
+    result.heading_change += std::abs(WrapAngle(path[k + 1].yaw - path[k].yaw));
 }
 
 // Why the graph holds no path from vertex 0 (the start) to `goal`:
-// "isolated start" or "isolated goal" (no edge leaves or reaches it: nothing
-// valid was sampled within edge_length, or every edge there is blocked),
-// "pruned by risk" (a path exists through edges the risk threshold removed)
-// or "disconnected" (not even then: a wall, a drop, or too few vertices).
+// "isolated start" or "isolated goal" (it sits in a small piece of the
+// graph, under kIsolatedShare of the vertices and smaller than the other
+// side's: nothing valid was sampled within edge_length of it, or what was
+// is cut off from the rest), "pruned by risk" (a path exists through edges
+// the risk threshold removed) or "disconnected" (not even then, and both
+// sides are large: a wall or a drop splits the map).
+constexpr double kIsolatedShare = 0.25;
+
 std::string NoPathReason(std::size_t vertices, const std::vector<std::array<int, 2>>& edges,
                          int goal) {
-  bool from_start = false, into_goal = false;
   std::vector<std::vector<int>> next(vertices);
-  for (const auto& [a, b] : edges) {
-    from_start |= a == 0;
-    into_goal |= b == goal;
-    next[a].push_back(b);
-  }
-  if (!from_start) return "isolated start";
-  if (!into_goal) return "isolated goal";
-  std::vector<char> seen(vertices, 0);
-  std::vector<int> stack{0};
-  seen[0] = 1;
-  while (!stack.empty()) {
-    const int v = stack.back();
-    stack.pop_back();
-    if (v == goal) return "pruned by risk";
-    for (const int w : next[v])
-      if (!seen[w]) {
-        seen[w] = 1;
-        stack.push_back(w);
-      }
-  }
+  for (const auto& [a, b] : edges) next[a].push_back(b);  // edges come in both directions
+  // Vertices reachable from `from`, ignoring risk; true as soon as `to` is.
+  const auto component = [&](int from, int to, std::size_t* size) {
+    std::vector<char> seen(vertices, 0);
+    std::vector<int> stack{from};
+    seen[from] = 1;
+    *size = 1;
+    while (!stack.empty()) {
+      const int v = stack.back();
+      stack.pop_back();
+      if (v == to) return true;
+      for (const int w : next[v])
+        if (!seen[w]) {
+          seen[w] = 1;
+          ++*size;
+          stack.push_back(w);
+        }
+    }
+    return false;
+  };
+  std::size_t start_side = 0, goal_side = 0;
+  if (component(0, goal, &start_side)) return "pruned by risk";
+  component(goal, -1, &goal_side);
+  const double small = kIsolatedShare * static_cast<double>(vertices);
+  if (start_side <= goal_side && (next[0].empty() || start_side < small)) return "isolated start";
+  if (goal_side < start_side && (next[goal].empty() || goal_side < small)) return "isolated goal";
+  if (next[0].empty()) return "isolated start";
+  if (next[goal].empty()) return "isolated goal";
   return "disconnected";
+}
+
+// What changed between the processed map of a replan and the one before
+// it, whose cell (i + di, j + dj) shows the same ground as this map's (i, j).
+struct MapChange {
+  // rows x cols: 1 where the elevation, the foothold or the ceiling
+  // changed, or the ground is new (outside the previous map).
+  std::vector<int> cells;
+  std::int64_t count{0};
+  // rows x cols: 1 where the elevation changed, the ground is new, or next
+  // to ground the map no longer holds: what the cost sees
+  // (MotionCost::InfluenceRadius).
+  std::vector<int> heights;
+  // Tiles of old ground whose elevation changed: what the cost's map pass
+  // must see again (MotionCost::UpdateMap; new ground it works out itself).
+  std::vector<CellRect> height_rects;
+};
+
+constexpr int kChangeTile = 16;  // cells, the side of the tiles of MapChange::height_rects
+
+MapChange CompareMaps(const terrain::HeightMap& before, const terrain::HeightMap& now, int di,
+                      int dj) {
+  const int rows = now.rows(), cols = now.cols();
+  MapChange change;
+  change.cells.assign(static_cast<std::size_t>(rows) * cols, 0);
+  change.heights.assign(change.cells.size(), 0);
+  const std::vector<std::string> names = {"foothold", mapping::kCeilingLayer};
+  std::vector<std::pair<const Layer*, const Layer*>> layers;
+  for (const auto& name : names) {
+    if (now.HasLayer(name) != before.HasLayer(name)) {
+      // A layer came or went: everything may have changed.
+      change.cells.assign(change.cells.size(), 1);
+      change.heights.assign(change.cells.size(), 1);
+      change.count = static_cast<std::int64_t>(change.cells.size());
+      change.height_rects = {{0, 0, rows, cols}};
+      return change;
+    }
+    if (now.HasLayer(name)) layers.emplace_back(&before.layer(name), &now.layer(name));
+  }
+  const int tile_cols = (cols + kChangeTile - 1) / kChangeTile;
+  const int tile_rows = (rows + kChangeTile - 1) / kChangeTile;
+  std::vector<char> tile(static_cast<std::size_t>(tile_rows) * tile_cols, 0);
+  const auto same = [](float a, float b) { return a == b || (std::isnan(a) && std::isnan(b)); };
+  for (int i = 0; i < rows; ++i)
+    for (int j = 0; j < cols; ++j) {
+      const int oi = i + di, oj = j + dj;
+      bool changed = oi < 0 || oj < 0 || oi >= rows || oj >= cols;
+      // For the cost, also the band along the side the map left, as wide as
+      // the shift: a start near it took a feature now gone.
+      bool height = changed || (di > 0 && i < di) || (di < 0 && i >= rows + di) ||
+                    (dj > 0 && j < dj) || (dj < 0 && j >= cols + dj);
+      if (!changed) {
+        if (!same(before.elevation()(oi, oj), now.elevation()(i, j))) {
+          changed = height = true;
+          tile[static_cast<std::size_t>(i / kChangeTile) * tile_cols + j / kChangeTile] = 1;
+        }
+        for (const auto& [a, b] : layers) changed = changed || !same((*a)(oi, oj), (*b)(i, j));
+      }
+      if (height) change.heights[static_cast<std::size_t>(i) * cols + j] = 1;
+      if (changed) {
+        change.cells[static_cast<std::size_t>(i) * cols + j] = 1;
+        ++change.count;
+      }
+    }
+  // Runs of changed tiles along each tile row, one rectangle each.
+  for (int ti = 0; ti < tile_rows; ++ti)
+    for (int tj = 0; tj < tile_cols;) {
+      if (!tile[static_cast<std::size_t>(ti) * tile_cols + tj]) {
+        ++tj;
+        continue;
+      }
+      int end = tj;
+      while (end < tile_cols && tile[static_cast<std::size_t>(ti) * tile_cols + end]) ++end;
+      const int r0 = ti * kChangeTile, c0 = tj * kChangeTile;
+      change.height_rects.push_back(
+          {r0, c0, std::min(kChangeTile, rows - r0), std::min(end * kChangeTile, cols) - c0});
+      tj = end;
+    }
+  return change;
+}
+
+// Counts of set cells in square windows of a 0/1 grid (a summed-area table).
+class WindowCount {
+ public:
+  WindowCount(const std::vector<int>& cells, int rows, int cols)
+      : rows_(rows), cols_(cols), sum_(static_cast<std::size_t>(rows + 1) * (cols + 1), 0) {
+    for (int i = 0; i < rows; ++i)
+      for (int j = 0; j < cols; ++j)
+        at(i + 1, j + 1) =
+            at(i, j + 1) + at(i + 1, j) - at(i, j) + cells[static_cast<std::size_t>(i) * cols + j];
+  }
+  // Set cells within `r` cells of (i, j) (a square), clipped to the grid.
+  std::int64_t Around(int i, int j, int r) const {
+    const int i0 = std::clamp(i - r, 0, rows_), i1 = std::clamp(i + r + 1, 0, rows_);
+    const int j0 = std::clamp(j - r, 0, cols_), j1 = std::clamp(j + r + 1, 0, cols_);
+    return at(i1, j1) - at(i0, j1) - at(i1, j0) + at(i0, j0);
+  }
+
+ private:
+  std::int64_t& at(int i, int j) { return sum_[static_cast<std::size_t>(i) * (cols_ + 1) + j]; }
+  std::int64_t at(int i, int j) const {
+    return sum_[static_cast<std::size_t>(i) * (cols_ + 1) + j];
+  }
+  int rows_, cols_;
+  std::vector<std::int64_t> sum_;
+};
+
+// m, how far from its base position (planar) a pose's validity looks: the
+// farthest corner of its torso and foot boxes as the pose holds them (the
+// footprint the pose was lifted on lies inside the torso's).
+double SupportRadius(const ReachabilityBoxes& boxes, const Pose3& pose) {
+  const Eigen::Matrix3d rotation = pose.Rotation();
+  double r = 0;
+  const auto corners = [&](const BoxDescription& box) {
+    for (int k = 0; k < 8; ++k) {
+      const Eigen::Vector3d corner(k & 1 ? 0.5 : -0.5, k & 2 ? 0.5 : -0.5, k & 4 ? 0.5 : -0.5);
+      r = std::max(r, (rotation * (box.center + corner.cwiseProduct(box.size))).head<2>().norm());
+    }
+  };
+  corners(boxes.torso);
+  for (const auto& f : boxes.feet) corners(f);
+  return r;
 }
 
 }  // namespace
@@ -439,6 +492,19 @@ void PlannerOptions::Validate() const {
   positive(sampling.edge_length, "sampling.edge_length");
   positive(sampling.neighbours, "sampling.neighbours");
   positive(sampling.density_sigma, "sampling.density_sigma");
+  if (!(sampling.vertex_density >= 0) || !std::isfinite(sampling.vertex_density))
+    STRIDE_THROW_INPUT("planner.sampling.vertex_density: expected a number >= 0, got "
+                       << sampling.vertex_density);
+  if (!(sampling.heading_bias >= 0 && sampling.heading_bias <= 1))
+    STRIDE_THROW_INPUT("planner.sampling.heading_bias: expected a number in [0, 1], got "
+                       << sampling.heading_bias);
+  if (!(sampling.heading_sigma >= 0) || !std::isfinite(sampling.heading_sigma))
+    STRIDE_THROW_INPUT("planner.sampling.heading_sigma: expected a number >= 0, got "
+                       << sampling.heading_sigma);
+  positive(time_budget.base, "time_budget.base");
+  if (!(time_budget.per_m2 >= 0) || !std::isfinite(time_budget.per_m2))
+    STRIDE_THROW_INPUT("planner.time_budget.per_m2: expected a number >= 0, got "
+                       << time_budget.per_m2);
   positive(stance_height, "stance_height");
   if (!(cost.risk_threshold >= 0 && cost.risk_threshold <= 1))
     STRIDE_THROW_INPUT("planner.cost.risk_threshold: expected a number in [0, 1], got " << cost.risk_threshold);
@@ -459,6 +525,7 @@ PlannerOptions PlannerOptions::FromConfig(const Config& c) {
   }
   {
     const Config s = c.ChildOrEmpty("sampling");
+    s.Read("vertex_density", &o.sampling.vertex_density, 0.0, 1e6);
     s.Read("max_vertices", &o.sampling.max_vertices, 2, 10'000'000);
     s.Read("max_edges", &o.sampling.max_edges, 1, 100'000'000);
     s.Read("max_time", &o.sampling.max_time, 0.001, 3600.0);
@@ -467,6 +534,8 @@ PlannerOptions PlannerOptions::FromConfig(const Config& c) {
     s.Read("neighbours", &o.sampling.neighbours, 1, 1000);
     s.Read("density_sigma", &o.sampling.density_sigma, 0.01, 10.0);
     s.Read("unknown_share", &o.sampling.unknown_share, 0.0, 1.0);
+    s.Read("heading_bias", &o.sampling.heading_bias, 0.0, 1.0);
+    s.Read("heading_sigma", &o.sampling.heading_sigma, 0.0, 10.0);
     std::int64_t seed = 0;
     s.Read("seed", &seed, 0, std::numeric_limits<std::int64_t>::max());
     o.sampling.seed = static_cast<std::uint64_t>(seed);
@@ -494,6 +563,12 @@ PlannerOptions PlannerOptions::FromConfig(const Config& c) {
     r.Read("smoothness", &o.refinement.smoothness, 0.0, 1e6);
     r.RejectUnknownKeys();
   }
+  {
+    const Config b = c.ChildOrEmpty("time_budget");
+    b.Read("base", &o.time_budget.base, 0.001, 1e6);
+    b.Read("per_m2", &o.time_budget.per_m2, 0.0, 1e3);
+    b.RejectUnknownKeys();
+  }
   c.Read("max_tilt", &o.max_tilt, 0.0, 1.5);
   c.RejectUnknownKeys();
   o.Validate();
@@ -507,19 +582,44 @@ PlannerOptions PlannerOptions::LoadFile(const std::string& path) {
   return o;
 }
 
+// What Replan keeps of a query for the next: the map's geometry, the
+// processed map (origin at 0), the graph and the path (in its frame).
+struct Planner::Memory {
+  Eigen::Vector2d origin{0, 0};
+  terrain::HeightMap processed;
+  std::vector<Pose3> vertices;
+  std::vector<std::array<int, 2>> edges;
+  std::vector<float> edge_out;  // the cost's answer for each edge, 3 floats
+  std::vector<Pose3> path;
+};
+
 Planner::Planner(const RobotDescription& robot, MotionCost& cost, PlannerOptions options)
     : robot_(robot), cost_(cost), options_(std::move(options)) {
   options_.stance_height = robot.standing_height;
   options_.Validate();
 }
 
+Planner::~Planner() = default;
+Planner::Planner(Planner&&) noexcept = default;
+
 PlanResult Planner::Plan(const terrain::HeightMap& map, const Pose2D& start, const Pose2D& goal) {
   int reached = -1;
   return PlanToFarthest(map, start, {goal}, &reached);
 }
 
-PlanResult Planner::PlanToFarthest(const terrain::HeightMap& map, const Pose2D& query_start,
-                                   const std::vector<Pose2D>& query_goals, int* reached) {
+PlanResult Planner::PlanToFarthest(const terrain::HeightMap& map, const Pose2D& start,
+                                   const std::vector<Pose2D>& goals, int* reached) {
+  memory_.reset();
+  return PlanChecked(map, start, goals, false, reached);
+}
+
+PlanResult Planner::Replan(const terrain::HeightMap& map, const Pose2D& start, const Pose2D& goal) {
+  int reached = -1;
+  return PlanChecked(map, start, {goal}, true, &reached);
+}
+
+PlanResult Planner::PlanChecked(const terrain::HeightMap& map, const Pose2D& query_start,
+                                const std::vector<Pose2D>& query_goals, bool replan, int* reached) {
   const auto t0 = Clock::now();
   *reached = -1;
   const auto finite = [](const Pose2D& p) { return std::isfinite(p.x) && std::isfinite(p.y) && std::isfinite(p.yaw); };
@@ -528,7 +628,7 @@ PlanResult Planner::PlanToFarthest(const terrain::HeightMap& map, const Pose2D& 
   if (!(map.resolution() >= kMinResolution))
     STRIDE_THROW_INPUT("map resolution " << map.resolution() << " m is finer than the " << kMinResolution
                                          << " m the planner takes: resample the map");
-  cost_.CheckResolution(map.resolution());
+  const double resolution = WorkingResolution(cost_, map);
   // Yaw wrapped to (-pi, pi] (DESIGN.md): a yaw of 16 pi plans exactly as 0.
   const auto wrapped = [](Pose2D p) {
     p.yaw = WrapAngle(p.yaw);
@@ -544,9 +644,10 @@ PlanResult Planner::PlanToFarthest(const terrain::HeightMap& map, const Pose2D& 
     if (!map.Contains({g.x, g.y})) STRIDE_THROW_INPUT("goal (" << g.x << ", " << g.y << ") is off the map");
   }
 
-  // Plan with the map's origin moved to 0 (AtZeroOrigin); the result is moved back at the end.
+  // Plan with the map's origin moved to 0 (AtZeroOrigin), at the cost's
+  // resolution; the result is moved back at the end.
   const Eigen::Vector2d origin = map.origin();
-  const terrain::HeightMap local = AtZeroOrigin(map);
+  const terrain::HeightMap local = LocalMap(map, resolution);
   const auto to_local = [&](Pose2D p) {
     p.x -= origin.x();
     p.y -= origin.y();
@@ -554,7 +655,11 @@ PlanResult Planner::PlanToFarthest(const terrain::HeightMap& map, const Pose2D& 
   };
   std::vector<Pose2D> local_goals;
   for (const auto& g : goals) local_goals.push_back(to_local(g));
-  PlanResult result = PlanInMapFrame(local, to_local(start), local_goals, reached);
+  PlanResult result =
+      PlanInMapFrame(local, origin, to_local(start), local_goals, t0, replan, reached);
+  if (local.resolution() != map.resolution())
+    result.foothold = OnCellsOf(result.foothold, local,
+                                terrain::HeightMap(map.rows(), map.cols(), map.resolution()));
   for (auto& p : result.path) p.position.head<2>() += origin;
   for (auto& v : result.vertices) v.head<2>() += origin;
   result.stats.total_s = Seconds(t0, Clock::now());
@@ -564,8 +669,9 @@ PlanResult Planner::PlanToFarthest(const terrain::HeightMap& map, const Pose2D& 
 std::vector<PlannedEdge> Planner::EvaluatePath(const terrain::HeightMap& map, const std::vector<Pose3>& path) {
   std::vector<PlannedEdge> edges;
   if (path.size() < 2) return edges;
-  cost_.CheckResolution(map.resolution());
-  const terrain::HeightMap processed = ProcessMap(AtZeroOrigin(map), options_.map);
+  memory_.reset();  // the cost serves another map now
+  const terrain::HeightMap processed =
+      ProcessMap(LocalMap(map, WorkingResolution(cost_, map)), options_.map);
   cost_.SetMap(processed);
   std::vector<Pose3> local = path;
   for (auto& p : local) p.position.head<2>() -= map.origin();
@@ -573,17 +679,48 @@ std::vector<PlannedEdge> Planner::EvaluatePath(const terrain::HeightMap& map, co
   return edges;
 }
 
-PlanResult Planner::PlanInMapFrame(const terrain::HeightMap& map, const Pose2D& start,
-                                   const std::vector<Pose2D>& goals, int* reached) {
-  const auto t0 = Clock::now();
-
+PlanResult Planner::PlanInMapFrame(const terrain::HeightMap& map, const Eigen::Vector2d& origin,
+                                   const Pose2D& start, const std::vector<Pose2D>& goals,
+                                   Clock::time_point t0, bool replan, int* reached) {
   PlanResult result;
+  const double map_area =
+      static_cast<double>(map.rows()) * map.cols() * map.resolution() * map.resolution();
+  result.stats.budget_s = options_.time_budget.For(map_area);
+  const auto budget = std::chrono::duration_cast<Clock::duration>(
+      std::chrono::duration<double>(result.stats.budget_s));
+  const auto deadline = t0 + budget;
+  const auto sampling_deadline = t0 + std::chrono::duration_cast<Clock::duration>(
+                                          kSamplingShare * std::chrono::duration<double>(budget));
   // Map processing.
   const terrain::HeightMap processed = ProcessMap(map, options_.map);
   const Layer& foothold = processed.layer("foothold");
   result.foothold = foothold;
-  cost_.SetMap(processed);
-  const GridReachabilityChecker checker(processed, foothold, ReachabilityBoxes::FromRobot(robot_));
+  // Replan: warm when this map is the last one moved by whole cells.
+  std::unique_ptr<Memory> before = std::move(memory_);
+  int di = 0, dj = 0;
+  if (replan && before && options_.search.graph && before->processed.rows() == map.rows() &&
+      before->processed.cols() == map.cols() &&
+      before->processed.resolution() == map.resolution()) {
+    const Eigen::Vector2d shift = (origin - before->origin) / map.resolution();
+    di = static_cast<int>(std::lround(shift.x()));
+    dj = static_cast<int>(std::lround(shift.y()));
+    if (std::abs(shift.x() - di) > 1e-6 || std::abs(shift.y() - dj) > 1e-6 ||
+        std::abs(di) >= map.rows() || std::abs(dj) >= map.cols())
+      before.reset();
+  } else {
+    before.reset();
+  }
+  MapChange change;
+  if (before) {
+    change = CompareMaps(before->processed, processed, di, dj);
+    cost_.UpdateMap(processed, di, dj, change.height_rects);
+    result.stats.warm = true;
+    result.stats.changed_cells = change.count;
+  } else {
+    cost_.SetMap(processed);
+  }
+  const ReachabilityBoxes boxes = ReachabilityBoxes::FromRobot(robot_);
+  const GridReachabilityChecker checker(processed, foothold, boxes);
   LiftOptions lift;
   lift.stance_height = options_.stance_height;
   lift.footprint = robot_.torso_box.size.head<2>();
@@ -614,7 +751,60 @@ PlanResult Planner::PlanInMapFrame(const terrain::HeightMap& map, const Pose2D& 
   Graph graph;
   graph.bucket = options_.sampling.edge_length;
   const auto& so = options_.sampling;
-  graph.Add(*start_pose, so.edge_length, so.neighbours);
+  graph.AddUnconnected(*start_pose);  // vertex 0
+  // Warm: carried edges whose answer still holds (reused[e]), and those answers.
+  std::vector<char> reused;
+  std::vector<float> reused_out;
+  if (before) {
+    // The previous graph, moved into this map's frame: a vertex near
+    // changed cells is checked again, the others stand as they stood.
+    const Eigen::Vector2d offset(di * map.resolution(), dj * map.resolution());
+    const WindowCount changed(change.cells, map.rows(), map.cols());
+    std::vector<int> id(before->vertices.size(), -1);
+    for (std::size_t v = 0; v < before->vertices.size(); ++v) {
+      Pose3 p = before->vertices[v];
+      p.position.head<2>() -= offset;
+      const auto cell = processed.IndexAt(p.position.head<2>());
+      if (!cell) continue;
+      // Checked again when a changed cell is within its support, or the
+      // support reaches past the side the map left (2 cells more: the grid
+      // checker's and the interpolation's neighbours).
+      const int r = static_cast<int>(std::ceil(SupportRadius(boxes, p) / map.resolution())) + 2;
+      const bool leaves = (di > 0 && cell->i < r) || (di < 0 && cell->i + r >= map.rows()) ||
+                          (dj > 0 && cell->j < r) || (dj < 0 && cell->j + r >= map.cols());
+      if (leaves || changed.Around(cell->i, cell->j, r) > 0) {
+        ++result.stats.revalidated;
+        const auto again = scene.ValidPose(p.position.x(), p.position.y(), p.yaw);
+        if (!again) continue;
+        p = *again;
+      }
+      id[v] = graph.AddUnconnected(p);
+    }
+    // An edge keeps its answer when its start is beyond the cost's reach
+    // of every changed height.
+    const double influence = cost_.InfluenceRadius();
+    const bool answers =
+        std::isfinite(influence) && before->edge_out.size() == 3 * before->edges.size();
+    std::vector<char> unaffected(graph.poses.size(), 0);
+    if (answers) {
+      const WindowCount heights(change.heights, map.rows(), map.cols());
+      const int r = static_cast<int>(std::ceil(influence / map.resolution())) + 1;
+      for (std::size_t v = 1; v < graph.poses.size(); ++v) {
+        const auto cell = processed.IndexAt(graph.poses[v].position.head<2>());
+        unaffected[v] = cell && heights.Around(cell->i, cell->j, r) == 0;
+      }
+    }
+    for (std::size_t e = 0; e < before->edges.size(); ++e) {
+      const auto [a, b] = before->edges[e];
+      if (id[a] < 0 || id[b] < 0) continue;
+      graph.edges.push_back({id[a], id[b]});
+      reused.push_back(unaffected[id[a]]);
+      for (int k = 0; k < 3; ++k)
+        reused_out.push_back(answers ? before->edge_out[3 * e + k] : 0.0f);
+    }
+    result.stats.carried = static_cast<int>(graph.poses.size()) - 1;
+  }
+  graph.Connect(0, so.edge_length, so.neighbours);
   std::vector<int> goal_ids(goals.size(), -1);
   for (std::size_t g = 0; g < goals.size(); ++g)
     if (const auto p = Snap(scene, goals[g], options_.search.goal_radius)) goal_ids[g] = graph.Add(*p, so.edge_length, so.neighbours);
@@ -627,6 +817,16 @@ PlanResult Planner::PlanInMapFrame(const terrain::HeightMap& map, const Pose2D& 
   // The farthest goal that snapped to a valid pose.
   int farthest = static_cast<int>(goals.size()) - 1;
   while (goal_ids[farthest] < 0) --farthest;
+  if (before) {
+    // The previous path, as vertices: it is likely still good, and its
+    // refined poses are no vertex of the graph.
+    const Eigen::Vector2d offset(di * map.resolution(), dj * map.resolution());
+    for (const Pose3& old : before->path) {
+      const Eigen::Vector2d xy = old.position.head<2>() - offset;
+      if (const auto p = scene.ValidPose(xy.x(), xy.y(), old.yaw))
+        graph.Add(*p, so.edge_length, so.neighbours);
+    }
+  }
 
   if (!options_.search.graph) {
     // No graph (the paper's "Motion Cost Planner"): the straight line to the
@@ -646,7 +846,7 @@ PlanResult Planner::PlanInMapFrame(const terrain::HeightMap& map, const Pose2D& 
     }
     path.push_back(b);
     const auto t4 = Clock::now();
-    RefinePath(scene, cost_, options_, false, processed.origin(), &path, &result);
+    RefinePath(scene, cost_, options_, false, processed.origin(), deadline, &path, &result);
     result.status = PlanStatus::kSuccess;
     const auto t5 = Clock::now();
     result.stats.refine_s = Seconds(t4, t5);
@@ -657,27 +857,44 @@ PlanResult Planner::PlanInMapFrame(const terrain::HeightMap& map, const Pose2D& 
   // Lazy sampling: vertices are checked, edges are not.
   CellSampler sampler(processed, foothold, processed.layer("unknown"), so);
   for (const auto& p : graph.poses) sampler.AddVertex(p.position);
+  result.stats.sampling_area = sampler.area();
+  // The vertex limit follows the area (vertex_density), within max_vertices.
+  const double by_area =
+      so.vertex_density > 0 ? std::ceil(so.vertex_density * sampler.area()) : so.max_vertices;
+  const int vertex_target =
+      static_cast<int>(std::clamp(by_area, 2.0, static_cast<double>(so.max_vertices)));
+  result.stats.vertex_target = vertex_target;
+  const Eigen::Vector2d heading_goal = graph.poses[goal_ids[farthest]].position.head<2>();
   RandomStream rng(so.seed, {0x91a2});
   std::int64_t samples = 0;
   for (;;) {
-    const char* stop = sampler.empty()                                                  ? "exhausted"
-                       : static_cast<int>(graph.poses.size()) >= so.max_vertices          ? "vertices"
-                       : static_cast<std::int64_t>(graph.edges.size()) >= so.max_edges    ? "edges"
-                       : samples >= so.max_samples                                         ? "samples"
-                       : samples % 256 == 0 && Seconds(t1, Clock::now()) > so.max_time ? "time"
-                                                                                        : nullptr;
+    const auto timed_out = [&] {
+      const auto now = Clock::now();
+      return Seconds(t1, now) > so.max_time || now > sampling_deadline;
+    };
+    const char* stop = sampler.empty()                                                 ? "exhausted"
+                       : static_cast<int>(graph.poses.size()) >= vertex_target         ? "vertices"
+                       : static_cast<std::int64_t>(graph.edges.size()) >= so.max_edges ? "edges"
+                       : samples >= so.max_samples                                     ? "samples"
+                       : samples % 256 == 0 && timed_out()                             ? "time"
+                                                                                       : nullptr;
     if (stop) {
       result.stats.sampling_stop = stop;
       break;
     }
     ++samples;
     const Eigen::Vector2d xy = sampler.Draw(rng);
-    const double yaw = rng.Uniform(-std::numbers::pi, std::numbers::pi);
+    // Facing the goal, mostly (Sampling::heading_bias).
+    const Eigen::Vector2d to_goal = heading_goal - xy;
+    const double yaw =
+        rng.Uniform() < so.heading_bias && to_goal.squaredNorm() > 1e-12
+            ? WrapAngle(std::atan2(to_goal.y(), to_goal.x()) + so.heading_sigma * rng.Normal())
+            : rng.Uniform(-std::numbers::pi, std::numbers::pi);
     const auto pose = scene.ValidPose(xy.x(), xy.y(), yaw);
     if (!pose) continue;
     graph.Add(*pose, so.edge_length, so.neighbours);
     sampler.AddVertex(pose->position);
-    if (graph.poses.size() % 1000 == 0) sampler.Rebuild();
+    if (graph.poses.size() % 128 == 0) sampler.Rebuild();
   }
   const auto t2 = Clock::now();
   result.stats.sampling_s = Seconds(t1, t2);
@@ -686,11 +903,26 @@ PlanResult Planner::PlanInMapFrame(const terrain::HeightMap& map, const Pose2D& 
   result.stats.edges = static_cast<std::int64_t>(graph.edges.size());
 
   // One batched cost query for every directed edge, then risk pruning.
-  const Eigen::Vector2d origin = processed.origin();
-  std::vector<float> edge_in(graph.edges.size() * 6), edge_out(graph.edges.size() * 3);
-  for (std::size_t e = 0; e < graph.edges.size(); ++e)
-    FillEdge(graph.poses[graph.edges[e][0]], graph.poses[graph.edges[e][1]], origin, &edge_in[6 * e]);
-  if (!graph.edges.empty()) cost_.Query(edge_in.data(), static_cast<std::int64_t>(graph.edges.size()), edge_out.data());
+  // A warm replan asks only for the edges whose answer may have changed.
+  std::vector<float> edge_out(graph.edges.size() * 3);
+  std::vector<std::size_t> ask;
+  ask.reserve(graph.edges.size());
+  for (std::size_t e = 0; e < graph.edges.size(); ++e) {
+    if (e < reused.size() && reused[e]) {
+      std::copy_n(&reused_out[3 * e], 3, &edge_out[3 * e]);
+    } else {
+      ask.push_back(e);
+    }
+  }
+  std::vector<float> edge_in(ask.size() * 6), asked_out(ask.size() * 3);
+  for (std::size_t k = 0; k < ask.size(); ++k)
+    FillEdge(graph.poses[graph.edges[ask[k]][0]], graph.poses[graph.edges[ask[k]][1]],
+             processed.origin(), &edge_in[6 * k]);
+  if (!ask.empty())
+    cost_.Query(edge_in.data(), static_cast<std::int64_t>(ask.size()), asked_out.data());
+  for (std::size_t k = 0; k < ask.size(); ++k)
+    std::copy_n(&asked_out[3 * k], 3, &edge_out[3 * ask[k]]);
+  result.stats.queried = static_cast<std::int64_t>(ask.size());
   const auto t3 = Clock::now();
   result.stats.cost_query_s = Seconds(t2, t3);
 
@@ -757,16 +989,25 @@ PlanResult Planner::PlanInMapFrame(const terrain::HeightMap& map, const Pose2D& 
   result.graph_risk.resize(graph.edges.size());
   for (std::size_t e = 0; e < graph.edges.size(); ++e) result.graph_risk[e] = edge_out[3 * e + 2];
 
+  // What the next Replan starts from.
+  const auto remember = [&](std::vector<Pose3> path) {
+    if (!replan) return;
+    memory_ = std::make_unique<Memory>(Memory{origin, processed, std::move(graph.poses),
+                                              std::move(graph.edges), std::move(edge_out),
+                                              std::move(path)});
+  };
   if (best_path.empty()) {
     result.status = PlanStatus::kNoPath;
     result.reason = NoPathReason(graph.poses.size(), graph.edges, goal_ids[farthest]);
+    remember({});
     result.stats.total_s = Seconds(t0, Clock::now());
     return result;
   }
 
   std::vector<Pose3> path;
   for (int v : best_path) path.push_back(graph.poses[v]);
-  RefinePath(scene, cost_, options_, true, origin, &path, &result);
+  RefinePath(scene, cost_, options_, true, processed.origin(), deadline, &path, &result);
+  remember(path);
   const auto t5 = Clock::now();
   result.stats.refine_s = Seconds(t4, t5);
   result.status = PlanStatus::kSuccess;

@@ -3,6 +3,8 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <limits>
@@ -41,7 +43,7 @@ TEST_F(Cli, HelpAndVersionExitZero) {
   r = RunStride("--version");
   EXPECT_EQ(r.code, 0);
   EXPECT_NE(r.output.find("stride "), std::string::npos);
-  for (const char* sub : {"terrain", "map", "map info"}) {
+  for (const char* sub : {"terrain", "map", "map info", "map from-image"}) {
     r = RunStride(std::string(sub) + " --help");
     EXPECT_EQ(r.code, 0) << sub;
     EXPECT_NE(r.output.find("Usage"), std::string::npos) << sub << ": " << r.output;
@@ -87,7 +89,8 @@ TEST_F(Cli, BadInputIsExitTwoWithAClearMessage) {
 
   r = RunStride("terrain --type rough --difficulty 1.5 --seed 1 --out " + P("t.npz"));
   EXPECT_EQ(r.code, 2);
-  EXPECT_NE(r.output.find("difficulty: expected a number in [0, 1], got 1.5"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("difficulty: expected a number in [0, 1], got 1.5"), std::string::npos)
+      << r.output;
 
   r = RunStride("terrain --type rough --difficulty -0.1 --seed 1 --out " + P("t.npz"));
   EXPECT_EQ(r.code, 2);
@@ -152,7 +155,8 @@ TEST_F(Cli, InfiniteOrTooFineMapsAreExitTwoNamingTheProblem) {
 
   stride::terrain::HeightMap fine(300, 300, 1e-4, {0, 0}, 0.0f);
   stride::terrain::SaveHeightMap(fine, P("fine.npz"));
-  r = RunStride("plan --shortest --map " + P("fine.npz") + " --start 0.005,0.005,0 --goal 0.02,0.02,0" + robot);
+  r = RunStride("plan --shortest --map " + P("fine.npz") +
+                " --start 0.005,0.005,0 --goal 0.02,0.02,0" + robot);
   EXPECT_EQ(r.code, 2);
   EXPECT_NE(r.output.find("resolution"), std::string::npos) << r.output;
 }
@@ -162,10 +166,12 @@ TEST_F(Cli, NoPathPictureHasStartAndGoalMarkers) {
   stride::terrain::HeightMap map(100, 100, 0.04, {0, 0}, 0.0f);
   map.AddLayer("steppable", 1.0f);
   for (int i = 40; i < 61; ++i)  // a 0.84 m deep gap across the map
-    for (int j = 0; j < 100; ++j) map.elevation()(i, j) = -1.0f, map.layer("steppable")(i, j) = 0.0f;
+    for (int j = 0; j < 100; ++j)
+      map.elevation()(i, j) = -1.0f, map.layer("steppable")(i, j) = 0.0f;
   stride::terrain::SaveHeightMap(map, P("gap.npz"));
-  const Result r = RunStride("plan --shortest --map " + P("gap.npz") + " --start 0.6,2,0 --goal 3.4,2,0 --png " +
-                             P("gap.png") + " --robot " STRIDE_SOURCE_DIR "/configs/robots/anymal_c.yaml");
+  const Result r =
+      RunStride("plan --shortest --map " + P("gap.npz") + " --start 0.6,2,0 --goal 3.4,2,0 --png " +
+                P("gap.png") + " --robot " STRIDE_SOURCE_DIR "/configs/robots/anymal_c.yaml");
   ASSERT_EQ(r.code, 0) << r.output;
   ASSERT_NE(r.output.find("no_path"), std::string::npos) << r.output;
   const cv::Mat im = cv::imread(P("gap.png"), cv::IMREAD_COLOR);
@@ -179,6 +185,138 @@ TEST_F(Cli, NoPathPictureHasStartAndGoalMarkers) {
     }
   EXPECT_GT(start, 10);
   EXPECT_GT(goal, 10);
+}
+
+// Issue 16: an elevation image into a map file. Grey levels run linearly from
+// --min-height (black) to --max-height (white); pixel (row, column) is cell
+// (i, j); alpha below half makes a cell unknown.
+TEST_F(Cli, MapFromImageMapsGreyLevelsToHeightsAndAlphaToUnknown) {
+  cv::Mat grey(4, 6, CV_8UC1, cv::Scalar(0));
+  grey.at<uchar>(0, 5) = 255;
+  grey.at<uchar>(3, 0) = 51;
+  grey.at<uchar>(2, 1) = 102;
+  ASSERT_TRUE(cv::imwrite(P("grey.png"), grey));
+  Result r = RunStride("map from-image " + P("grey.png") +
+                       " --resolution 0.05 --min-height -1 --max-height 2 --out " + P("grey.npz") +
+                       " --png " + P("grey_map.png") + " --json");
+  ASSERT_EQ(r.code, 0) << r.output;
+  EXPECT_NE(r.output.find("\"rows\":4"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("\"bits\":8"), std::string::npos) << r.output;
+  EXPECT_GT(fs::file_size(P("grey_map.png")), 100u);
+  stride::terrain::HeightMap m = stride::terrain::LoadHeightMap(P("grey.npz"));
+  ASSERT_EQ(m.rows(), 4);
+  ASSERT_EQ(m.cols(), 6);
+  EXPECT_DOUBLE_EQ(m.resolution(), 0.05);
+  // Centred on the map frame's origin, as generated terrains are.
+  EXPECT_NEAR(m.origin().x(), -0.075, 1e-12);
+  EXPECT_NEAR(m.origin().y(), -0.125, 1e-12);
+  EXPECT_FLOAT_EQ(m.elevation()(0, 0), -1.0f);
+  EXPECT_FLOAT_EQ(m.elevation()(0, 5), 2.0f);
+  EXPECT_NEAR(m.elevation()(3, 0), -1.0f + 3.0f * 51 / 255, 1e-6);
+  EXPECT_NEAR(m.elevation()(2, 1), -1.0f + 3.0f * 102 / 255, 1e-6);
+
+  // 16 bit: 65535 is white.
+  cv::Mat deep(3, 3, CV_16UC1, cv::Scalar(0));
+  deep.at<std::uint16_t>(1, 2) = 65535;
+  deep.at<std::uint16_t>(2, 0) = 16384;
+  ASSERT_TRUE(cv::imwrite(P("deep.png"), deep));
+  r = RunStride("map from-image " + P("deep.png") + " --min-height 0 --max-height 1 --out " +
+                P("deep.npz"));
+  ASSERT_EQ(r.code, 0) << r.output;
+  m = stride::terrain::LoadHeightMap(P("deep.npz"));
+  EXPECT_DOUBLE_EQ(m.resolution(), 0.04);  // the default
+  EXPECT_FLOAT_EQ(m.elevation()(1, 2), 1.0f);
+  EXPECT_NEAR(m.elevation()(2, 0), 16384.0 / 65535, 1e-6);
+
+  // Colour with alpha: grey from the colour, alpha 0 (and below half) unknown.
+  cv::Mat bgra(2, 3, CV_8UC4, cv::Scalar(255, 255, 255, 255));
+  bgra.at<cv::Vec4b>(0, 1) = {0, 0, 0, 0};          // black but transparent
+  bgra.at<cv::Vec4b>(1, 1) = {0, 0, 255, 255};      // pure red
+  bgra.at<cv::Vec4b>(1, 2) = {255, 255, 255, 100};  // alpha 100 of 255: unknown
+  bgra.at<cv::Vec4b>(0, 2) = {0, 0, 0, 200};        // alpha 200: known, black
+  ASSERT_TRUE(cv::imwrite(P("alpha.png"), bgra));
+  r = RunStride("map from-image " + P("alpha.png") + " --min-height 0 --max-height 1 --out " +
+                P("alpha.npz"));
+  ASSERT_EQ(r.code, 0) << r.output;
+  EXPECT_NE(r.output.find("2 unknown cells"), std::string::npos) << r.output;
+  m = stride::terrain::LoadHeightMap(P("alpha.npz"));
+  EXPECT_TRUE(std::isnan(m.elevation()(0, 1)));
+  EXPECT_TRUE(std::isnan(m.elevation()(1, 2)));
+  EXPECT_FLOAT_EQ(m.elevation()(0, 0), 1.0f);
+  EXPECT_FLOAT_EQ(m.elevation()(0, 2), 0.0f);
+  EXPECT_NEAR(m.elevation()(1, 1), 0.299, 2e-3);  // OpenCV's grey of red
+
+  // Colour without alpha: converted to grey, nothing unknown.
+  cv::Mat bgr(2, 2, CV_8UC3, cv::Scalar(0, 255, 0));
+  ASSERT_TRUE(cv::imwrite(P("green.png"), bgr));
+  r = RunStride("map from-image " + P("green.png") + " --min-height 0 --max-height 1 --out " +
+                P("green.npz"));
+  ASSERT_EQ(r.code, 0) << r.output;
+  m = stride::terrain::LoadHeightMap(P("green.npz"));
+  EXPECT_NEAR(m.elevation()(1, 1), 0.587, 2e-3);
+}
+
+TEST_F(Cli, MapFromImageBadInputIsExitTwoNamingTheProblem) {
+  cv::Mat grey(4, 4, CV_8UC1, cv::Scalar(10));
+  ASSERT_TRUE(cv::imwrite(P("g.png"), grey));
+  const std::string out = " --out " + P("m.npz");
+  Result r =
+      RunStride("map from-image " + P("missing.png") + " --min-height 0 --max-height 1" + out);
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.output.find("missing.png: cannot read: no such file"), std::string::npos) << r.output;
+  r = RunStride("map from-image " + dir_.string() + " --min-height 0 --max-height 1" + out);
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.output.find("is a directory"), std::string::npos) << r.output;
+  for (const char* range : {"--min-height 1 --max-height 1", "--min-height 2 --max-height 1",
+                            "--min-height nan --max-height 1"}) {
+    r = RunStride("map from-image " + P("g.png") + " " + range + out);
+    EXPECT_EQ(r.code, 2) << range;
+    EXPECT_NE(r.output.find("--min-height"), std::string::npos) << range << ": " << r.output;
+  }
+  r = RunStride("map from-image " + P("g.png") + " --max-height 1" + out);
+  EXPECT_EQ(r.code, 2);
+  EXPECT_NE(r.output.find("--min-height is required"), std::string::npos) << r.output;
+  for (const char* res : {"0", "-0.04", "nan"}) {
+    r = RunStride("map from-image " + P("g.png") + " --resolution " + res +
+                  " --min-height 0 --max-height 1" + out);
+    EXPECT_EQ(r.code, 2) << res;
+    EXPECT_NE(r.output.find("--resolution"), std::string::npos) << res << ": " << r.output;
+  }
+  std::ofstream(P("empty.png")).close();  // an empty file
+  std::ofstream(P("text.png")) << "not an image";
+  for (const char* file : {"empty.png", "text.png"}) {
+    r = RunStride("map from-image " + P(file) + " --min-height 0 --max-height 1" + out);
+    EXPECT_EQ(r.code, 2) << file;
+    EXPECT_NE(r.output.find(std::string(file) + ": cannot read as an image"), std::string::npos)
+        << r.output;
+  }
+  EXPECT_FALSE(fs::exists(P("m.npz")));
+}
+
+// The 20 m map a user tried: grid_map_demos/data/terrain.png of ANYbotics'
+// grid_map (BSD-3-Clause; 500 x 500 RGBA pixels; its filters demo reads it at
+// 2 cm from -0.5 m to 1.0 m), here at 4 cm. The file is another project's and
+// is not part of this repository: the test reads it from the folder
+// STRIDE_REAL_MAPS names, and is skipped without it.
+TEST_F(Cli, RealElevationImageImportsAndPlans) {
+  const char* dir = std::getenv("STRIDE_REAL_MAPS");
+  if (!dir) GTEST_SKIP() << "STRIDE_REAL_MAPS is not set (a folder with grid_map's terrain.png)";
+  const std::string image = std::string(dir) + "/terrain.png";
+  if (!fs::exists(image)) GTEST_SKIP() << image << " does not exist";
+  Result r = RunStride("map from-image " + image +
+                       " --resolution 0.04 --min-height -0.5 --max-height 1.0 --out " +
+                       P("terrain.npz") + " --json");
+  ASSERT_EQ(r.code, 0) << r.output;
+  EXPECT_NE(r.output.find("\"rows\":500"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("\"cols\":500"), std::string::npos) << r.output;
+  r = RunStride("bench plan --map " + P("terrain.npz") +
+                " --queries 3 --no-shortest --json --weights " STRIDE_SOURCE_DIR
+                "/weights/motion_cost.safetensors --robot " STRIDE_SOURCE_DIR
+                "/configs/robots/anymal_c.yaml --config " STRIDE_SOURCE_DIR
+                "/configs/planner.yaml");
+  ASSERT_EQ(r.code, 0) << r.output;
+  EXPECT_NE(r.output.find("\"queries\":3"), std::string::npos) << r.output;
+  EXPECT_NE(r.output.find("\"size\":[20.0,20.0]"), std::string::npos) << r.output;
 }
 
 }  // namespace

@@ -43,7 +43,7 @@ class Navigate : public ::testing::Test {
     // A small graph, so that the sampling ends by its vertex count, never by
     // its time budget: the plan, and with it the JSON, is the same every run.
     std::ofstream(P("planner.yaml")) << "planner:\n  sampling:\n    max_vertices: 150\n"
-                                        "    max_time: 600\n";
+                                        "    max_time: 600\n  time_budget:\n    base: 600\n";
   }
   void TearDown() override { fs::remove_all(dir_); }
   std::string P(const std::string& name) const { return (dir_ / name).string(); }

@@ -38,9 +38,14 @@ TEST(HeightOffset, APlanOnAMapShiftedBy100MIsTheSamePath) {
   // The graph path without refinement (its poses are the vertices'), and with it.
   const std::string graph = (dir / "graph.yaml").string(),
                     refined = (dir / "refined.yaml").string();
-  std::ofstream(graph) << "planner:\n  sampling:\n    max_vertices: 1500\n    max_time: 600\n"
-                          "  refinement:\n    enabled: false\n";
-  std::ofstream(refined) << "planner:\n  sampling:\n    max_vertices: 1500\n    max_time: 600\n";
+  // No risk pruning: random weights may rate any edge risky, and what is
+  // compared is the path at two heights, not whether there is one.
+  const std::string common =
+      "planner:\n  sampling:\n    max_vertices: 1500\n    max_time: 600\n  time_budget:\n    base: "
+      "600\n"
+      "  cost:\n    risk_threshold: 1.0\n";
+  std::ofstream(graph) << common << "  refinement:\n    enabled: false\n";
+  std::ofstream(refined) << common;
   const std::string raw = RawWeights(dir);
   EXPECT_EQ(inference::CostModel::Load(raw).info().reference, "map_median");
   EXPECT_EQ(inference::CostModel::Load(raw).info().heights, "raw");

@@ -222,6 +222,72 @@ TEST(MapProcessing, MarginAroundDropsButNotAroundWalls) {
   EXPECT_EQ(f(114, 70), 0.0f);  // the wall itself
 }
 
+// A plane z = 0.1 x - 0.2 y + 1 at `resolution` over 8 m x 8 m from (-4, -4).
+HeightMap PlaneMap(double resolution) {
+  const int n = static_cast<int>(std::lround(8.0 / resolution));
+  HeightMap m(n, n, resolution, Eigen::Vector2d::Constant(-4 + resolution / 2));
+  for (int i = 0; i < n; ++i)
+    for (int j = 0; j < n; ++j) {
+      const Eigen::Vector2d c = m.CellCenter({i, j});
+      m.elevation()(i, j) = static_cast<float>(0.1 * c.x() - 0.2 * c.y() + 1);
+    }
+  return m;
+}
+
+TEST(ResampleMap, PlanesStayPlanesBothWaysAndTheExtentIsKept) {
+  for (const double from : {0.02, 0.08, 0.05}) {
+    const HeightMap in = PlaneMap(from);
+    const HeightMap out = ResampleMap(in, 0.04);
+    ASSERT_EQ(out.rows(), 200) << from;
+    ASSERT_EQ(out.cols(), 200) << from;
+    EXPECT_NEAR(out.origin().x(), -3.98, 1e-12);
+    EXPECT_NEAR(out.origin().y(), -3.98, 1e-12);
+    double worst = 0;
+    for (int i = 3; i < 197; ++i)  // away from the border, where the filter is clipped
+      for (int j = 3; j < 197; ++j) {
+        const Eigen::Vector2d c = out.CellCenter({i, j});
+        worst = std::max(worst, std::abs(out.elevation()(i, j) - (0.1 * c.x() - 0.2 * c.y() + 1)));
+      }
+    EXPECT_LT(worst, 1e-5) << "from " << from << " m";
+  }
+}
+
+TEST(ResampleMap, UnknownCellsAreLeftOutAndWideHolesStayUnknown) {
+  HeightMap in = PlaneMap(0.02);
+  in.elevation()(100, 100) =
+      std::numeric_limits<float>::quiet_NaN();  // a single cell: filled from around it
+  for (int i = 200; i < 240; ++i)
+    for (int j = 200; j < 240; ++j) in.elevation()(i, j) = std::numeric_limits<float>::quiet_NaN();
+  const HeightMap out = ResampleMap(in, 0.04);
+  const Eigen::Vector2d c = out.CellCenter({50, 50});
+  // The taps left tilt the filter's centroid by under a cell: within 1 mm on this slope.
+  EXPECT_NEAR(out.elevation()(50, 50), 0.1 * c.x() - 0.2 * c.y() + 1, 1e-3);
+  EXPECT_TRUE(std::isnan(out.elevation()(110, 110)));  // the middle of the 0.8 m hole
+  EXPECT_FALSE(std::isnan(out.elevation()(98, 98)));   // outside it
+}
+
+TEST(ResampleMap, MasksStayMasksAndCeilingsAreNeverRaised) {
+  HeightMap in(100, 100, 0.02);
+  auto& steppable = in.AddLayer("steppable", 1.0f);
+  auto& ceiling = in.AddLayer("ceiling", std::numeric_limits<float>::quiet_NaN());
+  for (int i = 0; i < 100; ++i) steppable(i, 51) = 0.0f;  // a one-cell crack
+  for (int i = 0; i < 100; ++i)
+    for (int j = 0; j < 40; ++j) steppable(i, j) = 0.0f;
+  ceiling(20, 20) = 0.9f;
+  ceiling(21, 20) = 0.7f;
+  const HeightMap out = ResampleMap(in, 0.04);
+  ASSERT_EQ(out.rows(), 50);
+  const auto& s = out.layer("steppable");
+  EXPECT_TRUE((s.array() == 0.0f || s.array() == 1.0f).all());
+  EXPECT_EQ(s(25, 10), 0.0f);
+  EXPECT_EQ(s(25, 40), 1.0f);
+  const auto& roof = out.layer("ceiling");
+  EXPECT_EQ(roof(10, 10), 0.7f);  // input rows 20 and 21 fall into output row 10: the lower one
+  EXPECT_TRUE(std::isnan(roof(30, 30)));
+  EXPECT_THROW(ResampleMap(in, 0.0), InputError);
+  EXPECT_THROW(ResampleMap(in, std::numeric_limits<double>::quiet_NaN()), InputError);
+}
+
 TEST(PoseLifting, PlaneFitGivesHeightRollAndPitch) {
   HeightMap m(100, 100, 0.04, {-2, -2});
   for (int i = 0; i < 100; ++i)

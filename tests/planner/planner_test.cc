@@ -8,6 +8,7 @@
 #include <limits>
 #include <numbers>
 
+#include "stride/core/angle.h"
 #include "stride/core/error.h"
 #include "stride/core/robot.h"
 #include "stride/planner/motion_cost.h"
@@ -27,6 +28,7 @@ PlannerOptions FastOptions() {
   // sanitizers on a busy machine 2 s of sampling may not reach them, and a
   // time limit makes the graph, and so the path, depend on the machine.
   o.sampling.max_time = 600.0;
+  o.time_budget.base = 600.0;
   o.sampling.seed = 7;
   return o;
 }
@@ -198,6 +200,112 @@ TEST(Planner, StatsSayWhichLimitEndedSampling) {
   EXPECT_EQ(Planner(robot, cost, o).Plan(map, {-2.5, 0, 0}, {2.5, 0, 0}).stats.sampling_stop, "");
 }
 
+TEST(Planner, VertexLimitFollowsTheAreaSamplesComeFrom) {
+  const RobotDescription robot = Robot();
+  ShortestPathCost cost(robot.max_speed, robot.max_yaw_rate, 10.0);
+  PlannerOptions o = FastOptions();
+  o.sampling.max_vertices = 1'000'000;
+  o.sampling.max_edges = 100'000'000;
+  o.sampling.vertex_density = 8;
+  const auto plan = [&](const HeightMap& map) {
+    return Planner(robot, cost, o).Plan(map, {-2.5, 0, 0}, {2.5, 0, 0});
+  };
+  HeightMap small = FlatMap();
+  HeightMap large(400, 400, 0.04, {-3.98, -3.98}, 0.0f);  // 16 m x 16 m: four times the area
+  large.AddLayer("steppable", 1.0f);
+  const PlanResult a = plan(small), b = plan(large);
+  ASSERT_EQ(a.status, PlanStatus::kSuccess);
+  ASSERT_EQ(b.status, PlanStatus::kSuccess);
+  EXPECT_NEAR(a.stats.sampling_area, 64.0, 1e-6);
+  EXPECT_NEAR(b.stats.sampling_area, 256.0, 1e-6);
+  EXPECT_EQ(a.stats.vertex_target, 512);
+  EXPECT_EQ(b.stats.vertex_target, 2048);
+  EXPECT_EQ(a.stats.sampling_stop, "vertices");
+  EXPECT_EQ(b.stats.vertices, 2048);
+  // Half the map unsteppable: half the area, half the vertices.
+  auto& steppable = large.layer("steppable");
+  steppable.bottomRows(150).setZero();
+  const PlanResult c = plan(large);
+  EXPECT_LT(c.stats.sampling_area, 0.7 * 256.0);
+  EXPECT_EQ(c.stats.vertex_target, static_cast<int>(std::ceil(8 * c.stats.sampling_area)));
+  // max_vertices still caps it.
+  o.sampling.max_vertices = 300;
+  EXPECT_EQ(plan(large).stats.vertices, 300);
+}
+
+TEST(Planner, SampledHeadingsFaceTheWaySoPathsDoNotSpin) {
+  const RobotDescription robot = Robot();
+  ShortestPathCost cost(robot.max_speed, robot.max_yaw_rate, 10.0);
+  const HeightMap map = FlatMap();
+  const auto turning = [&](double bias) {
+    double sum = 0;
+    for (std::uint64_t seed = 1; seed <= 3; ++seed) {
+      PlannerOptions o = FastOptions();
+      o.refinement.enabled = false;  // the graph's own headings
+      o.sampling.heading_bias = bias;
+      o.sampling.seed = seed;
+      const PlanResult r = Planner(robot, cost, o).Plan(map, {-3, -1, 0.5}, {3, 1.5, 0.5});
+      EXPECT_EQ(r.status, PlanStatus::kSuccess);
+      double change = 0;
+      for (std::size_t k = 0; k + 1 < r.path.size(); ++k)
+        change += std::abs(WrapAngle(r.path[k + 1].yaw - r.path[k].yaw));
+      EXPECT_NEAR(r.heading_change, change, 1e-9);
+      sum += r.heading_change;
+    }
+    return sum / 3;
+  };
+  const double uniform = turning(0.0), facing = turning(0.75);
+  EXPECT_LT(facing, 0.6 * uniform)
+      << "uniform headings " << uniform << " rad, facing the goal " << facing << " rad";
+}
+
+TEST(Planner, OneTimeBudgetEndsSamplingAndScalesWithTheMap) {
+  PlannerOptions::TimeBudget budget;
+  EXPECT_DOUBLE_EQ(budget.For(64.0), 1.0);
+  EXPECT_DOUBLE_EQ(budget.For(16.0), 1.0);
+  EXPECT_NEAR(budget.For(400.0), 1.4368, 1e-9);   // 20 m
+  EXPECT_NEAR(budget.For(1600.0), 2.9968, 1e-9);  // 40 m
+  const RobotDescription robot = Robot();
+  ShortestPathCost cost(robot.max_speed, robot.max_yaw_rate, 10.0);
+  PlannerOptions o = FastOptions();
+  o.sampling.max_vertices = 10'000'000;
+  o.sampling.max_edges = 100'000'000;
+  o.sampling.vertex_density = 0;
+  o.time_budget = {0.2, 0.0};
+  const PlanResult r = Planner(robot, cost, o).Plan(FlatMap(), {-2.5, 0, 0}, {2.5, 0, 0});
+  EXPECT_EQ(r.stats.sampling_stop, "time");
+  EXPECT_DOUBLE_EQ(r.stats.budget_s, 0.2);
+  // Sampling ended at kSamplingShare of the budget, counted from the query's start.
+  EXPECT_LT(r.stats.processing_s + r.stats.sampling_s, kSamplingShare * 0.2 + 0.05);
+  EXPECT_THROW(([&] {
+                 PlannerOptions bad = FastOptions();
+                 bad.time_budget.base = 0;
+                 bad.Validate();
+               }()),
+               InputError);
+}
+
+TEST(Planner, AStartOrGoalCutOffInASmallPieceIsIsolated) {
+  const RobotDescription robot = Robot();
+  ShortestPathCost cost(robot.max_speed, robot.max_yaw_rate, 10.0);
+  // A 2 m square island around (-2, 0), a 1 m deep moat 0.8 m wide round it.
+  HeightMap map = FlatMap();
+  auto& s = map.layer("steppable");
+  for (int i = 0; i < 200; ++i)
+    for (int j = 0; j < 200; ++j) {
+      const Eigen::Vector2d d = (map.CellCenter({i, j}) - Eigen::Vector2d(-2, 0)).cwiseAbs();
+      const double ring = d.maxCoeff();
+      if (ring > 1.0 && ring < 1.8) map.elevation()(i, j) = -1.0f, s(i, j) = 0.0f;
+    }
+  const PlannerOptions o = FastOptions();
+  const PlanResult from_island = Planner(robot, cost, o).Plan(map, {-2, 0, 0}, {2.5, 0, 0});
+  EXPECT_EQ(from_island.status, PlanStatus::kNoPath);
+  EXPECT_EQ(from_island.reason, "isolated start");
+  const PlanResult to_island = Planner(robot, cost, o).Plan(map, {2.5, 0, 0}, {-2, 0, 0});
+  EXPECT_EQ(to_island.status, PlanStatus::kNoPath);
+  EXPECT_EQ(to_island.reason, "isolated goal");
+}
+
 TEST(Planner, KeepsTheSafetyMarginFromACliff) {
   const RobotDescription robot = Robot();
   ShortestPathCost cost(robot.max_speed, robot.max_yaw_rate, 10.0);
@@ -237,6 +345,28 @@ TEST(Planner, ShippedWeightsWithPruningKeepOffTheCliffOfAMapWithUnknownCells) {
   ExpectSound(map, r, o, robot);
   ExpectOffTheCliff(r, o);
   EXPECT_GT(r.stats.pruned, 0) << "no edge was pruned: the threshold was never tested";
+}
+
+// A map at another resolution than the network's is resampled to it: the
+// same door is found on 2 cm and 8 cm maps, and the foothold layer comes
+// back on the input's cells.
+TEST(Planner, MapsAtAnotherResolutionAreResampledToTheNetworks) {
+  const RobotDescription robot = Robot();
+  LearnedMotionCost cost(STRIDE_SOURCE_DIR "/weights/motion_cost.safetensors", 1);
+  const PlannerOptions o = FastOptions();
+  const HeightMap door = DoorMap();
+  for (const double resolution : {0.02, 0.08}) {
+    SCOPED_TRACE(resolution);
+    const HeightMap map = ResampleMap(door, resolution);
+    ASSERT_NE(map.rows(), door.rows());
+    const PlanResult r = Planner(robot, cost, o).Plan(map, {-2.0, -1.0, 0}, {2.0, -1.0, 0});
+    ASSERT_EQ(r.status, PlanStatus::kSuccess) << r.reason;
+    EXPECT_TRUE(ThroughTheDoor(r));
+    EXPECT_EQ(r.foothold.rows(), map.rows());
+    EXPECT_EQ(r.foothold.cols(), map.cols());
+    ExpectSound(door, r, o, robot);  // valid on the network's own map too
+    EXPECT_EQ(Planner(robot, cost, o).EvaluatePath(map, r.path).size(), r.path.size() - 1);
+  }
 }
 
 // The shipped network's cost, refined with Ceres: the optimum may stretch an

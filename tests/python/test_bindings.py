@@ -301,14 +301,14 @@ def test_bad_terrain_config(tmp_path):
 
 
 @needs_exe
-@pytest.mark.parametrize("case", ["off_map", "resolution", "robot", "config", "weights"])
+@pytest.mark.parametrize("case", ["off_map", "too_fine", "robot", "config", "weights"])
 def test_bad_plan_query(tmp_path, small_weights, flat_map, case):
     m, start, robot, config, weights = flat_map, "-2,0,0", ROBOT, None, small_weights
     if case == "off_map":
         start = "-9,0,0"
-    elif case == "resolution":
-        m = tmp_path / "coarse.npz"
-        write_map(m, np.zeros((160, 160)), 0.05, (-4, -4))
+    elif case == "too_fine":  # another resolution is resampled, but not one under the planner's 5 mm
+        m = tmp_path / "fine.npz"
+        write_map(m, np.zeros((160, 160)), 1e-4, (-4, -4))
     elif case == "robot":
         robot = str(tmp_path / "no_robot.yaml")
     elif case == "config":
@@ -380,7 +380,7 @@ def test_bad_python_arguments_are_value_errors():
 @needs_exe
 def test_navigate_is_stride_navigate(tmp_path, flat_map):
     config = tmp_path / "planner.yaml"
-    config.write_text("planner:\n  sampling:\n    max_vertices: 300\n    max_time: 600\n")
+    config.write_text("planner:\n  sampling:\n    max_vertices: 1200\n    max_time: 600\n  time_budget:\n    base: 600\n")
     args = ["--weights", SHIPPED, "--map", flat_map, "--start", "-1,0,0", "--goal", "0.5,0,0", "--runs", "2",
             "--seed", "3", "--config", config, "--robot", ROBOT, "--planner", "no_pruning", "--lookahead", "0.3"]
     r = cli("navigate", *args, "--json")

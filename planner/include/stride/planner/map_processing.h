@@ -63,6 +63,18 @@ struct MapProcessingOptions {
 /// @throws InputError if every cell is unknown.
 int FillUnknownHeights(terrain::HeightMap::Layer* elevation);
 
+/// The map at another `resolution` (m per cell), covering the same extent
+/// (rows x resolution as close as whole cells allow to the input's), NaN-aware:
+/// each cell is the weighted mean of the known input cells under a tent
+/// filter as wide as the coarser of the two cells (bilinear when refining, an
+/// area average when coarsening), NaN where none is known. Every layer is
+/// resampled so: a layer of 0s and 1s only (steppable, forbidden) stays
+/// one, 1 where at least half the weight is 1; `ceiling` takes the lowest
+/// underside of the input cells that overlap the cell (an overhang is never
+/// raised by resampling).
+/// @throws InputError if `resolution` is not a number > 0.
+terrain::HeightMap ResampleMap(const terrain::HeightMap& input, double resolution);
+
 /// The processed map: elevation with unknown cells filled, and layers
 /// `foothold` (1 where feet may stand), `unknown` (1 where the height stayed
 /// unknown, outside the small holes, and was filled), `virtual` (1 where a

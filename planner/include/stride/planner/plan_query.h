@@ -35,8 +35,9 @@ struct PlanQuery {
   std::string robot;      ///< robot file (reachability boxes, stance height)
   std::string config;     ///< planner config (a `planner` section); "" = built-in defaults
   std::int64_t seed{-1};  ///< sampling seed; < 0 keeps the config's
-  /// s; > 0 replaces the config's sampling.max_time (a benchmark that must
-  /// not depend on the machine's load lets the vertex and edge limits stop
+  /// s; > 0 replaces the config's sampling.max_time, and the time budget
+  /// with one that leaves sampling this long (a benchmark that must not
+  /// depend on the machine's load lets the vertex and edge limits stop
   /// sampling); <= 0 keeps the config's.
   double max_time{0.0};
   Pose2D start;
@@ -68,7 +69,7 @@ PlanAnswer RunPlanQuery(const terrain::HeightMap& map, const PlanQuery& query);
 
 /// The content of path.json: status, path (x, y, z, roll, pitch, yaw), edges
 /// (time in s, energy in J, risk, cost and the normalised time and energy),
-/// cost, cost_before_refinement, max_risk, stats, "reason" for an invalid
+/// cost, cost_before_refinement, max_risk, heading_change (rad), stats, "reason" for an invalid
 /// start or goal and for no_path (PlanResult::reason), and "reached" when
 /// `exploration` (a path of goals).
 nlohmann::json PlanJson(const PlanAnswer& answer, bool exploration);

@@ -5,8 +5,11 @@
 // batched cost query for every directed edge, risk pruning, A*, and a Ceres
 // refinement that lowers the path cost while every pose stays valid.
 
+#include <algorithm>
 #include <array>
+#include <chrono>
 #include <cstdint>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -30,14 +33,25 @@ struct Pose2D {
 struct PlannerOptions {
   MapProcessingOptions map;
   struct Sampling {
-    int max_vertices{10000};   ///< stop at this many valid vertices (paper: N)
-    int max_edges{50000};      ///< ... or this many directed edges (M)
-    double max_time{2.0};      ///< s ... or after this long (T)
+    /// Valid vertices per m^2 of the area samples are drawn from (cells a
+    /// robot could stand on, and unknown cells): sampling stops at this
+    /// density, so a 40 m map gets the graph of an 8 m one, 25 times over.
+    /// 0: only the limits below.
+    double vertex_density{60.0};
+    int max_vertices{200000};  ///< stop at this many valid vertices (paper: N), whatever the area
+    int max_edges{3000000};    ///< ... or this many directed edges (M; the cost query's batch)
+    double max_time{2.0};  ///< s ... or after this long (T; see also PlannerOptions::time_budget)
     int max_samples{200000};   ///< hard cap on draws (maps with almost no valid pose)
     double edge_length{0.5};   ///< m, longest edge
     int neighbours{12};        ///< k nearest within edge_length
     double density_sigma{0.49};  ///< m, Gaussian of the inverse-density bias
     double unknown_share{0.1};   ///< cap on the share of samples drawn in unknown cells
+    /// Share of samples whose yaw faces the (farthest) goal from the sample,
+    /// give or take heading_sigma; the others draw it uniformly. Uniform
+    /// headings alone make paths spin (4.6-44 rad of heading change over
+    /// 6-14 m), as the graph offers few vertices facing the way to go.
+    double heading_bias{0.75};
+    double heading_sigma{0.3};  ///< rad, standard deviation around the goal's direction
     std::uint64_t seed{0};
   } sampling;
   struct Cost {
@@ -60,6 +74,16 @@ struct PlannerOptions {
     int iterations{30};       ///< Ceres iterations
     double smoothness{0.05};  ///< weight of the squared second difference of positions, 1/m^2
   } refinement;
+  /// One time budget for the whole query (processing, sampling, cost query,
+  /// search, refinement): base s on maps up to 64 m^2 (8 m x 8 m), plus
+  /// per_m2 s for each m^2 beyond (20 m: 1.44 s, 40 m: 3.0 s by default).
+  /// Sampling ends at kSamplingShare of it; the refinement gets what is left.
+  struct TimeBudget {
+    double base{1.0};
+    double per_m2{0.0013};
+    /// s, the budget of a map of `area` m^2.
+    double For(double area) const { return base + per_m2 * std::max(0.0, area - 64.0); }
+  } time_budget;
   double stance_height{0.5};  ///< m, base above the fitted ground plane (from the robot file)
   double max_tilt{0.6};       ///< rad, steepest ground plane a pose may stand on
 
@@ -79,13 +103,26 @@ struct PlannedEdge {
 
 struct PlanStats {
   int vertices{0};
-  std::int64_t edges{0};   ///< directed edges queried
+  std::int64_t edges{0};  ///< directed edges
+  std::int64_t queried{
+      0};                  ///< of them, asked of the cost (a warm Replan keeps the others' answers)
   std::int64_t pruned{0};  ///< removed by the risk threshold
   std::int64_t samples{0};
   /// What ended sampling: a limit ("vertices", "edges", "samples", "time":
   /// max_vertices, max_edges, max_samples, max_time) or "exhausted" (no cell
   /// left to draw from); "" when there was no sampling.
   std::string sampling_stop;
+  double sampling_area{0};  ///< m^2 samples were drawn from (see Sampling::vertex_density)
+  int vertex_target{
+      0};  ///< the vertex limit on this map: vertex_density x sampling_area, within max_vertices
+  double budget_s{0};  ///< s, PlannerOptions::time_budget on this map
+  /// Replan: true when the query reused the previous one's work (see
+  /// Planner::Replan); then `carried` vertices came over from its graph,
+  /// `revalidated` of them were checked again (changed cells near them), and
+  /// `changed_cells` of the map differed (new ground included).
+  bool warm{false};
+  int carried{0}, revalidated{0};
+  std::int64_t changed_cells{0};
   double processing_s{0}, sampling_s{0}, cost_query_s{0}, search_s{0}, refine_s{0}, total_s{0};
 };
 
@@ -104,6 +141,8 @@ struct PlanResult {
   double cost{0};                  ///< summed edge cost after refinement
   double cost_before_refinement{0};
   double max_risk{0};
+  /// rad, summed |yaw change| along the path: how much the robot turns.
+  double heading_change{0};
   PlanStats stats;
   /// The graph, for pictures: vertex positions and directed edges with risk.
   std::vector<Eigen::Vector3d> vertices;
@@ -120,11 +159,16 @@ inline constexpr double kSamePoseYaw = 1e-3;
 /// sized in cells, so a finer map costs (0.04 / resolution)^2 times the work
 /// of the 4 cm maps of the paper for no gain.
 inline constexpr double kMinResolution = 0.005;
+/// Share of PlannerOptions::time_budget after which sampling stops (from the
+/// start of the query): the cost query, the search and the refinement get the rest.
+inline constexpr double kSamplingShare = 0.6;
 
 class Planner {
  public:
   /// @throws InputError on invalid options.
   Planner(const RobotDescription& robot, MotionCost& cost, PlannerOptions options);
+  ~Planner();
+  Planner(Planner&&) noexcept;
 
   /// One query. The map's resolution is checked first (kMinResolution, and
   /// MotionCost::CheckResolution), before any processing. A goal within kSamePoseDistance and kSamePoseYaw of the start
@@ -143,14 +187,37 @@ class Planner {
   /// @throws InputError if the map does not suit the cost.
   std::vector<PlannedEdge> EvaluatePath(const terrain::HeightMap& map, const std::vector<Pose3>& path);
 
+  /// Replanning on a moving, robot-centred map, as a robot replans at
+  /// 0.5-1 Hz: a query as Plan, which keeps what it built (the processed
+  /// map, the cost's map pass, the graph, the path) for the next Replan.
+  /// When the next map has the same size and resolution and its origin moved
+  /// by whole cells, less than the map's size, the query is warm: the map is
+  /// processed again, but the cost's map pass is updated only where changed
+  /// cells reach (MotionCost::UpdateMap); the graph's vertices and edges come
+  /// over, and only vertices near changed cells (new ground included) are
+  /// checked again; the previous path's poses are added as vertices; and
+  /// sampling tops the graph up to its vertex target (mostly in the
+  /// scrolled-in ground, which has no vertices yet). Otherwise it plans cold.
+  /// The cost must not serve another map between two Replans (Plan, on
+  /// another map, makes the next Replan cold).
+  PlanResult Replan(const terrain::HeightMap& map, const Pose2D& start, const Pose2D& goal);
+
  private:
+  struct Memory;  // what Replan keeps
   // PlanToFarthest on checked queries, on a map whose origin is 0.
-  PlanResult PlanInMapFrame(const terrain::HeightMap& map, const Pose2D& start, const std::vector<Pose2D>& goals,
+  // `map` has its origin at 0; `origin` is where it was (Replan's shift).
+  PlanResult PlanInMapFrame(const terrain::HeightMap& map, const Eigen::Vector2d& origin,
+                            const Pose2D& start, const std::vector<Pose2D>& goals,
+                            std::chrono::steady_clock::time_point query_start, bool replan,
                             int* reached);
+  // Checks a query, plans it in the map frame with the origin at 0, and moves the result back.
+  PlanResult PlanChecked(const terrain::HeightMap& map, const Pose2D& start,
+                         const std::vector<Pose2D>& goals, bool replan, int* reached);
 
   RobotDescription robot_;
   MotionCost& cost_;
   PlannerOptions options_;
+  std::unique_ptr<Memory> memory_;
 };
 
 }  // namespace stride::planner
