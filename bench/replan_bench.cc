@@ -65,6 +65,7 @@ void Run(const ReplanBenchArgs& a) {
   std::map<std::string, std::vector<double>> stage;
   std::vector<double> carried, revalidated, changed;
   int updates = 0, warm_ok = 0, cold_ok = 0, walks = 0;
+  std::map<std::string, int> ends;
   const bool tty = isatty(fileno(stderr));
   for (int t = 0; t < a.terrains; ++t) {
     const auto type = types[t % types.size()];
@@ -80,6 +81,12 @@ void Run(const ReplanBenchArgs& a) {
       if (steps.front().warm.status != planner::PlanStatus::kInvalidStart) break;
     }
     ++walks;
+    // How the walk ended: all its updates, or the status (and reason) of the one that failed.
+    const auto& last = steps.back().warm;
+    ++ends[static_cast<int>(steps.size()) == walk.updates ? std::string("all updates")
+           : last.status == planner::PlanStatus::kSuccess
+               ? std::string("arrived")
+               : std::string(planner::PlanStatusName(last.status)) + ": " + last.reason];
     for (std::size_t k = 1; k < steps.size(); ++k) {  // the first update is cold for both
       const auto& s = steps[k];
       ++updates;
@@ -112,6 +119,7 @@ void Run(const ReplanBenchArgs& a) {
       {"step_m", a.walk.step},
       {"new_data_m", a.walk.new_data},
       {"walks", walks},
+      {"walk_ends", ends},
       {"updates", updates},
       {"warm_updates", warm_s.size()},
       {"warm_success", warm_ok},
@@ -145,6 +153,7 @@ void Run(const ReplanBenchArgs& a) {
       "\n  successes: warm %d, cold %d of %d updates; carried %.0f vertices, revalidated %.0f, "
       "changed %.0f cells (medians)\n",
       warm_ok, cold_ok, updates, Median(carried), Median(revalidated), Median(changed));
+  std::printf("  walks ended: %s\n", nlohmann::json(ends).dump().c_str());
 }
 
 }  // namespace

@@ -362,7 +362,11 @@ struct MapChange {
   std::vector<CellRect> height_rects;
 };
 
-constexpr int kChangeTile = 16;  // cells, the side of the tiles of MapChange::height_rects
+constexpr int kChangeTile = 16;
+
+// Edges per cost query: a large graph's are asked in chunks of this many.
+constexpr std::size_t kQueryChunk =
+    1 << 16;  // cells, the side of the tiles of MapChange::height_rects
 
 MapChange CompareMaps(const terrain::HeightMap& before, const terrain::HeightMap& now, int di,
                       int dj) {
@@ -905,46 +909,60 @@ PlanResult Planner::PlanInMapFrame(const terrain::HeightMap& map, const Eigen::V
   // One batched cost query for every directed edge, then risk pruning.
   // A warm replan asks only for the edges whose answer may have changed.
   std::vector<float> edge_out(graph.edges.size() * 3);
-  std::vector<std::size_t> ask;
+  std::vector<int> ask;
   ask.reserve(graph.edges.size());
   for (std::size_t e = 0; e < graph.edges.size(); ++e) {
     if (e < reused.size() && reused[e]) {
       std::copy_n(&reused_out[3 * e], 3, &edge_out[3 * e]);
     } else {
-      ask.push_back(e);
+      ask.push_back(static_cast<int>(e));
     }
   }
-  std::vector<float> edge_in(ask.size() * 6), asked_out(ask.size() * 3);
-  for (std::size_t k = 0; k < ask.size(); ++k)
-    FillEdge(graph.poses[graph.edges[ask[k]][0]], graph.poses[graph.edges[ask[k]][1]],
-             processed.origin(), &edge_in[6 * k]);
-  if (!ask.empty())
-    cost_.Query(edge_in.data(), static_cast<std::int64_t>(ask.size()), asked_out.data());
-  for (std::size_t k = 0; k < ask.size(); ++k)
-    std::copy_n(&asked_out[3 * k], 3, &edge_out[3 * ask[k]]);
+  // In chunks of kQueryChunk edges, so that the inputs of a 1e6-edge graph
+  // need not be held at once (the cost's threads share each chunk).
+  const std::size_t chunk = std::min(ask.size(), kQueryChunk);
+  std::vector<float> edge_in(chunk * 6), asked_out(chunk * 3);
+  for (std::size_t begin = 0; begin < ask.size(); begin += kQueryChunk) {
+    const std::size_t n = std::min(kQueryChunk, ask.size() - begin);
+    for (std::size_t k = 0; k < n; ++k) {
+      const auto [a, b] = graph.edges[ask[begin + k]];
+      FillEdge(graph.poses[a], graph.poses[b], processed.origin(), &edge_in[6 * k]);
+    }
+    cost_.Query(edge_in.data(), static_cast<std::int64_t>(n), asked_out.data());
+    for (std::size_t k = 0; k < n; ++k)
+      std::copy_n(&asked_out[3 * k], 3, &edge_out[3 * ask[begin + k]]);
+  }
   result.stats.queried = static_cast<std::int64_t>(ask.size());
   const auto t3 = Clock::now();
   result.stats.cost_query_s = Seconds(t2, t3);
 
   const auto& w = options_.cost;
-  struct Arc {
-    int to;
-    double cost;
-    std::size_t edge;
-  };
-  std::vector<std::vector<Arc>> adjacency(graph.poses.size());
+  // The edges kept, by their start vertex (compressed rows: arcs
+  // [first[v], first[v + 1]) leave v, in edge order).
+  const auto kept = [&](std::size_t e) { return edge_out[3 * e + 2] <= w.risk_threshold; };
+  std::vector<int> first(graph.poses.size() + 1, 0);
+  for (std::size_t e = 0; e < graph.edges.size(); ++e)
+    if (kept(e)) ++first[graph.edges[e][0] + 1];
+  for (std::size_t v = 0; v < graph.poses.size(); ++v) first[v + 1] += first[v];
+  std::vector<int> arc_to(first.back());
+  std::vector<double> arc_cost(first.back());
   double rate = std::numeric_limits<double>::infinity();
-  for (std::size_t e = 0; e < graph.edges.size(); ++e) {
-    const float* o = &edge_out[3 * e];
-    if (o[2] > w.risk_threshold) {
-      ++result.stats.pruned;
-      continue;
+  {
+    std::vector<int> fill(first.begin(), first.end() - 1);
+    for (std::size_t e = 0; e < graph.edges.size(); ++e) {
+      if (!kept(e)) {
+        ++result.stats.pruned;
+        continue;
+      }
+      const float* o = &edge_out[3 * e];
+      const double c = w.w_time * o[0] + w.w_energy * o[1] + w.w_risk * o[2];
+      const auto [a, b] = graph.edges[e];
+      arc_to[fill[a]] = b;
+      arc_cost[fill[a]++] = c;
+      const double length =
+          (graph.poses[a].position.head<2>() - graph.poses[b].position.head<2>()).norm();
+      if (length > 1e-9) rate = std::min(rate, c / length);
     }
-    const double c = w.w_time * o[0] + w.w_energy * o[1] + w.w_risk * o[2];
-    const auto [a, b] = graph.edges[e];
-    adjacency[a].push_back({b, c, e});
-    const double length = (graph.poses[a].position.head<2>() - graph.poses[b].position.head<2>()).norm();
-    if (length > 1e-9) rate = std::min(rate, c / length);
   }
   if (!std::isfinite(rate)) rate = 0;
 
@@ -966,12 +984,13 @@ PlanResult Planner::PlanInMapFrame(const terrain::HeightMap& map, const Eigen::V
       open.pop();
       if (v == target) break;
       if (f > g_cost[v] + heuristic(v) + 1e-12) continue;
-      for (const Arc& arc : adjacency[v]) {
-        const double candidate = g_cost[v] + arc.cost;
-        if (candidate < g_cost[arc.to]) {
-          g_cost[arc.to] = candidate;
-          parent[arc.to] = v;
-          open.push({candidate + heuristic(arc.to), arc.to});
+      for (int k = first[v]; k < first[v + 1]; ++k) {
+        const int to = arc_to[k];
+        const double candidate = g_cost[v] + arc_cost[k];
+        if (candidate < g_cost[to]) {
+          g_cost[to] = candidate;
+          parent[to] = v;
+          open.push({candidate + heuristic(to), to});
         }
       }
     }
