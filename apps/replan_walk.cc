@@ -52,17 +52,29 @@ planner::Pose2D ClipGoal(const terrain::HeightMap& w, const planner::Pose2D& fro
   return {std::clamp(p.x(), lo.x(), hi.x()), std::clamp(p.y(), lo.y(), hi.y()), goal.yaw};
 }
 
-// The pose `distance` m along `path` (planar), its yaw interpolated.
-planner::Pose2D Along(const std::vector<planner::Pose3>& path, double distance) {
+// The first pose along `path` (planar, yaw interpolated) `progress` m closer
+// to `goal` than the path's start, or its end: a path that doubles back
+// near its start (the learned cost charges a short edge much as a long
+// one) is walked on until the robot has made that progress.
+planner::Pose2D Along(const std::vector<planner::Pose3>& path, const planner::Pose2D& goal,
+                      double progress) {
+  const Eigen::Vector2d g(goal.x, goal.y);
+  const double target = (path.front().position.head<2>() - g).norm() - progress;
   for (std::size_t k = 0; k + 1 < path.size(); ++k) {
     const Eigen::Vector2d a = path[k].position.head<2>(), b = path[k + 1].position.head<2>();
-    const double length = (b - a).norm();
-    if (distance <= length && length > 0) {
-      const double t = distance / length;
-      const Eigen::Vector2d p = a + t * (b - a);
-      return {p.x(), p.y(), WrapAngle(path[k].yaw + t * WrapAngle(path[k + 1].yaw - path[k].yaw))};
-    }
-    distance -= length;
+    const double da = (a - g).norm(), db = (b - g).norm();
+    if (db > target) continue;
+    // On this edge the distance to the goal crosses the target: bisect for it.
+    double lo = 0, hi = 1;
+    if (da > target)
+      for (int it = 0; it < 40; ++it) {
+        const double mid = 0.5 * (lo + hi);
+        ((a + mid * (b - a) - g).norm() > target ? lo : hi) = mid;
+      }
+    else
+      hi = 0;
+    const Eigen::Vector2d p = a + hi * (b - a);
+    return {p.x(), p.y(), WrapAngle(path[k].yaw + hi * WrapAngle(path[k + 1].yaw - path[k].yaw))};
   }
   const auto& last = path.back();
   return {last.position.x(), last.position.y(), last.yaw};
@@ -102,7 +114,7 @@ std::vector<ReplanStep> ReplanWalk(const terrain::HeightMap& world, planner::Pla
     if (cold) s.cold = cold->Plan(s.map, s.start, s.goal);
     const bool ok = s.warm.status == planner::PlanStatus::kSuccess;
     const bool arrived = std::hypot(goal.x - robot.x, goal.y - robot.y) < 1e-3;
-    if (ok) robot = Along(s.warm.path, o.step);
+    if (ok) robot = Along(s.warm.path, s.goal, o.step);
     steps.push_back(std::move(s));
     if (!ok || arrived) break;
   }

@@ -8,6 +8,7 @@
 #include <limits>
 #include <numbers>
 #include <queue>
+#include <thread>
 #include <unordered_map>
 
 #include "sampling.h"
@@ -32,8 +33,15 @@ struct Scene {
   const GridReachabilityChecker& checker;
   LiftOptions lift;
 
+  // A valid pose lifted from the footprint centre (x, y): a sample.
   std::optional<Pose3> ValidPose(double x, double y, double yaw) const {
     const auto p = LiftPose(map, x, y, yaw, lift);
+    if (!p || !checker.IsValid(*p)) return std::nullopt;
+    return p;
+  }
+  // A valid pose whose base is at (x, y): a query's start or goal, a refined pose.
+  std::optional<Pose3> ValidPoseAtBase(double x, double y, double yaw) const {
+    const auto p = LiftPoseAtBase(map, x, y, yaw, lift);
     if (!p || !checker.IsValid(*p)) return std::nullopt;
     return p;
   }
@@ -42,13 +50,14 @@ struct Scene {
 // The nearest valid pose to (x, y, yaw) within `radius`, searched on rings of
 // candidates (same yaw); nullopt if none.
 std::optional<Pose3> Snap(const Scene& scene, const Pose2D& q, double radius) {
-  if (auto p = scene.ValidPose(q.x, q.y, q.yaw)) return p;
+  if (auto p = scene.ValidPoseAtBase(q.x, q.y, q.yaw)) return p;
   const double step = scene.map.resolution();
   for (double r = step; r <= radius + 1e-9; r += step) {
     const int n = std::max(8, static_cast<int>(std::ceil(2 * std::numbers::pi * r / step)));
     for (int k = 0; k < n; ++k) {
       const double a = 2 * std::numbers::pi * k / n;
-      if (auto p = scene.ValidPose(q.x + r * std::cos(a), q.y + r * std::sin(a), q.yaw)) return p;
+      if (auto p = scene.ValidPoseAtBase(q.x + r * std::cos(a), q.y + r * std::sin(a), q.yaw))
+        return p;
     }
   }
   return std::nullopt;
@@ -59,7 +68,7 @@ const char* InvalidReason(const terrain::HeightMap& raw, const Scene& scene, con
   const auto cell = raw.IndexAt({q.x, q.y});
   if (!cell) return "off map";
   if (std::isnan(raw.At(*cell))) return "unknown cell";
-  const auto p = LiftPose(scene.map, q.x, q.y, q.yaw, scene.lift);
+  const auto p = LiftPoseAtBase(scene.map, q.x, q.y, q.yaw, scene.lift);
   if (!p) return "not steppable";
   return scene.checker.Check(*p).torso_clear ? "not steppable" : "collision";
 }
@@ -207,7 +216,7 @@ Layer OnCellsOf(const Layer& layer, const terrain::HeightMap& from, const terrai
 // the plane fitted under its footprint where there is one, else level at the
 // height under its centre; nullopt off the map.
 std::optional<Pose3> LiftedPose(const Scene& scene, double x, double y, double yaw) {
-  if (auto p = LiftPose(scene.map, x, y, yaw, scene.lift)) return p;
+  if (auto p = LiftPoseAtBase(scene.map, x, y, yaw, scene.lift)) return p;
   const double h = scene.map.HeightAt({x, y});
   if (std::isnan(h)) return std::nullopt;
   Pose3 p;
@@ -277,7 +286,7 @@ void RefinePath(const Scene& scene, const MotionCost& cost, const PlannerOptions
         const double px = path[k].position.x() + alpha * (x[k][0] + origin.x() - path[k].position.x());
         const double py = path[k].position.y() + alpha * (x[k][1] + origin.y() - path[k].position.y());
         const double yaw = path[k].yaw + alpha * inference::WrapAngle(x[k][2] - path[k].yaw);
-        const auto p = checked ? scene.ValidPose(px, py, inference::WrapAngle(yaw))
+        const auto p = checked ? scene.ValidPoseAtBase(px, py, inference::WrapAngle(yaw))
                                : LiftedPose(scene, px, py, inference::WrapAngle(yaw));
         valid = p.has_value();
         if (valid) refined[k] = *p;
@@ -363,6 +372,9 @@ struct MapChange {
 };
 
 constexpr int kChangeTile = 16;
+
+// A warm replan checks vertices again on two threads from this many on.
+constexpr std::size_t kParallelChecks = 64;
 
 // Edges per cost query: a large graph's are asked in chunks of this many.
 constexpr std::size_t kQueryChunk =
@@ -764,9 +776,13 @@ PlanResult Planner::PlanInMapFrame(const terrain::HeightMap& map, const Eigen::V
     // changed cells is checked again, the others stand as they stood.
     const Eigen::Vector2d offset(di * map.resolution(), dj * map.resolution());
     const WindowCount changed(change.cells, map.rows(), map.cols());
-    std::vector<int> id(before->vertices.size(), -1);
+    // 0: off the map; 1: stands as it stood; 2: to be checked again.
+    std::vector<Pose3> carried(before->vertices.size());
+    std::vector<char> state(before->vertices.size(), 0);
+    std::vector<int> recheck;
     for (std::size_t v = 0; v < before->vertices.size(); ++v) {
-      Pose3 p = before->vertices[v];
+      Pose3& p = carried[v];
+      p = before->vertices[v];
       p.position.head<2>() -= offset;
       const auto cell = processed.IndexAt(p.position.head<2>());
       if (!cell) continue;
@@ -776,13 +792,42 @@ PlanResult Planner::PlanInMapFrame(const terrain::HeightMap& map, const Eigen::V
       const int r = static_cast<int>(std::ceil(SupportRadius(boxes, p) / map.resolution())) + 2;
       const bool leaves = (di > 0 && cell->i < r) || (di < 0 && cell->i + r >= map.rows()) ||
                           (dj > 0 && cell->j < r) || (dj < 0 && cell->j + r >= map.cols());
-      if (leaves || changed.Around(cell->i, cell->j, r) > 0) {
-        ++result.stats.revalidated;
-        const auto again = scene.ValidPose(p.position.x(), p.position.y(), p.yaw);
-        if (!again) continue;
-        p = *again;
+      state[v] = leaves || changed.Around(cell->i, cell->j, r) > 0 ? 2 : 1;
+      if (state[v] == 2) recheck.push_back(static_cast<int>(v));
+    }
+    // The checks are independent: two threads share them (the result does
+    // not depend on how they are shared).
+    std::vector<std::optional<Pose3>> again(recheck.size());
+    const auto check = [&](std::size_t begin, std::size_t end) {
+      for (std::size_t k = begin; k < end; ++k) {
+        const Pose3& p = carried[recheck[k]];
+        const Eigen::Vector2d from = LiftedFrom(p, lift.stance_height);
+        again[k] = scene.ValidPose(from.x(), from.y(), p.yaw);
       }
-      id[v] = graph.AddUnconnected(p);
+    };
+    if (recheck.size() >= kParallelChecks) {
+      std::thread helper(check, recheck.size() / 2, recheck.size());
+      check(0, recheck.size() / 2);
+      helper.join();
+    } else {
+      check(0, recheck.size());
+    }
+    result.stats.revalidated = static_cast<int>(recheck.size());
+    std::vector<int> id(before->vertices.size(), -1);
+    std::vector<Pose3> moved;  // checked again, valid, but no longer where they were
+    for (std::size_t v = 0, k = 0; v < before->vertices.size(); ++v) {
+      if (state[v] == 0) continue;
+      if (state[v] == 2) {
+        const auto& p = again[k++];
+        if (!p) continue;
+        if ((p->position.head<2>() - carried[v].position.head<2>()).norm() > 1e-9) {
+          // Its ground tilted: the base moved, and its edges' lengths with it.
+          moved.push_back(*p);
+          continue;
+        }
+        carried[v] = *p;
+      }
+      id[v] = graph.AddUnconnected(carried[v]);
     }
     // An edge keeps its answer when its start is beyond the cost's reach
     // of every changed height.
@@ -807,6 +852,7 @@ PlanResult Planner::PlanInMapFrame(const terrain::HeightMap& map, const Eigen::V
         reused_out.push_back(answers ? before->edge_out[3 * e + k] : 0.0f);
     }
     result.stats.carried = static_cast<int>(graph.poses.size()) - 1;
+    for (const Pose3& p : moved) graph.Add(p, so.edge_length, so.neighbours);
   }
   graph.Connect(0, so.edge_length, so.neighbours);
   std::vector<int> goal_ids(goals.size(), -1);
@@ -821,15 +867,19 @@ PlanResult Planner::PlanInMapFrame(const terrain::HeightMap& map, const Eigen::V
   // The farthest goal that snapped to a valid pose.
   int farthest = static_cast<int>(goals.size()) - 1;
   while (goal_ids[farthest] < 0) --farthest;
+  // Vertices [previous_path.first, .second): the previous path's poses.
+  std::pair<int, int> previous_path{0, 0};
   if (before) {
     // The previous path, as vertices: it is likely still good, and its
     // refined poses are no vertex of the graph.
     const Eigen::Vector2d offset(di * map.resolution(), dj * map.resolution());
+    previous_path.first = static_cast<int>(graph.poses.size());
     for (const Pose3& old : before->path) {
       const Eigen::Vector2d xy = old.position.head<2>() - offset;
-      if (const auto p = scene.ValidPose(xy.x(), xy.y(), old.yaw))
+      if (const auto p = scene.ValidPoseAtBase(xy.x(), xy.y(), old.yaw))
         graph.Add(*p, so.edge_length, so.neighbours);
     }
+    previous_path.second = static_cast<int>(graph.poses.size());
   }
 
   if (!options_.search.graph) {
@@ -1025,7 +1075,15 @@ PlanResult Planner::PlanInMapFrame(const terrain::HeightMap& map, const Eigen::V
 
   std::vector<Pose3> path;
   for (int v : best_path) path.push_back(graph.poses[v]);
-  RefinePath(scene, cost_, options_, true, processed.origin(), deadline, &path, &result);
+  // A path through the previous path's poses alone (between the new start
+  // and the goal) was refined already: it is kept as it is.
+  const bool refined_before =
+      best_path.size() > 2 && std::all_of(best_path.begin() + 1, best_path.end() - 1, [&](int v) {
+        return v >= previous_path.first && v < previous_path.second;
+      });
+  PlannerOptions refine = options_;
+  refine.refinement.enabled = options_.refinement.enabled && !refined_before;
+  RefinePath(scene, cost_, refine, true, processed.origin(), deadline, &path, &result);
   remember(path);
   const auto t5 = Clock::now();
   result.stats.refine_s = Seconds(t4, t5);

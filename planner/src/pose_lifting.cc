@@ -44,4 +44,22 @@ std::optional<Pose3> LiftPose(const terrain::HeightMap& map, double x, double y,
   return pose;
 }
 
+Eigen::Vector2d LiftedFrom(const Pose3& pose, double stance_height) {
+  return (pose.position - stance_height * (pose.Rotation() * Eigen::Vector3d::UnitZ())).head<2>();
+}
+
+std::optional<Pose3> LiftPoseAtBase(const terrain::HeightMap& map, double x, double y, double yaw,
+                                    const LiftOptions& o) {
+  const Eigen::Vector2d want(x, y);
+  Eigen::Vector2d centre = want;
+  for (int step = 0; step < 8; ++step) {
+    const auto pose = LiftPose(map, centre.x(), centre.y(), yaw, o);
+    if (!pose) return std::nullopt;
+    const Eigen::Vector2d miss = want - pose->position.head<2>();
+    if (miss.norm() <= kBaseTolerance) return pose;
+    centre += miss;
+  }
+  return std::nullopt;
+}
+
 }  // namespace stride::planner

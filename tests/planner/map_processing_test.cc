@@ -307,5 +307,31 @@ TEST(PoseLifting, PlaneFitGivesHeightRollAndPitch) {
   EXPECT_FALSE(LiftPose(m, -1.95, 0.0, 0.0, {}).has_value());  // footprint over the border
 }
 
+// On a slope the base stands off the footprint centre (downhill, by the
+// stance height times the slope's sine); LiftPoseAtBase puts the base at the
+// asked position, and LiftedFrom gives the centre back.
+TEST(PoseLifting, AtBaseThePoseStandsWhereAsked) {
+  HeightMap m(100, 100, 0.04, {-2, -2});
+  for (int i = 0; i < 100; ++i)
+    for (int j = 0; j < 100; ++j) {
+      const Eigen::Vector2d c = m.CellCenter({i, j});
+      m.elevation()(i, j) = static_cast<float>(0.3 * c.x() + 0.1 * std::sin(3 * c.y()));
+    }
+  const LiftOptions o;
+  for (const double yaw : {0.0, 0.9, -2.0}) {
+    const auto plain = LiftPose(m, 0.2, -0.1, yaw, o);
+    ASSERT_TRUE(plain.has_value());
+    EXPECT_GT((plain->position.head<2>() - Eigen::Vector2d(0.2, -0.1)).norm(),
+              0.1);  // 0.5 sin(16.7 deg)
+    EXPECT_NEAR((LiftedFrom(*plain, o.stance_height) - Eigen::Vector2d(0.2, -0.1)).norm(), 0.0,
+                1e-9);
+    const auto at = LiftPoseAtBase(m, 0.2, -0.1, yaw, o);
+    ASSERT_TRUE(at.has_value()) << yaw;
+    EXPECT_LE((at->position.head<2>() - Eigen::Vector2d(0.2, -0.1)).norm(), kBaseTolerance);
+    EXPECT_NEAR(at->yaw, yaw, 1e-12);
+  }
+  EXPECT_FALSE(LiftPoseAtBase(m, 5.0, 0.0, 0.0, o).has_value());
+}
+
 }  // namespace
 }  // namespace stride::planner

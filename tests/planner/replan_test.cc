@@ -54,6 +54,14 @@ void ExpectValid(const HeightMap& map, const PlanResult& r, const PlannerOptions
   const FclReachabilityChecker fcl(processed, processed.layer("foothold"),
                                    ReachabilityBoxes::FromRobot(robot));
   for (const Pose3& p : r.path) EXPECT_TRUE(fcl.IsValid(p)) << p.position.transpose();
+  for (std::size_t k = 0; k + 1 < r.path.size(); ++k)
+    EXPECT_LE((r.path[k + 1].position.head<2>() - r.path[k].position.head<2>()).norm(),
+              o.sampling.edge_length + 1e-9)
+        << "edge " << k;
+  // The graph's edges too: carried ones keep their length.
+  for (const auto& [a, b] : r.graph_edges)
+    ASSERT_LE((r.vertices[a].head<2>() - r.vertices[b].head<2>()).norm(),
+              o.sampling.edge_length + 1e-9);
 }
 
 TEST(Replan, AScrolledMapIsWarmAndItsPathsStayValid) {

@@ -195,9 +195,13 @@ class Planner {
   /// processed again, but the cost's map pass is updated only where changed
   /// cells reach (MotionCost::UpdateMap); the graph's vertices and edges come
   /// over, and only vertices near changed cells (new ground included) are
-  /// checked again; the previous path's poses are added as vertices; and
-  /// sampling tops the graph up to its vertex target (mostly in the
-  /// scrolled-in ground, which has no vertices yet). Otherwise it plans cold.
+  /// checked again (on two threads), and only edges within the cost's reach
+  /// (MotionCost::InfluenceRadius) of a changed height are asked again; the
+  /// previous path's poses are added as vertices (a path through them alone
+  /// is not refined again); and sampling tops the graph up to its vertex
+  /// target (mostly in the scrolled-in ground, which has no vertices yet).
+  /// Otherwise it plans cold. A map that scrolls by other than a multiple of
+  /// the cost network's feature stride gets a whole new map pass.
   /// The cost must not serve another map between two Replans (Plan, on
   /// another map, makes the next Replan cold).
   PlanResult Replan(const terrain::HeightMap& map, const Pose2D& start, const Pose2D& goal);

@@ -22,4 +22,17 @@ struct LiftOptions {
 /// fewer than three known cells, or the fitted plane is steeper than max_tilt.
 std::optional<Pose3> LiftPose(const terrain::HeightMap& map, double x, double y, double yaw, const LiftOptions& options);
 
+/// Where LiftPose was asked to lift `pose` (its footprint centre): the base
+/// less the stance height along the fitted plane's normal. On a slope the
+/// base stands off the footprint centre, downhill of it.
+Eigen::Vector2d LiftedFrom(const Pose3& pose, double stance_height);
+
+/// A lifted pose whose base lies at (x, y) (within kBaseTolerance): a robot's
+/// position, a refined path's pose. The footprint centre is found by fixed
+/// point (c = (x, y) - stance along the normal at c), a few steps; nullopt
+/// where LiftPose gives none on the way or the steps do not settle.
+std::optional<Pose3> LiftPoseAtBase(const terrain::HeightMap& map, double x, double y, double yaw,
+                                    const LiftOptions& options);
+inline constexpr double kBaseTolerance = 1e-4;  ///< m
+
 }  // namespace stride::planner
