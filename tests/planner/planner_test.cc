@@ -275,8 +275,11 @@ TEST(Planner, OneTimeBudgetEndsSamplingAndScalesWithTheMap) {
   const PlanResult r = Planner(robot, cost, o).Plan(FlatMap(), {-2.5, 0, 0}, {2.5, 0, 0});
   EXPECT_EQ(r.stats.sampling_stop, "time");
   EXPECT_DOUBLE_EQ(r.stats.budget_s, 0.2);
-  // Sampling ended at kSamplingShare of the budget, counted from the query's start.
-  EXPECT_LT(r.stats.processing_s + r.stats.sampling_s, kSamplingShare * 0.2 + 0.05);
+  // Sampling ended at kSamplingShare of the budget, counted from the query's
+  // start (at once if processing took longer, as under a sanitizer), give or
+  // take the 256 draws between two looks at the clock.
+  EXPECT_LT(r.stats.processing_s + r.stats.sampling_s,
+            std::max(kSamplingShare * 0.2, r.stats.processing_s) + 0.05);
   EXPECT_THROW(([&] {
                  PlannerOptions bad = FastOptions();
                  bad.time_budget.base = 0;

@@ -55,6 +55,11 @@ TEST(PlannerThreads, TwoPlannersShareOneCostModelFromTwoThreads) {
   o.sampling.max_vertices = 800;
   o.sampling.max_edges = 12000;
   o.sampling.seed = 5;
+  // Limits, never the clock, end sampling and the refinement: the two
+  // threads share the cores, and under a sanitizer a 1 s budget would run
+  // out in one run and not the other.
+  o.sampling.max_time = 600.0;
+  o.time_budget.base = 600.0;
   const HeightMap map = WallMap();
   const Pose2D starts[2] = {{-2.2, -1.5, 0.0}, {-2.2, 2.0, 0.0}};
   const Pose2D goals[2] = {{2.2, 1.5, 0.0}, {2.2, -2.0, 0.5}};
