@@ -373,6 +373,10 @@ struct MapChange {
 
 constexpr int kChangeTile = 16;
 
+// Sampling looks at the clock every this many draws: a draw takes ~8 us
+// (20 ns for the clock), 0.3 ms under a sanitizer.
+constexpr std::int64_t kClockEvery = 16;
+
 // A warm replan checks vertices again on two threads from this many on.
 constexpr std::size_t kParallelChecks = 64;
 
@@ -930,7 +934,7 @@ PlanResult Planner::PlanInMapFrame(const terrain::HeightMap& map, const Eigen::V
                        : static_cast<int>(graph.poses.size()) >= vertex_target         ? "vertices"
                        : static_cast<std::int64_t>(graph.edges.size()) >= so.max_edges ? "edges"
                        : samples >= so.max_samples                                     ? "samples"
-                       : samples % 256 == 0 && timed_out()                             ? "time"
+                       : samples % kClockEvery == 0 && timed_out()                     ? "time"
                                                                                        : nullptr;
     if (stop) {
       result.stats.sampling_stop = stop;

@@ -277,7 +277,7 @@ TEST(Planner, OneTimeBudgetEndsSamplingAndScalesWithTheMap) {
   EXPECT_DOUBLE_EQ(r.stats.budget_s, 0.2);
   // Sampling ended at kSamplingShare of the budget, counted from the query's
   // start (at once if processing took longer, as under a sanitizer), give or
-  // take the 256 draws between two looks at the clock.
+  // take the draws between two looks at the clock (kClockEvery).
   EXPECT_LT(r.stats.processing_s + r.stats.sampling_s,
             std::max(kSamplingShare * 0.2, r.stats.processing_s) + 0.05);
   EXPECT_THROW(([&] {
