@@ -51,32 +51,15 @@ void RunReplan(const PlanArgs& a, const terrain::HeightMap& world,
                const planner::PlanQuery& query) {
   if (query.goals.size() != 1)
     STRIDE_THROW_INPUT("--replan takes one --goal, not an exploration path");
-  const RobotDescription robot = LoadRobot(query.robot);
-  planner::PlannerOptions options = query.config.empty()
-                                        ? planner::PlannerOptions{}
-                                        : planner::PlannerOptions::LoadFile(query.config);
-  if (query.seed >= 0) options.sampling.seed = static_cast<std::uint64_t>(query.seed);
+  planner::PlanSetup setup = planner::PreparePlanQuery(query);
   planner::PlanAnswer answer;
-  std::unique_ptr<planner::MotionCost> cost;
-  if (query.shortest) {
-    answer.time_max = 10.0;
-    cost = std::make_unique<planner::ShortestPathCost>(robot.max_speed, robot.max_yaw_rate,
-                                                       answer.time_max);
-  } else {
-    if (query.weights.empty())
-      STRIDE_THROW_INPUT("--weights: a weights file is required (or --shortest)");
-    auto learned =
-        std::make_unique<planner::LearnedMotionCost>(query.weights, query.threads, query.precision);
-    answer.time_max = learned->model().info().time_max;
-    answer.energy_max = learned->model().info().energy_max;
-    cost = std::move(learned);
-  }
-  planner::Planner planner(robot, *cost, options);
+  answer.time_max = setup.time_max;
+  answer.energy_max = setup.energy_max;
+  planner::Planner planner(setup.robot, *setup.cost, setup.options);
   ReplanWalkOptions walk = a.walk;
   walk.updates = a.replan;
   // The window scrolls by whole features of the network, so its map pass can be reused.
-  if (!query.shortest)
-    walk.quantum = static_cast<planner::LearnedMotionCost&>(*cost).model().info().feature_stride;
+  if (setup.learned) walk.quantum = setup.learned->model().info().feature_stride;
   const std::vector<ReplanStep> steps =
       ReplanWalk(world, planner, nullptr, query.start, query.goals.front(), walk);
   nlohmann::json updates = nlohmann::json::array();

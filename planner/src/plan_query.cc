@@ -24,34 +24,46 @@ void ApplyPlannerVariant(const std::string& variant, PlannerOptions* options, Pl
   }
 }
 
-PlanAnswer RunPlanQuery(const terrain::HeightMap& map, const PlanQuery& plan_query) {
-  PlanQuery query = plan_query;
-  const RobotDescription robot = LoadRobot(query.robot);
-  PlannerOptions options =
-      query.config.empty() ? PlannerOptions{} : PlannerOptions::LoadFile(query.config);
-  ApplyPlannerVariant(query.planner, &options, &query);
-  if (query.seed >= 0) options.sampling.seed = static_cast<std::uint64_t>(query.seed);
+PlanSetup PreparePlanQuery(const PlanQuery& plan_query) {
+  PlanSetup s;
+  s.query = plan_query;
+  PlanQuery& query = s.query;
+  s.robot = LoadRobot(query.robot);
+  s.options = query.config.empty() ? PlannerOptions{} : PlannerOptions::LoadFile(query.config);
+  ApplyPlannerVariant(query.planner, &s.options, &query);
+  if (query.seed >= 0) s.options.sampling.seed = static_cast<std::uint64_t>(query.seed);
   if (query.max_time > 0) {
-    options.sampling.max_time = query.max_time;
-    options.time_budget = {query.max_time / kSamplingShare, 0.0};
-    options.Validate();
+    s.options.sampling.max_time = query.max_time;
+    s.options.time_budget = {query.max_time / kSamplingShare, 0.0};
+    s.options.Validate();
   }
   if (query.goals.empty()) STRIDE_THROW_INPUT("goal: at least one goal pose is required");
   if (!query.shortest && query.weights.empty())
     STRIDE_THROW_INPUT("weights: a weights file is required (or shortest, the no-cost baseline)");
   if (query.threads < 1) STRIDE_THROW_INPUT("threads: expected at least 1, got " << query.threads);
-  PlanAnswer answer;
-  std::unique_ptr<MotionCost> cost;
   if (query.shortest) {
-    answer.time_max = 10.0;
-    cost = std::make_unique<ShortestPathCost>(robot.max_speed, robot.max_yaw_rate, answer.time_max);
+    s.time_max = 10.0;
+    s.cost =
+        std::make_unique<ShortestPathCost>(s.robot.max_speed, s.robot.max_yaw_rate, s.time_max);
   } else {
     auto learned = std::make_unique<LearnedMotionCost>(query.weights, query.threads, query.precision);
-    answer.time_max = learned->model().info().time_max;
-    answer.energy_max = learned->model().info().energy_max;
-    cost = std::move(learned);
+    s.time_max = learned->model().info().time_max;
+    s.energy_max = learned->model().info().energy_max;
+    s.learned = learned.get();
+    s.cost = std::move(learned);
   }
-  Planner planner(robot, *cost, options);
+  return s;
+}
+
+PlanAnswer RunPlanQuery(const terrain::HeightMap& map, const PlanQuery& plan_query) {
+  PlanSetup s = PreparePlanQuery(plan_query);
+  const PlanQuery& query = s.query;
+  const RobotDescription& robot = s.robot;
+  const PlannerOptions& options = s.options;
+  PlanAnswer answer;
+  answer.time_max = s.time_max;
+  answer.energy_max = s.energy_max;
+  Planner planner(robot, *s.cost, options);
   answer.result = planner.PlanToFarthest(map, query.start, query.goals, &answer.reached);
   if (query.shortest && !query.weights.empty() && answer.result.status == PlanStatus::kSuccess) {
     LearnedMotionCost learned(query.weights, query.threads, query.precision);

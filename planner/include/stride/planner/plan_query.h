@@ -5,6 +5,7 @@
 // baseline), the planner on a map, and the result as path.json.
 
 #include <cstdint>
+#include <memory>
 #include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
@@ -60,6 +61,23 @@ struct PlanAnswer {
 /// Sets what `variant` (one of kPlannerVariants) changes in `options` and `query`.
 /// @throws InputError naming the variants for an unknown one.
 void ApplyPlannerVariant(const std::string& variant, PlannerOptions* options, PlanQuery* query);
+
+/// What a query plans with: the robot, the options (the config with the
+/// variant, seed and max_time applied), the query after its variant, and the
+/// motion cost with its normalisers of time and energy.
+struct PlanSetup {
+  RobotDescription robot;
+  PlannerOptions options;
+  PlanQuery query;
+  std::unique_ptr<MotionCost> cost;
+  LearnedMotionCost* learned{nullptr};  ///< `cost`, when it is the learned one
+  double time_max{1.0};                 ///< s
+  double energy_max{1.0};               ///< J
+};
+
+/// Loads the robot, the config and the weights of a query.
+/// @throws InputError as RunPlanQuery.
+PlanSetup PreparePlanQuery(const PlanQuery& query);
 
 /// Runs one query: loads the robot, the config and the weights, plans.
 /// @throws InputError if a file is bad, `weights` is empty without
