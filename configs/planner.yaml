@@ -43,6 +43,8 @@ planner:
                             # heading_sigma), the rest any way: paths then do not spin
     heading_sigma: 0.3      # rad, [0, 10]
     seed: 0                 # the sampling is deterministic for a seed (while T is not hit)
+    threads: 2              # [1, 64] threads of the reachability checks; the graph does not
+                            # depend on it (candidates are drawn in batches of a fixed size)
 
   cost:                     # c = w_time t + w_energy e + w_risk r (t, e normalised by the
     w_time: 1.0             #   dataset maxima, r in [0, 1]); paper: 1, 0, 5

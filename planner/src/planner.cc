@@ -5,10 +5,10 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <functional>
 #include <limits>
 #include <numbers>
 #include <queue>
-#include <thread>
 #include <unordered_map>
 
 #include "sampling.h"
@@ -373,12 +373,15 @@ struct MapChange {
 
 constexpr int kChangeTile = 16;
 
-// Sampling looks at the clock every this many draws: a draw takes ~8 us
-// (20 ns for the clock), 0.3 ms under a sanitizer.
-constexpr std::int64_t kClockEvery = 16;
-
-// A warm replan checks vertices again on two threads from this many on.
+// A warm replan checks vertices again on Sampling::threads from this many on.
 constexpr std::size_t kParallelChecks = 64;
+
+// Sampling draws this many candidates, checks them on Sampling::threads, then
+// adds the valid ones in draw order: ~0.5 ms of checks (10 ms under a
+// sanitizer), so the clock is looked at that often.
+constexpr std::int64_t kSampleBatch = 64;
+
+constexpr int kMaxThreads = 64;
 
 // Edges per cost query: a large graph's are asked in chunks of this many.
 constexpr std::size_t kQueryChunk =
@@ -512,6 +515,9 @@ void PlannerOptions::Validate() const {
   positive(sampling.edge_length, "sampling.edge_length");
   positive(sampling.neighbours, "sampling.neighbours");
   positive(sampling.density_sigma, "sampling.density_sigma");
+  if (sampling.threads < 1 || sampling.threads > kMaxThreads)
+    STRIDE_THROW_INPUT("planner.sampling.threads: expected 1 to " << kMaxThreads << ", got "
+                                                                  << sampling.threads);
   if (!(sampling.vertex_density >= 0) || !std::isfinite(sampling.vertex_density))
     STRIDE_THROW_INPUT("planner.sampling.vertex_density: expected a number >= 0, got "
                        << sampling.vertex_density);
@@ -559,6 +565,7 @@ PlannerOptions PlannerOptions::FromConfig(const Config& c) {
     std::int64_t seed = 0;
     s.Read("seed", &seed, 0, std::numeric_limits<std::int64_t>::max());
     o.sampling.seed = static_cast<std::uint64_t>(seed);
+    s.Read("threads", &o.sampling.threads, 1, kMaxThreads);
     s.RejectUnknownKeys();
   }
   {
@@ -746,6 +753,7 @@ PlanResult Planner::PlanInMapFrame(const terrain::HeightMap& map, const Eigen::V
   lift.footprint = robot_.torso_box.size.head<2>();
   lift.max_tilt = options_.max_tilt;
   const Scene scene{processed, checker, lift};
+  Workers workers(options_.sampling.threads);
   const auto t1 = Clock::now();
   result.stats.processing_s = Seconds(t0, t1);
 
@@ -799,7 +807,7 @@ PlanResult Planner::PlanInMapFrame(const terrain::HeightMap& map, const Eigen::V
       state[v] = leaves || changed.Around(cell->i, cell->j, r) > 0 ? 2 : 1;
       if (state[v] == 2) recheck.push_back(static_cast<int>(v));
     }
-    // The checks are independent: two threads share them (the result does
+    // The checks are independent: the workers share them (the result does
     // not depend on how they are shared).
     std::vector<std::optional<Pose3>> again(recheck.size());
     const auto check = [&](std::size_t begin, std::size_t end) {
@@ -810,9 +818,7 @@ PlanResult Planner::PlanInMapFrame(const terrain::HeightMap& map, const Eigen::V
       }
     };
     if (recheck.size() >= kParallelChecks) {
-      std::thread helper(check, recheck.size() / 2, recheck.size());
-      check(0, recheck.size() / 2);
-      helper.join();
+      workers.Run(recheck.size(), check);
     } else {
       check(0, recheck.size());
     }
@@ -925,6 +931,15 @@ PlanResult Planner::PlanInMapFrame(const terrain::HeightMap& map, const Eigen::V
   const Eigen::Vector2d heading_goal = graph.poses[goal_ids[farthest]].position.head<2>();
   RandomStream rng(so.seed, {0x91a2});
   std::int64_t samples = 0;
+  // Candidates are drawn in batches from the distribution as it stood at
+  // the batch's start, checked in parallel, and added in draw order.
+  std::vector<Pose2D> drawn(kSampleBatch);
+  std::vector<std::optional<Pose3>> lifted(kSampleBatch);
+  const std::function<void(std::size_t, std::size_t)> check_drawn = [&](std::size_t begin,
+                                                                        std::size_t end) {
+    for (std::size_t k = begin; k < end; ++k)
+      lifted[k] = scene.ValidPose(drawn[k].x, drawn[k].y, drawn[k].yaw);
+  };
   for (;;) {
     const auto timed_out = [&] {
       const auto now = Clock::now();
@@ -934,25 +949,34 @@ PlanResult Planner::PlanInMapFrame(const terrain::HeightMap& map, const Eigen::V
                        : static_cast<int>(graph.poses.size()) >= vertex_target         ? "vertices"
                        : static_cast<std::int64_t>(graph.edges.size()) >= so.max_edges ? "edges"
                        : samples >= so.max_samples                                     ? "samples"
-                       : samples % kClockEvery == 0 && timed_out()                     ? "time"
+                       : timed_out()                                                   ? "time"
                                                                                        : nullptr;
     if (stop) {
       result.stats.sampling_stop = stop;
       break;
     }
-    ++samples;
-    const Eigen::Vector2d xy = sampler.Draw(rng);
-    // Facing the goal, mostly (Sampling::heading_bias).
-    const Eigen::Vector2d to_goal = heading_goal - xy;
-    const double yaw =
-        rng.Uniform() < so.heading_bias && to_goal.squaredNorm() > 1e-12
-            ? WrapAngle(std::atan2(to_goal.y(), to_goal.x()) + so.heading_sigma * rng.Normal())
-            : rng.Uniform(-std::numbers::pi, std::numbers::pi);
-    const auto pose = scene.ValidPose(xy.x(), xy.y(), yaw);
-    if (!pose) continue;
-    graph.Add(*pose, so.edge_length, so.neighbours);
-    sampler.AddVertex(pose->position);
-    if (graph.poses.size() % 128 == 0) sampler.Rebuild();
+    const auto batch = static_cast<std::size_t>(std::min(kSampleBatch, so.max_samples - samples));
+    for (std::size_t k = 0; k < batch; ++k) {
+      const Eigen::Vector2d xy = sampler.Draw(rng);
+      // Facing the goal, mostly (Sampling::heading_bias).
+      const Eigen::Vector2d to_goal = heading_goal - xy;
+      const double yaw =
+          rng.Uniform() < so.heading_bias && to_goal.squaredNorm() > 1e-12
+              ? WrapAngle(std::atan2(to_goal.y(), to_goal.x()) + so.heading_sigma * rng.Normal())
+              : rng.Uniform(-std::numbers::pi, std::numbers::pi);
+      drawn[k] = {xy.x(), xy.y(), yaw};
+    }
+    workers.Run(batch, check_drawn);
+    for (std::size_t k = 0; k < batch; ++k) {
+      ++samples;
+      if (!lifted[k]) continue;
+      graph.Add(*lifted[k], so.edge_length, so.neighbours);
+      sampler.AddVertex(lifted[k]->position);
+      if (graph.poses.size() % 128 == 0) sampler.Rebuild();
+      if (static_cast<int>(graph.poses.size()) >= vertex_target ||
+          static_cast<std::int64_t>(graph.edges.size()) >= so.max_edges)
+        break;
+    }
   }
   const auto t2 = Clock::now();
   result.stats.sampling_s = Seconds(t1, t2);

@@ -11,9 +11,9 @@ std::optional<Pose3> LiftPose(const terrain::HeightMap& map, double x, double y,
   if (!map.Contains({x, y})) return std::nullopt;
   const double c = std::cos(yaw), s = std::sin(yaw);
   const Eigen::Vector2d half = o.footprint / 2;
-  // Least squares z = a + b u + d v in the robot's heading frame (u forward, v left).
-  Eigen::Matrix3d ata = Eigen::Matrix3d::Zero();
-  Eigen::Vector3d atb = Eigen::Vector3d::Zero();
+  // Least squares z = a + b u + d v in the robot's heading frame (u forward,
+  // v left): the sums of the normal equations.
+  double su = 0, sv = 0, suu = 0, suv = 0, svv = 0, sh = 0, suh = 0, svh = 0;
   int n = 0;
   const double ex = std::abs(c) * half.x() + std::abs(s) * half.y(), ey = std::abs(s) * half.x() + std::abs(c) * half.y();
   const terrain::CellIndex lo = map.CellAt({x - ex, y - ey}), hi = map.CellAt({x + ex, y + ey});
@@ -25,12 +25,20 @@ std::optional<Pose3> LiftPose(const terrain::HeightMap& map, double x, double y,
       if (!map.IsInside({i, j})) return std::nullopt;
       const float h = map.elevation()(i, j);
       if (std::isnan(h)) continue;
-      const Eigen::Vector3d row(1.0, u, v);
-      ata += row * row.transpose();
-      atb += row * h;
+      su += u;
+      sv += v;
+      suu += u * u;
+      suv += u * v;
+      svv += v * v;
+      sh += h;
+      suh += u * h;
+      svh += v * h;
       ++n;
     }
   if (n < 3) return std::nullopt;
+  Eigen::Matrix3d ata;
+  ata << n, su, sv, su, suu, suv, sv, suv, svv;
+  const Eigen::Vector3d atb(sh, suh, svh);
   const Eigen::Vector3d plane = ata.ldlt().solve(atb);
   if (!plane.allFinite()) return std::nullopt;
   Pose3 pose;

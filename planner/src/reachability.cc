@@ -336,6 +336,15 @@ GridReachabilityChecker::GridReachabilityChecker(const terrain::HeightMap& map,
         reached = stepp(i + tri[k][0], j + tri[k][1]) && stepp(i + tri[k][2], j + tri[k][3]);
       foothold_(i, j) = reached ? 1.0f : 0.0f;
     }
+  const int tile_rows = (rows + kTile - 1) / kTile;
+  tile_cols_ = (cols + kTile - 1) / kTile;
+  tile_max_.assign(static_cast<std::size_t>(tile_rows) * tile_cols_,
+                   -std::numeric_limits<float>::infinity());
+  for (int i = 0; i < rows; ++i)
+    for (int j = 0; j < cols; ++j) {
+      float& m = tile_max_[static_cast<std::size_t>(i / kTile) * tile_cols_ + j / kTile];
+      m = std::max(m, map.elevation()(i, j));
+    }
 }
 
 bool GridReachabilityChecker::Touches(const BoxDescription& box, const Eigen::Vector3d& p,
@@ -355,6 +364,23 @@ bool GridReachabilityChecker::Touches(const BoxDescription& box, const Eigen::Ve
   const int j1 =
       std::min(map_.cols() - 1,
                static_cast<int>(std::floor((centre.y() + extent.y() - map_.origin().y()) / res)));
+  // The box's lowest point. Below it, a cell centre cannot reach into the
+  // box, nor a triangle: when every height the tests below read (rows
+  // i0 - 1 .. i1 + 1, columns j0 - 1 .. j1 + 1) is lower, nothing touches.
+  double lowest = std::numeric_limits<double>::infinity();
+  for (int k = 0; k < 8; ++k)
+    lowest = std::min(lowest, centre.z() + ((k & 1) ? 1 : -1) * r(2, 0) * half.x() +
+                                  ((k & 2) ? 1 : -1) * r(2, 1) * half.y() +
+                                  ((k & 4) ? 1 : -1) * r(2, 2) * half.z());
+  {
+    const int ti0 = std::max(0, i0 - 1) / kTile, ti1 = std::min(map_.rows() - 1, i1 + 1) / kTile;
+    const int tj0 = std::max(0, j0 - 1) / kTile, tj1 = std::min(map_.cols() - 1, j1 + 1) / kTile;
+    float top = -std::numeric_limits<float>::infinity();
+    for (int ti = ti0; ti <= ti1; ++ti)
+      for (int tj = tj0; tj <= tj1; ++tj)
+        top = std::max(top, tile_max_[static_cast<std::size_t>(ti) * tile_cols_ + tj]);
+    if (top < lowest) return false;
+  }
   // Along the vertical line through (x, y): q(t) = a + t b in the box frame.
   const Eigen::Vector3d b = r.transpose() * Eigen::Vector3d::UnitZ();
   for (int i = i0; i <= i1; ++i) {
@@ -382,11 +408,6 @@ bool GridReachabilityChecker::Touches(const BoxDescription& box, const Eigen::Ve
   // No cell centre under the box reaches into it. The surface between the
   // centres still may (a box edge within a cell of the terrain): test the
   // solid under each nearby triangle that is high enough, exactly.
-  double lowest = std::numeric_limits<double>::infinity();
-  for (int k = 0; k < 8; ++k)
-    lowest = std::min(lowest, centre.z() + ((k & 1) ? 1 : -1) * r(2, 0) * half.x() +
-                                  ((k & 2) ? 1 : -1) * r(2, 1) * half.y() +
-                                  ((k & 4) ? 1 : -1) * r(2, 2) * half.z());
   const auto& h = map_.elevation();
   const auto usable = [&](int a, int b) { return !mask || raw_foothold_(a, b) != 0.0f; };
   const int a0 = std::max(0, i0 - 1), a1 = std::min(map_.rows() - 2, i1);
@@ -450,6 +471,14 @@ ReachabilityResult GridReachabilityChecker::Check(const Pose3& pose) const {
   for (std::size_t k = 0; k < out.foot_contact.size(); ++k)
     out.foot_contact[k] = Touches(boxes_.feet[k], pose.position, r, &foothold_);
   return out;
+}
+
+bool GridReachabilityChecker::IsValid(const Pose3& pose) const {
+  const Eigen::Matrix3d r = pose.Rotation();
+  for (const BoxDescription& foot : boxes_.feet)
+    if (!Touches(foot, pose.position, r, &foothold_)) return false;
+  return !Touches(boxes_.torso, pose.position, r, nullptr) &&
+         !(ceiling_ && HitsCeiling(boxes_.torso, pose.position, r));
 }
 
 }  // namespace stride::planner

@@ -2,6 +2,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <exception>
+#include <utility>
 
 namespace stride::planner {
 
@@ -14,7 +16,7 @@ int Graph::AddUnconnected(const Pose3& p) {
   const int id = static_cast<int>(poses.size());
   const auto [bx, by] = Bucket(p);
   poses.push_back(p);
-  buckets[Key(bx, by)].push_back(id);
+  buckets[Key(bx, by)].push_back({p.position.x(), p.position.y(), id});
   return id;
 }
 
@@ -27,21 +29,97 @@ int Graph::Add(const Pose3& p, double radius, int k) {
 void Graph::Connect(int id, double radius, int k) {
   const Pose3& p = poses[id];
   const auto [bx, by] = Bucket(p);
-  std::vector<std::pair<double, int>> near;
+  std::vector<std::pair<double, int>>& near = near_;
+  near.clear();
   for (int dx = -1; dx <= 1; ++dx)
     for (int dy = -1; dy <= 1; ++dy) {
       const auto it = buckets.find(Key(bx + dx, by + dy));
       if (it == buckets.end()) continue;
-      for (int other : it->second) {
-        const double d = (poses[other].position.head<2>() - p.position.head<2>()).norm();
-        if (d <= radius && d > 1e-6) near.emplace_back(d, other);
+      for (const Member& other : it->second) {
+        const double dx = other.x - p.position.x(), dy = other.y - p.position.y();
+        const double d = std::sqrt(dx * dx + dy * dy);
+        if (d <= radius && d > 1e-6) near.emplace_back(d, other.id);
       }
     }
+  // The k nearest, nearest first (ties by id, as a full sort orders them).
+  if (static_cast<int>(near.size()) > k) {
+    std::nth_element(near.begin(), near.begin() + k, near.end());
+    near.resize(k);
+  }
   std::sort(near.begin(), near.end());
-  if (static_cast<int>(near.size()) > k) near.resize(k);
   for (const auto& [d, other] : near) {
     edges.push_back({id, other});
     edges.push_back({other, id});
+  }
+}
+
+Workers::Workers(int threads) : parts_(std::max(1, threads)) {
+  for (int k = 1; k < parts_; ++k) helpers_.emplace_back(&Workers::Help, this, k);
+}
+
+Workers::~Workers() {
+  {
+    const std::lock_guard<std::mutex> lock(mutex_);
+    stop_ = true;
+  }
+  start_.notify_all();
+  for (auto& t : helpers_) t.join();
+}
+
+void Workers::Run(std::size_t n, const std::function<void(std::size_t, std::size_t)>& fn) {
+  const auto parts = static_cast<std::size_t>(parts_);
+  if (parts == 1 || n < 2) {
+    fn(0, n);
+    return;
+  }
+  {
+    const std::lock_guard<std::mutex> lock(mutex_);
+    job_ = &fn;
+    n_ = n;
+    pending_ = parts_ - 1;
+    ++round_;
+  }
+  start_.notify_all();
+  std::exception_ptr error;
+  try {
+    fn(0, n / parts);
+  } catch (...) {
+    error = std::current_exception();
+  }
+  std::unique_lock<std::mutex> lock(mutex_);
+  done_.wait(lock, [&] { return pending_ == 0; });
+  job_ = nullptr;
+  if (!error) error = std::exchange(helper_error_, nullptr);
+  helper_error_ = nullptr;
+  if (error) std::rethrow_exception(error);
+}
+
+void Workers::Help(int index) {
+  std::uint64_t seen = 0;
+  for (;;) {
+    const std::function<void(std::size_t, std::size_t)>* job;
+    std::size_t n;
+    {
+      std::unique_lock<std::mutex> lock(mutex_);
+      start_.wait(lock, [&] { return stop_ || round_ != seen; });
+      if (stop_) return;
+      seen = round_;
+      job = job_;
+      n = n_;
+    }
+    const auto parts = static_cast<std::size_t>(parts_);
+    std::exception_ptr error;
+    try {
+      (*job)(n * index / parts, n * (index + 1) / parts);
+    } catch (...) {
+      error = std::current_exception();
+    }
+    {
+      const std::lock_guard<std::mutex> lock(mutex_);
+      if (error && !helper_error_) helper_error_ = error;
+      --pending_;
+    }
+    done_.notify_one();
   }
 }
 

@@ -6,7 +6,12 @@
 // density), with the share of unknown cells capped.
 
 #include <array>
+#include <condition_variable>
 #include <cstdint>
+#include <exception>
+#include <functional>
+#include <mutex>
+#include <thread>
 #include <unordered_map>
 #include <utility>
 #include <vector>
@@ -21,7 +26,13 @@ struct Graph {
   std::vector<Pose3> poses;
   std::vector<std::array<int, 2>> edges;  // directed
   double bucket{0.5};
-  std::unordered_map<std::int64_t, std::vector<int>> buckets;
+  // A vertex's position beside its id, so that a neighbour search reads
+  // its buckets front to back rather than poses at random.
+  struct Member {
+    double x, y;
+    int id;
+  };
+  std::unordered_map<std::int64_t, std::vector<Member>> buckets;
 
   // Adds a vertex connected to its k nearest neighbours within `radius` (both directions).
   int Add(const Pose3& p, double radius, int k);
@@ -35,6 +46,37 @@ struct Graph {
     return (static_cast<std::int64_t>(bx) << 32) ^ (by & 0xffffffff);
   }
   std::pair<int, int> Bucket(const Pose3& p) const;
+  std::vector<std::pair<double, int>> near_;  // Connect's scratch
+};
+
+// Splits independent work, fn(begin, end) over [0, n), between the calling
+// thread and threads - 1 helpers that live as long as the object (the
+// planner runs thousands of small batches of reachability checks a query).
+// Which thread takes which part is fixed by n alone; what fn throws, on any
+// thread, Run throws once every part has ended.
+class Workers {
+ public:
+  explicit Workers(int threads);
+  ~Workers();
+  Workers(const Workers&) = delete;
+  Workers& operator=(const Workers&) = delete;
+
+  int threads() const { return parts_; }
+  void Run(std::size_t n, const std::function<void(std::size_t, std::size_t)>& fn);
+
+ private:
+  void Help(int index);
+
+  const int parts_;  // threads, the calling one included
+  std::mutex mutex_;
+  std::condition_variable start_, done_;
+  const std::function<void(std::size_t, std::size_t)>* job_{nullptr};
+  std::size_t n_{0};
+  std::uint64_t round_{0};
+  int pending_{0};
+  bool stop_{false};
+  std::exception_ptr helper_error_;  // the first a helper threw this round
+  std::vector<std::thread> helpers_;
 };
 
 // Sampling distribution over cells: (traversability filter) x (inverse vertex

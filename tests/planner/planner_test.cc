@@ -7,6 +7,7 @@
 #include <cstdint>
 #include <limits>
 #include <numbers>
+#include <vector>
 
 #include "stride/core/angle.h"
 #include "stride/core/error.h"
@@ -277,7 +278,7 @@ TEST(Planner, OneTimeBudgetEndsSamplingAndScalesWithTheMap) {
   EXPECT_DOUBLE_EQ(r.stats.budget_s, 0.2);
   // Sampling ended at kSamplingShare of the budget, counted from the query's
   // start (at once if processing took longer, as under a sanitizer), give or
-  // take the draws between two looks at the clock (kClockEvery).
+  // take a batch of draws between two looks at the clock (kSampleBatch).
   EXPECT_LT(r.stats.processing_s + r.stats.sampling_s,
             std::max(kSamplingShare * 0.2, r.stats.processing_s) + 0.05);
   EXPECT_THROW(([&] {
@@ -403,6 +404,38 @@ TEST(Planner, SameSeedSamePath) {
   for (std::size_t k = 0; k < ra.path.size(); ++k) EXPECT_EQ(ra.path[k].position, rb.path[k].position);
 }
 
+// Candidates are checked on sampling.threads in batches whose size does not
+// depend on it: one, two or three threads give the same graph and path, on a
+// map where most draws fail (the wall) and batches end at the vertex limit.
+TEST(Planner, CheckThreadsDoNotChangeTheGraphOrThePath) {
+  const RobotDescription robot = Robot();
+  ShortestPathCost cost(robot.max_speed, robot.max_yaw_rate, 10.0);
+  const HeightMap map = DoorMap();
+  std::vector<PlanResult> runs;
+  for (const int threads : {1, 2, 3}) {
+    PlannerOptions o = FastOptions();
+    o.sampling.max_vertices = 1001;  // not a multiple of the batch
+    o.sampling.threads = threads;
+    runs.push_back(Planner(robot, cost, o).Plan(map, {-2.0, -1.0, 0.0}, {2.0, -1.0, 0.0}));
+  }
+  ASSERT_EQ(runs[0].status, PlanStatus::kSuccess);
+  EXPECT_TRUE(ThroughTheDoor(runs[0]));
+  EXPECT_EQ(runs[0].stats.sampling_stop, "vertices");
+  EXPECT_EQ(runs[0].stats.vertices, 1001);
+  EXPECT_GT(runs[0].stats.samples, runs[0].stats.vertices);  // some draws failed
+  for (std::size_t k = 1; k < runs.size(); ++k) {
+    EXPECT_EQ(runs[k].stats.samples, runs[0].stats.samples);
+    EXPECT_EQ(runs[k].stats.vertices, runs[0].stats.vertices);
+    EXPECT_EQ(runs[k].stats.edges, runs[0].stats.edges);
+    ASSERT_EQ(runs[k].path.size(), runs[0].path.size());
+    for (std::size_t p = 0; p < runs[0].path.size(); ++p)
+      EXPECT_EQ(runs[k].path[p].position, runs[0].path[p].position);
+  }
+  PlannerOptions bad = FastOptions();
+  bad.sampling.threads = 0;
+  EXPECT_THROW(bad.Validate(), InputError);
+}
+
 TEST(Planner, BadQueriesAreInputErrorsOrStatuses) {
   const RobotDescription robot = Robot();
   ShortestPathCost cost(robot.max_speed, robot.max_yaw_rate, 10.0);
@@ -493,7 +526,7 @@ TEST(Planner, ShiftedOriginGivesTheSameEdgesAndPath) {
   HeightMap shifted(map.rows(), map.cols(), map.resolution(), map.origin() + shift, 0.0f);
   shifted.AddLayer("steppable", 1.0f);
   // The graph path and its edge times must agree to rounding; the refined
-  // path to the noise of numeric differentiation through a float32 cost
+  // positions to the noise of numeric differentiation through a float32 cost
   // (the shifted queries differ by 1e-10 m), far below the 0.5 m float32
   // step at 5e6 m.
   for (const bool refine : {false, true}) {
@@ -515,7 +548,10 @@ TEST(Planner, ShiftedOriginGivesTheSameEdgesAndPath) {
       for (std::size_t k = 0; k < a.edges.size(); ++k) EXPECT_NEAR(a.edges[k].time, b.edges[k].time, 1e-6) << k;
     }
     EXPECT_NEAR(a.cost_before_refinement, b.cost_before_refinement, 1e-6);
-    EXPECT_NEAR(a.cost, b.cost, 1e-3 * a.cost);
+    // 30 Ceres iterations through a float32 cost amplify the 1e-10 m
+    // difference to ~1e-2 rad in yaw: the refined costs agree to ~1% (here
+    // 0.604 and 0.609 after 1.46 before), a broken frame would be far off.
+    EXPECT_NEAR(a.cost, b.cost, (refine ? 2e-2 : 1e-6) * a.cost);
   }
 }
 

@@ -105,6 +105,7 @@ TEST(Reachability, GridCheckerAgreesWithFclOnRandomPoses) {
     const auto t1 = std::chrono::steady_clock::now();
     const ReachabilityResult b = grid.Check(p);
     const auto t2 = std::chrono::steady_clock::now();
+    EXPECT_EQ(grid.IsValid(p), b.valid()) << k;
     fcl_s += std::chrono::duration<double>(t1 - t0).count();
     grid_s += std::chrono::duration<double>(t2 - t1).count();
     valid += a.valid();
@@ -132,6 +133,67 @@ TEST(Reachability, GridCheckerAgreesWithFclOnRandomPoses) {
   EXPECT_GE(agreement, 0.999);
   EXPECT_GT(valid, n / 20);  // the test is not all-invalid poses
   EXPECT_LT(valid, n - n / 20);
+}
+
+// The grid checker first compares the box's lowest point with the highest
+// cell of every block of cells its tests read, and stops when the box is
+// above them all. Single-cell spikes on the blocks' borders (and beside
+// them) must still be seen, from every side: wherever FCL's answer is firm
+// (the same with the boxes 2 mm larger and smaller), the grid's is the same.
+// IsValid, which stops at the first part that fails, agrees with Check.
+TEST(GridReachability, SpikesOnTileBordersAreSeenFromEverySide) {
+  HeightMap m(64, 64, 0.04, {-1.28, -1.28}, 0.0f);
+  const HeightMap::Layer foothold = HeightMap::Layer::Ones(64, 64);
+  const int spikes[][2] = {{23, 24}, {24, 31}, {31, 40}, {39, 39}, {40, 23}};
+  for (const auto& s : spikes) m.elevation()(s[0], s[1]) = 0.3f;
+  const ReachabilityBoxes boxes = TestBoxes();
+  const FclReachabilityChecker fcl(m, foothold, boxes), fcl_hi(m, foothold, Grow(boxes, 0.002)),
+      fcl_lo(m, foothold, Grow(boxes, -0.002));
+  const GridReachabilityChecker grid(m, foothold, boxes);
+  RandomStream rng(8);
+  int firm = 0, touching = 0, valid = 0;
+  for (int k = 0; k < 6000; ++k) {
+    // The torso's underside 0.2-0.32 m up, near a spike (top 0.3 m).
+    const auto& s = spikes[k % 5];
+    const Eigen::Vector2d c = m.CellCenter({s[0], s[1]});
+    const double yaw = rng.Uniform(-3.14, 3.14), z = rng.Uniform(0.325, 0.445);
+    const Pose3 p = At(c.x() + rng.Uniform(-0.6, 0.6), c.y() + rng.Uniform(-0.6, 0.6), z, yaw,
+                       rng.Normal(0, 0.05), rng.Normal(0, 0.1));
+    const ReachabilityResult g = grid.Check(p);
+    EXPECT_EQ(grid.IsValid(p), g.valid()) << k;
+    valid += g.valid();
+    const bool a = fcl.Check(p).torso_clear;
+    if (fcl_hi.Check(p).torso_clear != a || fcl_lo.Check(p).torso_clear != a) continue;
+    ++firm;
+    touching += !a;
+    EXPECT_EQ(g.torso_clear, a) << "pose " << k << " at " << p.position.transpose();
+  }
+  // A face of the level torso within a cell of a spike across a block
+  // border: only the spike's triangles, in the row or column just past the
+  // box's cells, reach into it (touching below 0.3 (1 - d / res), clear above).
+  const double res = m.resolution(), half[2] = {0.4, 0.225};
+  const int across[][4] = {{24, 40, 0, 1}, {23, 40, 0, -1}, {40, 24, 1, 1}, {40, 23, 1, -1}};
+  for (const auto& [i, j, axis, side] : across) {
+    HeightMap one(64, 64, 0.04, {-1.28, -1.28}, 0.0f);
+    one.elevation()(i, j) = 0.3f;
+    const FclReachabilityChecker fcl_one(one, foothold, boxes);
+    const GridReachabilityChecker grid_one(one, foothold, boxes);
+    for (const double d : {0.005, 0.01, 0.02, 0.03}) {
+      const double reach = 0.3 * (1 - d / res);
+      for (const double bottom : {reach - 0.02, reach + 0.02}) {
+        Eigen::Vector2d base = one.CellCenter({i, j});
+        base[axis] -= side * (d + half[axis]);
+        const Pose3 p = At(base.x(), base.y(), bottom + 0.125);
+        const bool clear = bottom > reach;
+        EXPECT_EQ(fcl_one.Check(p).torso_clear, clear) << i << "," << j << " d " << d;
+        EXPECT_EQ(grid_one.Check(p).torso_clear, clear) << i << "," << j << " d " << d;
+      }
+    }
+  }
+  EXPECT_GT(firm, 5000);
+  EXPECT_GT(touching, 500);  // spikes in the torso
+  EXPECT_LT(touching, firm - 500);
+  EXPECT_GT(valid, 100);
 }
 
 // A flat floor with a slab overhang: ceiling at `under` over x in [0.4, 1.2).

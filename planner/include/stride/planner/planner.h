@@ -53,6 +53,9 @@ struct PlannerOptions {
     double heading_bias{0.75};
     double heading_sigma{0.3};  ///< rad, standard deviation around the goal's direction
     std::uint64_t seed{0};
+    /// Threads of the reachability checks (draws stay on one thread, in
+    /// batches of a fixed size, so the graph does not depend on this).
+    int threads{2};
   } sampling;
   struct Cost {
     double w_time{1.0}, w_energy{0.0}, w_risk{5.0};  ///< c = w_t t + w_e e + w_r r (normalised t, e)

@@ -25,6 +25,7 @@
 #include <Eigen/Geometry>
 #include <array>
 #include <memory>
+#include <vector>
 
 #include "stride/core/robot.h"
 #include "stride/terrain/height_map.h"
@@ -62,7 +63,8 @@ class ReachabilityChecker {
  public:
   virtual ~ReachabilityChecker() = default;
   virtual ReachabilityResult Check(const Pose3& pose) const = 0;
-  bool IsValid(const Pose3& pose) const { return Check(pose).valid(); }
+  /// Check(pose).valid(); a checker may stop at the first part that fails.
+  virtual bool IsValid(const Pose3& pose) const { return Check(pose).valid(); }
 };
 
 /// The reference checker (FCL 0.7). Thread-safe for concurrent Check calls.
@@ -89,6 +91,8 @@ class GridReachabilityChecker : public ReachabilityChecker {
   GridReachabilityChecker(const terrain::HeightMap& map, const terrain::HeightMap::Layer& foothold,
                           const ReachabilityBoxes& boxes);
   ReachabilityResult Check(const Pose3& pose) const override;
+  /// The feet first (small boxes), then the torso; stops at the first that fails.
+  bool IsValid(const Pose3& pose) const override;
 
  private:
   /// True when the solid under the surface (restricted to steppable
@@ -111,6 +115,11 @@ class GridReachabilityChecker : public ReachabilityChecker {
   terrain::HeightMap::Layer foothold_;      ///< cell centres the steppable surface reaches
   terrain::HeightMap::Layer raw_foothold_;  ///< the caller's layer: triangle corners
   ReachabilityBoxes boxes_;
+  /// The highest elevation in each kTile x kTile block of cells: a box above
+  /// every block it spans touches nothing (Touches' first, exact, test).
+  static constexpr int kTile = 8;
+  int tile_cols_{0};
+  std::vector<float> tile_max_;
 };
 
 }  // namespace stride::planner
