@@ -245,13 +245,21 @@ std::optional<planner::Pose2D> DrawPose(const terrain::HeightMap& map, const Que
   return std::nullopt;
 }
 
-// A no_path answer that suggests the graph was too thin rather than the
-// terrain impassable: start and goal less than 15 m apart, and no vertex near
-// one of them or no connection at all.
-bool TooFewVerticesSuspect(const planner::PlanResult& r, double distance) {
+// A no_path between poses less than 15 m apart for want of a connection:
+// one side cut off in a small piece of the graph, or the graph split.
+bool NearNoConnection(const planner::PlanResult& r, double distance) {
   return r.status == planner::PlanStatus::kNoPath && distance < 15.0 &&
          (r.reason == "isolated start" || r.reason == "isolated goal" ||
           r.reason == "disconnected");
+}
+
+// ... that suggests the graph was too thin rather than the terrain
+// impassable: sampling ended before its vertex target (by time or draws).
+// With the target reached, a denser graph gives the same answer (40 m
+// maps at 2.5 times the density: the same pockets stay isolated).
+bool TooFewVerticesSuspect(const planner::PlanResult& r, double distance) {
+  return NearNoConnection(r, distance) && r.stats.sampling_stop != "vertices" &&
+         r.stats.sampling_stop != "edges";
 }
 
 struct QueryRecord {
@@ -263,6 +271,7 @@ struct QueryRecord {
   planner::PlanStatus status{planner::PlanStatus::kNoPath};
   std::string reason, sampling_stop;
   planner::PlanStats stats;
+  bool near_no_connection{false};
   bool suspect{false};
 };
 
@@ -378,6 +387,7 @@ void Run(const BenchArgs& a) {
       rec.reason = r.reason;
       rec.sampling_stop = r.stats.sampling_stop.empty() ? "none" : r.stats.sampling_stop;
       rec.stats = r.stats;
+      rec.near_no_connection = NearNoConnection(r, rec.distance);
       rec.suspect = TooFewVerticesSuspect(r, rec.distance);
       records.push_back(rec);
       if (r.status == planner::PlanStatus::kSuccess && !a.no_shortest) {
@@ -409,7 +419,7 @@ void Run(const BenchArgs& a) {
   std::map<std::string, int> statuses, sampling_stops, reasons;
   std::vector<std::vector<double>> setting_success(n_settings);
   std::vector<std::map<std::string, int>> setting_statuses(n_settings);
-  int suspects = 0;
+  int suspects = 0, near_no_connection = 0;
   nlohmann::json per_query = nlohmann::json::array();
   for (const auto& r : records) {
     const auto& st = r.stats;
@@ -424,6 +434,7 @@ void Run(const BenchArgs& a) {
     ++setting_statuses[r.setting][status];
     if (r.status == planner::PlanStatus::kSuccess) setting_success[r.setting].push_back(st.total_s);
     suspects += r.suspect;
+    near_no_connection += r.near_no_connection;
     stages["processing_s"].push_back(st.processing_s);
     stages["sampling_s"].push_back(st.sampling_s);
     stages["cost_query_s"].push_back(st.cost_query_s);
@@ -442,6 +453,7 @@ void Run(const BenchArgs& a) {
                          {"vertices", st.vertices},
                          {"edges", st.edges},
                          {"total_s", st.total_s},
+                         {"near_no_connection", r.near_no_connection},
                          {"suspect", r.suspect}});
   }
   nlohmann::json st_json = nlohmann::json::object();
@@ -483,6 +495,7 @@ void Run(const BenchArgs& a) {
                               {"sampling_stops", sampling_stops},
                               {"unknown", unknown_json},
                               {"distance", distance_json},
+                              {"near_no_connection", near_no_connection},
                               {"suspect_no_path", suspects},
                               {"per_query", per_query},
                               {"path_risk", risk_json},
@@ -525,9 +538,9 @@ void Run(const BenchArgs& a) {
   for (const auto& [group, v] : distance_by_group)
     std::printf("  %s median %.2f max %.2f", group.c_str(), Percentile(v, 0.5), Percentile(v, 1.0));
   std::printf(
-      "\n  no_path < 15 m apart, isolated start/goal or disconnected (too few vertices?): "
-      "%d\n",
-      suspects);
+      "\n  no_path < 15 m apart, isolated start/goal or disconnected: %d; of them with sampling "
+      "short of its vertex target (too few vertices?): %d\n",
+      near_no_connection, suspects);
   std::printf("  peak RSS: %.0f MiB\n", peak_rss);
   std::printf("by unknown cells (successful queries only)\n");
   std::printf("  %-16s %6s %8s %8s %10s %10s %10s  %s\n", "unknown", "maps", "actual", "success",

@@ -512,6 +512,9 @@ void PlannerOptions::Validate() const {
   positive(sampling.max_edges, "sampling.max_edges");
   positive(sampling.max_time, "sampling.max_time");
   positive(sampling.max_samples, "sampling.max_samples");
+  if (!(sampling.draws_per_vertex >= 1) || !std::isfinite(sampling.draws_per_vertex))
+    STRIDE_THROW_INPUT("planner.sampling.draws_per_vertex: expected a number >= 1, got "
+                       << sampling.draws_per_vertex);
   positive(sampling.edge_length, "sampling.edge_length");
   positive(sampling.neighbours, "sampling.neighbours");
   positive(sampling.density_sigma, "sampling.density_sigma");
@@ -555,6 +558,7 @@ PlannerOptions PlannerOptions::FromConfig(const Config& c) {
     s.Read("max_vertices", &o.sampling.max_vertices, 2, 10'000'000);
     s.Read("max_edges", &o.sampling.max_edges, 1, 100'000'000);
     s.Read("max_time", &o.sampling.max_time, 0.001, 3600.0);
+    s.Read("draws_per_vertex", &o.sampling.draws_per_vertex, 1.0, 1e4);
     s.Read("max_samples", &o.sampling.max_samples, 1, 100'000'000);
     s.Read("edge_length", &o.sampling.edge_length, 0.01, 10.0);
     s.Read("neighbours", &o.sampling.neighbours, 1, 1000);
@@ -928,6 +932,8 @@ PlanResult Planner::PlanInMapFrame(const terrain::HeightMap& map, const Eigen::V
   const int vertex_target =
       static_cast<int>(std::clamp(by_area, 2.0, static_cast<double>(so.max_vertices)));
   result.stats.vertex_target = vertex_target;
+  const auto max_draws = static_cast<std::int64_t>(std::min<double>(
+      so.max_samples, std::ceil(so.draws_per_vertex * static_cast<double>(vertex_target))));
   const Eigen::Vector2d heading_goal = graph.poses[goal_ids[farthest]].position.head<2>();
   RandomStream rng(so.seed, {0x91a2});
   std::int64_t samples = 0;
@@ -948,14 +954,14 @@ PlanResult Planner::PlanInMapFrame(const terrain::HeightMap& map, const Eigen::V
     const char* stop = sampler.empty()                                                 ? "exhausted"
                        : static_cast<int>(graph.poses.size()) >= vertex_target         ? "vertices"
                        : static_cast<std::int64_t>(graph.edges.size()) >= so.max_edges ? "edges"
-                       : samples >= so.max_samples                                     ? "samples"
+                       : samples >= max_draws                                          ? "samples"
                        : timed_out()                                                   ? "time"
                                                                                        : nullptr;
     if (stop) {
       result.stats.sampling_stop = stop;
       break;
     }
-    const auto batch = static_cast<std::size_t>(std::min(kSampleBatch, so.max_samples - samples));
+    const auto batch = static_cast<std::size_t>(std::min(kSampleBatch, max_draws - samples));
     for (std::size_t k = 0; k < batch; ++k) {
       const Eigen::Vector2d xy = sampler.Draw(rng);
       // Facing the goal, mostly (Sampling::heading_bias).

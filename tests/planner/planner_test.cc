@@ -195,8 +195,23 @@ TEST(Planner, StatsSayWhichLimitEndedSampling) {
   EXPECT_EQ(stop([](PlannerOptions::Sampling* s) { s->max_edges = 100; }), "edges");
   EXPECT_EQ(stop([](PlannerOptions::Sampling* s) { s->max_samples = 40; }), "samples");
   EXPECT_EQ(stop([](PlannerOptions::Sampling* s) { s->max_time = 1e-6; }), "time");
-  // The straight-line planner does not sample.
+  // draws_per_vertex: on a floor with 0.6 m pegs 1 m apart, about half the
+  // torsos meet a peg, so 1.5 draws per vertex of a 300-vertex target run out
+  // first, after exactly 450 draws (not a multiple of the batch).
+  HeightMap pegs = FlatMap();
+  for (int i = 12; i < pegs.rows(); i += 25)
+    for (int j = 12; j < pegs.cols(); j += 25) pegs.elevation()(i, j) = 0.6f;
   PlannerOptions o = FastOptions();
+  o.sampling.max_vertices = 300;
+  o.sampling.draws_per_vertex = 1.5;
+  const PlanResult few = Planner(robot, cost, o).Plan(pegs, {-2.3, -2.3, 0}, {2.3, 2.3, 0});
+  EXPECT_EQ(few.stats.sampling_stop, "samples");
+  EXPECT_EQ(few.stats.samples, 450);
+  EXPECT_LT(few.stats.vertices, 300);
+  o.sampling.draws_per_vertex = 0.5;
+  EXPECT_THROW(o.Validate(), InputError);
+  // The straight-line planner does not sample.
+  o = FastOptions();
   o.search.graph = false;
   EXPECT_EQ(Planner(robot, cost, o).Plan(map, {-2.5, 0, 0}, {2.5, 0, 0}).stats.sampling_stop, "");
 }

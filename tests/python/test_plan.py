@@ -127,9 +127,12 @@ def check_bench_json(out, queries):
     for q in out["per_query"]:
         statuses[q["status"]] = statuses.get(q["status"], 0) + 1
         assert q["distance"] == pytest.approx(np.hypot(q["goal"][0] - q["start"][0], q["goal"][1] - q["start"][1]))
-        # Flagged: no path between poses < 15 m apart for want of vertices.
-        assert q["suspect"] == (q["status"] == "no_path" and q["distance"] < 15 and
-                                q["reason"] in ("isolated start", "isolated goal", "disconnected"))
+        # No connection between poses < 15 m apart; suspect of too few
+        # vertices when sampling also fell short of its target.
+        near = (q["status"] == "no_path" and q["distance"] < 15 and
+                q["reason"] in ("isolated start", "isolated goal", "disconnected"))
+        assert q["near_no_connection"] == near
+        assert q["suspect"] == (near and q["sampling_stop"] not in ("vertices", "edges"))
     assert statuses == out["statuses"]
     reasons = {}
     for q in out["per_query"]:
@@ -138,6 +141,7 @@ def check_bench_json(out, queries):
             reasons[key] = reasons.get(key, 0) + 1
     assert reasons == out["reasons"]
     assert out["suspect_no_path"] == sum(q["suspect"] for q in out["per_query"])
+    assert out["near_no_connection"] == sum(q["near_no_connection"] for q in out["per_query"])
     assert sum(out["sampling_stops"].values()) == queries
     assert sum(sum(u["statuses"].values()) for u in out["unknown"]) == queries
     assert 1 < out["peak_rss_mib"] < 100000

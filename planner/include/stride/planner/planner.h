@@ -41,7 +41,11 @@ struct PlannerOptions {
     int max_vertices{200000};  ///< stop at this many valid vertices (paper: N), whatever the area
     int max_edges{3000000};    ///< ... or this many directed edges (M; the cost query's batch)
     double max_time{2.0};  ///< s ... or after this long (T; see also PlannerOptions::time_budget)
-    int max_samples{200000};   ///< hard cap on draws (maps with almost no valid pose)
+    /// Draws stop at this many per vertex of the target (vertex_density x
+    /// area, within max_vertices): a map with almost no valid pose ends
+    /// early, whatever its size (a 40 m map of mixed terrain needs ~3).
+    double draws_per_vertex{10.0};
+    int max_samples{2000000};  ///< ... and never more draws than this
     double edge_length{0.5};   ///< m, longest edge
     int neighbours{12};        ///< k nearest within edge_length
     double density_sigma{0.49};  ///< m, Gaussian of the inverse-density bias
@@ -112,7 +116,7 @@ struct PlanStats {
   std::int64_t pruned{0};  ///< removed by the risk threshold
   std::int64_t samples{0};
   /// What ended sampling: a limit ("vertices", "edges", "samples", "time":
-  /// max_vertices, max_edges, max_samples, max_time) or "exhausted" (no cell
+  /// max_vertices, max_edges, draws_per_vertex or max_samples, max_time) or "exhausted" (no cell
   /// left to draw from); "" when there was no sampling.
   std::string sampling_stop;
   double sampling_area{0};  ///< m^2 samples were drawn from (see Sampling::vertex_density)
