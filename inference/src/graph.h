@@ -12,6 +12,7 @@
 
 #include "arch.h"
 #include "kernels.h"
+#include "large_pages.h"
 #include "stride/inference/cost_model.h"
 
 namespace stride::inference {
@@ -103,10 +104,11 @@ struct Section {
 };
 
 struct Workspace::Impl {
-  std::vector<std::vector<float>> buffers;
+  using LargeBuffer = std::vector<float, LargePageAllocator<float>>;
+  std::vector<LargeBuffer> buffers;
   std::vector<Image> images;
   std::vector<std::int64_t> taps;
-  std::vector<float> scratch, scratch2;
+  LargeBuffer scratch, scratch2;
   std::vector<float> fa, fb;  ///< FFT convolution stages
   std::vector<std::vector<float>> fft_pack;
   std::vector<std::vector<float>> bands;  ///< per-thread rows of a conv fused with its pool
