@@ -386,6 +386,9 @@ bool GridReachabilityChecker::Touches(const BoxDescription& box, const Eigen::Ve
   for (int i = i0; i <= i1; ++i) {
     for (int j = j0; j <= j1; ++j) {
       if (mask && (*mask)(i, j) == 0.0f) continue;
+      // Below the box's lowest point the column cannot reach into it.
+      const double height = map_.elevation()(i, j);
+      if (height < lowest) continue;
       const Eigen::Vector2d c = map_.CellCenter({i, j});
       const Eigen::Vector3d a = r.transpose() * (Eigen::Vector3d(c.x(), c.y(), 0.0) - centre);
       double lo = -std::numeric_limits<double>::infinity(),
@@ -402,7 +405,7 @@ bool GridReachabilityChecker::Touches(const BoxDescription& box, const Eigen::Ve
           empty = lo > hi;
         }
       }
-      if (!empty && map_.elevation()(i, j) >= lo) return true;
+      if (!empty && height >= lo) return true;
     }
   }
   // No cell centre under the box reaches into it. The surface between the
