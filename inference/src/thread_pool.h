@@ -10,6 +10,14 @@
 // One caller at a time owns the pool: a second thread that calls Run while
 // another's job is in flight, or a call from inside a job, runs its tasks on
 // its own thread. Results never depend on which thread runs a task.
+//
+// A job's tasks fall into one contiguous group per thread; the caller and
+// each worker take their own group's tasks first, then help the others.
+// Consecutive layers of a map pass split their pixels alike, so a thread
+// mostly reads what it wrote itself, from its own core's cache: with tasks
+// taken first come first served, a 200 x 200 map pass ran 1.1-1.3 times
+// faster on two threads than on one (2 cores of an AMD EPYC, each layer's
+// inputs in the other core's L2), where the multiply-adds alone scale 2x.
 
 #include <algorithm>
 #include <atomic>
@@ -38,10 +46,15 @@ class ThreadPool {
   void Run(int threads, int tasks, void (*task)(void* context, int k), void* context);
 
  private:
-  void Work();
+  void Work(int seat);
   void Grow(int workers);
-  // Claims a task of job `generation`; -1 when none is left (or the job is over).
-  int Claim(std::uint32_t generation, int tasks);
+  // Claims a task of job `generation` in group `group`, whose tasks end at
+  // `end` (from the caller's view of the job); -1 when none is left there (or
+  // the job is over).
+  int ClaimIn(int group, std::uint32_t generation, int end);
+  // Runs tasks of job `generation`, seat's group first, until none is left.
+  void Drain(int seat, std::uint32_t generation, int tasks, int threads, void (*task)(void*, int),
+             void* context);
 
   std::mutex mutex_;  // guards the job's fields below and the sleep
   std::condition_variable wake_;
@@ -51,12 +64,17 @@ class ThreadPool {
   void (*task_)(void*, int){nullptr};
   void* context_{nullptr};
   int tasks_{0};
-  // (generation << 32) | next task index: a claim names its job, so a worker
-  // late for one job can never take a task of the next.
-  std::atomic<std::uint64_t> ticket_{0};
+  int threads_{0};  // of the current job: its groups
+  // Per group (a thread of the job): (generation << 32) | next task index.
+  // A claim names its job, so a worker late for one job can never take a
+  // task of the next.
+  static constexpr int kMaxThreads = 256;
+  struct alignas(64) Ticket {  // a cache line each: the threads claim at once
+    std::atomic<std::uint64_t> value{0};
+  };
+  Ticket tickets_[kMaxThreads];
   std::atomic<std::uint32_t> generation_{0};
   std::atomic<int> remaining_{0};  // tasks of the current job not yet finished
-  std::atomic<int> seats_{0};      // workers that may still join the current job
   std::mutex owner_;               // held by the caller whose job is in flight
 };
 

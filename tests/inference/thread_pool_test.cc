@@ -37,6 +37,26 @@ TEST(ThreadPoolTest, IndexedRangesAreContiguousAndOnePerSlot) {
   for (auto& h : hits) EXPECT_EQ(h.load(), 1);
 }
 
+// Each thread takes its own contiguous group of tasks first (consecutive
+// layers then read what the same core wrote): the caller's group is the
+// first. Task 4, the first of the worker's group, waits until task 0 has
+// run, so whether or not the worker is awake, only the caller can run task 0.
+TEST(ThreadPoolTest, TheCallerTakesTheFirstGroupFirst) {
+  for (int round = 0; round < 20; ++round) {
+    std::atomic<bool> first_done{false};
+    std::vector<std::thread::id> ran(8);
+    ParallelFor(2, 8, 1, [&](std::int64_t b, std::int64_t e) {
+      for (std::int64_t i = b; i < e; ++i) {
+        if (i == 4)
+          while (!first_done.load()) std::this_thread::yield();
+        ran[i] = std::this_thread::get_id();
+        if (i == 0) first_done = true;
+      }
+    });
+    EXPECT_EQ(ran[0], std::this_thread::get_id()) << "round " << round;
+  }
+}
+
 TEST(ThreadPoolTest, NestedAndConcurrentLoopsFinish) {
   std::atomic<std::int64_t> sum{0};
   std::vector<std::thread> callers;

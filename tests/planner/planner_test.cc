@@ -422,7 +422,7 @@ TEST(Planner, SameSeedSamePath) {
 // Candidates are checked on sampling.threads in batches whose size does not
 // depend on it: one, two or three threads give the same graph and path, on a
 // map where most draws fail (the wall) and batches end at the vertex limit.
-TEST(Planner, CheckThreadsDoNotChangeTheGraphOrThePath) {
+TEST(PlannerThreads, CheckThreadsDoNotChangeTheGraphOrThePath) {
   const RobotDescription robot = Robot();
   ShortestPathCost cost(robot.max_speed, robot.max_yaw_rate, 10.0);
   const HeightMap map = DoorMap();
