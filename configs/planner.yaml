@@ -34,8 +34,9 @@ planner:
     max_edges: 3000000      # [1, 1e8] M: ... or this many directed edges (the batch of the
                             # cost query, so it bounds the query time and memory)
     max_time: 2.0           # s, [0.001, 3600] T: ... or after this long
-    draws_per_vertex: 10    # [1, 1e4]: draws stop at this many per vertex of the target above
-                            # (maps with almost no valid pose; 40 m of mixed terrain needs ~3)
+    draws_per_vertex: 20    # [1, 1e4]: draws stop at this many per vertex of the target above
+                            # (maps with almost no valid pose; the 8 m map of mixed terrain
+                            # in `stride bench plan` needs ~12)
     max_samples: 2000000    # [1, 1e8] ... and there are never more draws than this
     edge_length: 0.5        # m, [0.01, 10]: longest edge (the cost network's training range)
     neighbours: 12          # [1, 1000] k nearest vertices within edge_length get edges

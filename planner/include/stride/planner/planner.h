@@ -43,8 +43,9 @@ struct PlannerOptions {
     double max_time{2.0};  ///< s ... or after this long (T; see also PlannerOptions::time_budget)
     /// Draws stop at this many per vertex of the target (vertex_density x
     /// area, within max_vertices): a map with almost no valid pose ends
-    /// early, whatever its size (a 40 m map of mixed terrain needs ~3).
-    double draws_per_vertex{10.0};
+    /// early, whatever its size (40 m of mixed terrain needs ~3, an 8 m map
+    /// of it ~12).
+    double draws_per_vertex{20.0};
     int max_samples{2000000};  ///< ... and never more draws than this
     double edge_length{0.5};   ///< m, longest edge
     int neighbours{12};        ///< k nearest within edge_length
