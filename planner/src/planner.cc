@@ -84,56 +84,100 @@ void FillEdge(const Pose3& a, const Pose3& b, const Eigen::Vector2d& origin, flo
   out[5] = static_cast<float>(b.yaw);
 }
 
-// Ceres residual: sqrt(edge cost) between two planar poses, with central
-// differences through the cost network (the engine has no gradients) over
-// fixed steps of 5 mm and 0.01 rad. The network computes in float32: over
-// Ceres' relative steps (1e-6 of a coordinate) its outputs change mostly by
-// rounding, and most steps the solver then tries fail.
-// Poses are relative to the map origin.
-class EdgeCostFunction final : public ceres::SizedCostFunction<1, 3, 3> {
+// Ceres residuals of a whole path: sqrt(edge cost) between each pair of
+// consecutive planar poses, with central differences through the cost
+// network (the engine has no gradients) over fixed steps of 5 mm and
+// 0.01 rad. The network computes in float32: over Ceres' relative steps
+// (1e-6 of a coordinate) its outputs change mostly by rounding, and most
+// steps the solver then tries fail.
+// One residual block for the path, so that an evaluation asks every edge and
+// every step of it in one batched query: 13 edges per path edge, where one
+// query per edge paid the single-edge latency (2.3 us) 13 times over. The
+// engine answers an edge alike alone or in a batch, so the values are those
+// of one block per edge.
+// Poses are relative to the map origin; each is a parameter block of 3.
+class PathCostFunction final : public ceres::CostFunction {
  public:
-  EdgeCostFunction(const MotionCost* cost, const PlannerOptions::Cost& weights) : cost_(cost), weights_(weights) {}
+  // `smoothness`: the weight of the residuals w (x[k-1] - 2 x[k] + x[k+1])
+  // of positions that follow the edges' (none when 0).
+  PathCostFunction(const MotionCost* cost, const PlannerOptions::Cost& weights, int poses,
+                   double smoothness)
+      : cost_(cost), weights_(weights), smoothness_(smoothness) {
+    for (int k = 0; k < poses; ++k) mutable_parameter_block_sizes()->push_back(3);
+    set_num_residuals(poses - 1 + (smoothness > 0 ? 2 * (poses - 2) : 0));
+  }
 
-  bool Evaluate(double const* const* poses, double* residual, double** jacobians) const override {
-    residual[0] = Residual(poses[0], poses[1]);
-    if (jacobians == nullptr) return true;
+  bool Evaluate(double const* const* poses, double* residuals, double** jacobians) const override {
     static constexpr double kStep[3] = {0.005, 0.005, 0.01};  // m, m, rad
-    for (int b = 0; b < 2; ++b) {
-      if (jacobians[b] == nullptr) continue;
-      for (int k = 0; k < 3; ++k) {
-        std::array<std::array<double, 3>, 2> plus{}, minus{};
-        for (int i = 0; i < 3; ++i) plus[0][i] = minus[0][i] = poses[0][i], plus[1][i] = minus[1][i] = poses[1][i];
-        plus[b][k] += kStep[k];
-        minus[b][k] -= kStep[k];
-        jacobians[b][k] = (Residual(plus[0].data(), plus[1].data()) - Residual(minus[0].data(), minus[1].data())) /
-                          (2 * kStep[k]);
+    const int poses_n = static_cast<int>(parameter_block_sizes().size());
+    const int edges = poses_n - 1;
+    // Per edge: the edge itself, then (when a jacobian of one of its two
+    // poses is wanted) +step and -step of each of that pose's coordinates.
+    in_.clear();
+    const auto add = [&](const double* a, const double* b) {
+      for (int i = 0; i < 3; ++i) in_.push_back(static_cast<float>(a[i]));
+      for (int i = 0; i < 3; ++i) in_.push_back(static_cast<float>(b[i]));
+    };
+    for (int k = 0; k < edges; ++k) {
+      add(poses[k], poses[k + 1]);
+      if (jacobians == nullptr) continue;
+      for (int b = 0; b < 2; ++b) {
+        if (jacobians[k + b] == nullptr) continue;
+        for (int i = 0; i < 3; ++i)
+          for (const double sign : {1.0, -1.0}) {
+            std::array<std::array<double, 3>, 2> q{};
+            for (int c = 0; c < 3; ++c) q[0][c] = poses[k][c], q[1][c] = poses[k + 1][c];
+            q[b][i] += sign * kStep[i];
+            add(q[0].data(), q[1].data());
+          }
       }
     }
+    const auto count = static_cast<std::int64_t>(in_.size() / 6);
+    out_.resize(3 * in_.size() / 6);
+    cost_->Query(in_.data(), count, out_.data());
+    const int rows = num_residuals();
+    if (jacobians != nullptr)
+      for (int b = 0; b < poses_n; ++b)
+        if (jacobians[b] != nullptr) std::fill_n(jacobians[b], 3 * rows, 0.0);
+    std::size_t next = 0;
+    for (int k = 0; k < edges; ++k) {
+      residuals[k] = Residual(&out_[3 * next++]);
+      if (jacobians == nullptr) continue;
+      for (int b = 0; b < 2; ++b) {
+        if (jacobians[k + b] == nullptr) continue;
+        for (int i = 0; i < 3; ++i) {
+          const double plus = Residual(&out_[3 * next++]);
+          const double minus = Residual(&out_[3 * next++]);
+          jacobians[k + b][3 * k + i] = (plus - minus) / (2 * kStep[i]);
+        }
+      }
+    }
+    if (smoothness_ <= 0) return true;
+    // Rows edges + 2 (k - 1) + c, c in {x, y}, for k = 1 .. poses - 2.
+    static constexpr double kTaps[3] = {1.0, -2.0, 1.0};
+    for (int k = 1; k + 1 < poses_n; ++k)
+      for (int c = 0; c < 2; ++c) {
+        const int row = edges + 2 * (k - 1) + c;
+        residuals[row] = smoothness_ * (poses[k - 1][c] - 2.0 * poses[k][c] + poses[k + 1][c]);
+        if (jacobians == nullptr) continue;
+        for (int t = 0; t < 3; ++t)
+          if (jacobians[k - 1 + t] != nullptr)
+            jacobians[k - 1 + t][3 * row + c] = smoothness_ * kTaps[t];
+      }
     return true;
   }
 
  private:
-  double Residual(const double* a, const double* b) const {
-    const float edge[6] = {static_cast<float>(a[0]), static_cast<float>(a[1]), static_cast<float>(a[2]),
-                           static_cast<float>(b[0]), static_cast<float>(b[1]), static_cast<float>(b[2])};
-    float out[3];
-    cost_->Query(edge, 1, out);
+  double Residual(const float* out) const {
     const double c = weights_.w_time * out[0] + weights_.w_energy * out[1] + weights_.w_risk * out[2];
     return std::sqrt(std::max(c, 0.0) + 1e-12);
   }
 
   const MotionCost* cost_;
   PlannerOptions::Cost weights_;
-};
-
-struct SmoothnessResidual {
-  double weight;
-  template <typename T>
-  bool operator()(const T* a, const T* b, const T* c, T* residual) const {
-    residual[0] = T(weight) * (a[0] - T(2) * b[0] + c[0]);
-    residual[1] = T(weight) * (a[1] - T(2) * b[1] + c[1]);
-    return true;
-  }
+  double smoothness_;
+  // Evaluate's batch (Ceres evaluates from one thread: num_threads is 1).
+  mutable std::vector<float> in_, out_;
 };
 
 // The edges between consecutive poses in one cost query; returns their summed cost.
@@ -255,13 +299,11 @@ void RefinePath(const Scene& scene, const MotionCost& cost, const PlannerOptions
     for (std::size_t k = 0; k < path.size(); ++k)
       x[k] = {path[k].position.x() - origin.x(), path[k].position.y() - origin.y(), path[k].yaw};
     ceres::Problem problem;
-    for (std::size_t k = 0; k + 1 < path.size(); ++k) {
-      problem.AddResidualBlock(new EdgeCostFunction(&cost, w), nullptr, x[k].data(), x[k + 1].data());
-    }
-    const double weight = std::sqrt(options.refinement.smoothness);
-    for (std::size_t k = 1; k + 1 < path.size(); ++k)
-      problem.AddResidualBlock(new ceres::AutoDiffCostFunction<SmoothnessResidual, 2, 3, 3, 3>(new SmoothnessResidual{weight}),
-                               nullptr, x[k - 1].data(), x[k].data(), x[k + 1].data());
+    std::vector<double*> blocks;
+    for (auto& pose : x) blocks.push_back(pose.data());
+    problem.AddResidualBlock(new PathCostFunction(&cost, w, static_cast<int>(path.size()),
+                                                  std::sqrt(options.refinement.smoothness)),
+                             nullptr, blocks);
     problem.SetParameterBlockConstant(x.front().data());
     problem.SetParameterBlockConstant(x.back().data());
     ceres::Solver::Options solver;
