@@ -295,14 +295,15 @@ TEST_F(Cli, MapFromImageBadInputIsExitTwoNamingTheProblem) {
 
 // The 20 m map a user tried: grid_map_demos/data/terrain.png of ANYbotics'
 // grid_map (BSD-3-Clause; 500 x 500 RGBA pixels; its filters demo reads it at
-// 2 cm from -0.5 m to 1.0 m), here at 4 cm. The file is another project's and
-// is not part of this repository: the test reads it from the folder
-// STRIDE_REAL_MAPS names, and is skipped without it.
+// 2 cm from -0.5 m to 1.0 m), here at 4 cm: the fixture in
+// tests/fixtures/grid_map (its README says where it came from), or the
+// terrain.png of the folder STRIDE_REAL_MAPS names.
 TEST_F(Cli, RealElevationImageImportsAndPlans) {
   const char* dir = std::getenv("STRIDE_REAL_MAPS");
-  if (!dir) GTEST_SKIP() << "STRIDE_REAL_MAPS is not set (a folder with grid_map's terrain.png)";
-  const std::string image = std::string(dir) + "/terrain.png";
-  if (!fs::exists(image)) GTEST_SKIP() << image << " does not exist";
+  const std::string image =
+      std::string(dir != nullptr ? dir : STRIDE_SOURCE_DIR "/tests/fixtures/grid_map") +
+      "/terrain.png";
+  ASSERT_TRUE(fs::exists(image)) << image;
   Result r = RunStride("map from-image " + image +
                        " --resolution 0.04 --min-height -0.5 --max-height 1.0 --out " +
                        P("terrain.npz") + " --json");
