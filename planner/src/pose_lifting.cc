@@ -2,6 +2,7 @@
 
 #include <Eigen/Dense>
 #include <cmath>
+#include <limits>
 
 #include "stride/terrain/footprint.h"
 
@@ -60,13 +61,21 @@ std::optional<Pose3> LiftPoseAtBase(const terrain::HeightMap& map, double x, dou
                                     const LiftOptions& o) {
   const Eigen::Vector2d want(x, y);
   Eigen::Vector2d centre = want;
-  for (int step = 0; step < 8; ++step) {
+  std::optional<Pose3> best;
+  double best_miss = std::numeric_limits<double>::infinity();
+  for (int step = 0; step < 12; ++step) {
     const auto pose = LiftPose(map, centre.x(), centre.y(), yaw, o);
-    if (!pose) return std::nullopt;
+    if (!pose) break;
     const Eigen::Vector2d miss = want - pose->position.head<2>();
     if (miss.norm() <= kBaseTolerance) return pose;
-    centre += miss;
+    if (miss.norm() < best_miss) best = pose, best_miss = miss.norm();
+    // Full steps first; then half steps, which settle where the full ones
+    // would swing across a jump of the plane.
+    centre += (step < 3 ? 1.0 : 0.5) * miss;
   }
+  // The steps did not settle (the plane jumps as cells enter and leave the
+  // footprint): the pose whose base came nearest, if near enough.
+  if (best_miss <= kBaseSettle) return best;
   return std::nullopt;
 }
 

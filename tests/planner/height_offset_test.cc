@@ -79,7 +79,9 @@ TEST(HeightOffset, APlanOnAMapShiftedBy100MIsTheSamePath) {
     EXPECT_NEAR(a.result.cost, b.result.cost, 1e-4 * std::max(1.0, a.result.cost)) << weights;
     // Refined, the same route and cost: float32 heights at 100 m lie 8 um
     // apart, and that much moves Ceres's poses along the cost's flat
-    // directions (yaw on a straight stretch), not the path's cost.
+    // directions (yaw on a straight stretch); 30 iterations through a
+    // float32 cost amplify it to ~1% of the cost (13.48 and 13.56 here), as
+    // a 1e-10 m shift of the origin does (Planner.ShiftedOrigin...).
     q.config = refined;
     const PlanAnswer c = RunPlanQuery(map, q), d = RunPlanQuery(high, q);
     ASSERT_EQ(c.result.status, PlanStatus::kSuccess) << weights;
@@ -87,7 +89,7 @@ TEST(HeightOffset, APlanOnAMapShiftedBy100MIsTheSamePath) {
     EXPECT_NEAR(c.result.cost_before_refinement, d.result.cost_before_refinement,
                 1e-4 * std::max(1.0, c.result.cost_before_refinement))
         << weights;
-    EXPECT_NEAR(c.result.cost, d.result.cost, 3e-3 * std::max(1.0, c.result.cost)) << weights;
+    EXPECT_NEAR(c.result.cost, d.result.cost, 2e-2 * std::max(1.0, c.result.cost)) << weights;
   }
   // Without the reference the raw network sees the altitude: its costs on
   // the shifted map differ (the test above would not hold by accident).

@@ -9,6 +9,7 @@
 #include "stride/core/error.h"
 #include "stride/core/random.h"
 #include "stride/planner/pose_lifting.h"
+#include "stride/terrain/terrain_generator.h"
 
 namespace stride::planner {
 namespace {
@@ -331,6 +332,42 @@ TEST(PoseLifting, AtBaseThePoseStandsWhereAsked) {
     EXPECT_NEAR(at->yaw, yaw, 1e-12);
   }
   EXPECT_FALSE(LiftPoseAtBase(m, 5.0, 0.0, 0.0, o).has_value());
+}
+
+// On rough ground the plane under the footprint jumps as cells enter and
+// leave it, so the base need not settle on the asked position: the pose
+// whose base comes nearest is taken when it is within kBaseSettle. Asked for
+// the base of a pose LiftPose gives, LiftPoseAtBase finds one. With 8 full
+// fixed-point steps and nothing but kBaseTolerance, it found none for 40% of
+// them (d = 0.6), so refined paths and starts on rough ground were refused.
+TEST(PoseLifting, AtBaseOnRoughGroundFindsAPoseNearTheAskedOne) {
+  terrain::TerrainOptions to;
+  const HeightMap m = terrain::GenerateTerrain(to, terrain::TerrainType::kRough, 0.6, 4);
+  const LiftOptions o;
+  RandomStream rng(17);
+  int lifted = 0, found = 0, exact = 0;
+  double worst = 0;
+  for (int k = 0; k < 4000; ++k) {
+    const double x = rng.Uniform(-3, 3), y = rng.Uniform(-3, 3), yaw = rng.Uniform(-3.1, 3.1);
+    const auto plain = LiftPose(m, x, y, yaw, o);
+    if (!plain) continue;
+    ++lifted;
+    // Ask for the base of a pose that exists: the fixed point has a solution.
+    const Eigen::Vector2d want = plain->position.head<2>();
+    const auto at = LiftPoseAtBase(m, want.x(), want.y(), yaw, o);
+    if (!at) continue;
+    ++found;
+    const double miss = (at->position.head<2>() - want).norm();
+    exact += miss <= kBaseTolerance;
+    worst = std::max(worst, miss);
+    EXPECT_LE(miss, kBaseSettle);
+    EXPECT_NEAR(at->yaw, yaw, 1e-12);
+  }
+  std::printf("lift at base: %d of %d found (%d within %.0e m), worst miss %.4f m\n", found, lifted,
+              exact, kBaseTolerance, worst);
+  EXPECT_GT(lifted, 2000);
+  EXPECT_GE(found, lifted * 999 / 1000);
+  EXPECT_GE(exact, lifted * 2 / 3);
 }
 
 }  // namespace

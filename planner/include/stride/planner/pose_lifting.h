@@ -29,10 +29,14 @@ Eigen::Vector2d LiftedFrom(const Pose3& pose, double stance_height);
 
 /// A lifted pose whose base lies at (x, y) (within kBaseTolerance): a robot's
 /// position, a refined path's pose. The footprint centre is found by fixed
-/// point (c = (x, y) - stance along the normal at c), a few steps; nullopt
-/// where LiftPose gives none on the way or the steps do not settle.
+/// point (c = (x, y) - stance along the normal at c), a few steps. On rough
+/// ground the fitted plane jumps as cells enter and leave the footprint and
+/// the steps may not settle: then the pose whose base came nearest, when
+/// within kBaseSettle. nullopt where LiftPose gives none at the start, or
+/// no step came that near.
 std::optional<Pose3> LiftPoseAtBase(const terrain::HeightMap& map, double x, double y, double yaw,
                                     const LiftOptions& options);
 inline constexpr double kBaseTolerance = 1e-4;  ///< m
+inline constexpr double kBaseSettle = 0.02;     ///< m, half a 4 cm cell
 
 }  // namespace stride::planner
