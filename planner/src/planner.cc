@@ -279,7 +279,8 @@ std::optional<Pose3> LiftedPose(const Scene& scene, double x, double y, double y
 // skipped when it has passed.
 void RefinePath(const Scene& scene, const MotionCost& cost, const PlannerOptions& options,
                 bool checked, const Eigen::Vector2d& origin, Clock::time_point deadline,
-                std::vector<Pose3>* path_io, PlanResult* result_io) {
+                std::vector<Pose3>* path_io, PlanResult* result_io,
+                const std::vector<char>* fixed = nullptr) {
   std::vector<Pose3>& path = *path_io;
   PlanResult& result = *result_io;
   const auto& w = options.cost;
@@ -306,6 +307,9 @@ void RefinePath(const Scene& scene, const MotionCost& cost, const PlannerOptions
                              nullptr, blocks);
     problem.SetParameterBlockConstant(x.front().data());
     problem.SetParameterBlockConstant(x.back().data());
+    const auto held = [&](std::size_t k) { return fixed != nullptr && (*fixed)[k] != 0; };
+    for (std::size_t k = 1; k + 1 < path.size(); ++k)
+      if (held(k)) problem.SetParameterBlockConstant(x[k].data());
     ceres::Solver::Options solver;
     solver.max_num_iterations = options.refinement.iterations;
     solver.max_solver_time_in_seconds = time_left;
@@ -325,6 +329,7 @@ void RefinePath(const Scene& scene, const MotionCost& cost, const PlannerOptions
       std::vector<Pose3> refined = path;
       bool valid = true;
       for (std::size_t k = 1; k + 1 < path.size() && valid; ++k) {
+        if (held(k)) continue;  // stays as it stands
         const double px = path[k].position.x() + alpha * (x[k][0] + origin.x() - path[k].position.x());
         const double py = path[k].position.y() + alpha * (x[k][1] + origin.y() - path[k].position.y());
         const double yaw = path[k].yaw + alpha * inference::WrapAngle(x[k][2] - path[k].yaw);
@@ -765,7 +770,7 @@ PlanResult Planner::PlanInMapFrame(const terrain::HeightMap& map, const Eigen::V
   const auto sampling_deadline = t0 + std::chrono::duration_cast<Clock::duration>(
                                           kSamplingShare * std::chrono::duration<double>(budget));
   // Map processing.
-  const terrain::HeightMap processed = ProcessMap(map, options_.map);
+  terrain::HeightMap processed = ProcessMap(map, options_.map);  // Replan keeps it (moved)
   const Layer& foothold = processed.layer("foothold");
   result.foothold = foothold;
   // Replan: warm when this map is the last one moved by whole cells.
@@ -899,6 +904,9 @@ PlanResult Planner::PlanInMapFrame(const terrain::HeightMap& map, const Eigen::V
         unaffected[v] = cell && heights.Around(cell->i, cell->j, r) == 0;
       }
     }
+    graph.edges.reserve(before->edges.size());
+    reused.reserve(before->edges.size());
+    reused_out.reserve(3 * before->edges.size());
     for (std::size_t e = 0; e < before->edges.size(); ++e) {
       const auto [a, b] = before->edges[e];
       if (id[a] < 0 || id[b] < 0) continue;
@@ -1137,7 +1145,8 @@ PlanResult Planner::PlanInMapFrame(const terrain::HeightMap& map, const Eigen::V
   // What the next Replan starts from.
   const auto remember = [&](std::vector<Pose3> path) {
     if (!replan) return;
-    memory_ = std::make_unique<Memory>(Memory{origin, processed, std::move(graph.poses),
+    // The last use of the processed map, the checker's and the scene's: moved.
+    memory_ = std::make_unique<Memory>(Memory{origin, std::move(processed), std::move(graph.poses),
                                               std::move(graph.edges), std::move(edge_out),
                                               std::move(path)});
   };
@@ -1151,15 +1160,18 @@ PlanResult Planner::PlanInMapFrame(const terrain::HeightMap& map, const Eigen::V
 
   std::vector<Pose3> path;
   for (int v : best_path) path.push_back(graph.poses[v]);
-  // A path through the previous path's poses alone (between the new start
-  // and the goal) was refined already: it is kept as it is.
+  // The previous path's poses were refined already: they stay, and only
+  // the others move. A path through them alone (between the new start and
+  // the goal) is kept as it is.
+  std::vector<char> fixed(best_path.size(), 0);
+  for (std::size_t k = 0; k < best_path.size(); ++k)
+    fixed[k] = best_path[k] >= previous_path.first && best_path[k] < previous_path.second;
   const bool refined_before =
-      best_path.size() > 2 && std::all_of(best_path.begin() + 1, best_path.end() - 1, [&](int v) {
-        return v >= previous_path.first && v < previous_path.second;
-      });
+      best_path.size() > 2 &&
+      std::all_of(fixed.begin() + 1, fixed.end() - 1, [](char f) { return f != 0; });
   PlannerOptions refine = options_;
   refine.refinement.enabled = options_.refinement.enabled && !refined_before;
-  RefinePath(scene, cost_, refine, true, processed.origin(), deadline, &path, &result);
+  RefinePath(scene, cost_, refine, true, processed.origin(), deadline, &path, &result, &fixed);
   remember(path);
   const auto t5 = Clock::now();
   result.stats.refine_s = Seconds(t4, t5);
