@@ -279,8 +279,7 @@ std::optional<Pose3> LiftedPose(const Scene& scene, double x, double y, double y
 // skipped when it has passed.
 void RefinePath(const Scene& scene, const MotionCost& cost, const PlannerOptions& options,
                 bool checked, const Eigen::Vector2d& origin, Clock::time_point deadline,
-                std::vector<Pose3>* path_io, PlanResult* result_io,
-                const std::vector<char>* fixed = nullptr) {
+                std::vector<Pose3>* path_io, PlanResult* result_io) {
   std::vector<Pose3>& path = *path_io;
   PlanResult& result = *result_io;
   const auto& w = options.cost;
@@ -307,9 +306,6 @@ void RefinePath(const Scene& scene, const MotionCost& cost, const PlannerOptions
                              nullptr, blocks);
     problem.SetParameterBlockConstant(x.front().data());
     problem.SetParameterBlockConstant(x.back().data());
-    const auto held = [&](std::size_t k) { return fixed != nullptr && (*fixed)[k] != 0; };
-    for (std::size_t k = 1; k + 1 < path.size(); ++k)
-      if (held(k)) problem.SetParameterBlockConstant(x[k].data());
     ceres::Solver::Options solver;
     solver.max_num_iterations = options.refinement.iterations;
     solver.max_solver_time_in_seconds = time_left;
@@ -329,7 +325,6 @@ void RefinePath(const Scene& scene, const MotionCost& cost, const PlannerOptions
       std::vector<Pose3> refined = path;
       bool valid = true;
       for (std::size_t k = 1; k + 1 < path.size() && valid; ++k) {
-        if (held(k)) continue;  // stays as it stands
         const double px = path[k].position.x() + alpha * (x[k][0] + origin.x() - path[k].position.x());
         const double py = path[k].position.y() + alpha * (x[k][1] + origin.y() - path[k].position.y());
         const double yaw = path[k].yaw + alpha * inference::WrapAngle(x[k][2] - path[k].yaw);
@@ -1160,18 +1155,17 @@ PlanResult Planner::PlanInMapFrame(const terrain::HeightMap& map, const Eigen::V
 
   std::vector<Pose3> path;
   for (int v : best_path) path.push_back(graph.poses[v]);
-  // The previous path's poses were refined already: they stay, and only
-  // the others move. A path through them alone (between the new start and
-  // the goal) is kept as it is.
-  std::vector<char> fixed(best_path.size(), 0);
-  for (std::size_t k = 0; k < best_path.size(); ++k)
-    fixed[k] = best_path[k] >= previous_path.first && best_path[k] < previous_path.second;
+  // A path through the previous path's poses alone (between the new start
+  // and the goal) was refined already: it is kept as it is. A path that only
+  // joins them is refined whole: held, those poses left warm paths 20%
+  // dearer than cold ones (Replan.AScrolledMapIsWarm..., under Clang).
   const bool refined_before =
-      best_path.size() > 2 &&
-      std::all_of(fixed.begin() + 1, fixed.end() - 1, [](char f) { return f != 0; });
+      best_path.size() > 2 && std::all_of(best_path.begin() + 1, best_path.end() - 1, [&](int v) {
+        return v >= previous_path.first && v < previous_path.second;
+      });
   PlannerOptions refine = options_;
   refine.refinement.enabled = options_.refinement.enabled && !refined_before;
-  RefinePath(scene, cost_, refine, true, processed.origin(), deadline, &path, &result, &fixed);
+  RefinePath(scene, cost_, refine, true, processed.origin(), deadline, &path, &result);
   remember(path);
   const auto t5 = Clock::now();
   result.stats.refine_s = Seconds(t4, t5);

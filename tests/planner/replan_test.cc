@@ -71,8 +71,6 @@ TEST(Replan, AScrolledMapIsWarmAndItsPathsStayValid) {
   Planner planner(robot, cost, o);
   const HeightMap world = World();
   const Pose2D goal{7.5, 1.6, 0};  // behind the door
-  std::vector<Pose3> previous;
-  int kept = 0;
   for (int update = 0; update < 6; ++update) {
     const int row0 = 5 * update;  // 0.2 m further each update
     const HeightMap map = Window(world, row0);
@@ -82,12 +80,6 @@ TEST(Replan, AScrolledMapIsWarmAndItsPathsStayValid) {
     SCOPED_TRACE(update);
     ExpectValid(map, r, o, robot);
     EXPECT_EQ(r.stats.warm, update > 0);
-    // The previous path's (refined) poses the new path goes through are
-    // held by the refinement: they stand where they stood (world frame).
-    for (const Pose3& p : r.path)
-      for (const Pose3& q : previous)
-        kept += (p.position - q.position).norm() < 1e-6 && std::abs(p.yaw - q.yaw) < 1e-9;
-    previous = r.path;
     if (update > 0) {
       // The scrolled-in strip (5 rows) is new ground; a vertex is checked
       // again only near it, so most come over as they were.
@@ -103,7 +95,6 @@ TEST(Replan, AScrolledMapIsWarmAndItsPathsStayValid) {
     EXPECT_FALSE(c.stats.warm);
     EXPECT_LT(r.cost, 1.15 * c.cost);
   }
-  EXPECT_GT(kept, 10);  // over five warm updates
 }
 
 TEST(Replan, NewDataInTheOverlapRemovesTheVerticesItInvalidates) {
