@@ -80,6 +80,16 @@ planner::Pose2D Along(const std::vector<planner::Pose3>& path, const planner::Po
   return {last.position.x(), last.position.y(), last.yaw};
 }
 
+// Drops a step's foothold layers and graphs.
+void Slim(ReplanStep* s) {
+  for (planner::PlanResult* r : {&s->warm, &s->cold}) {
+    r->foothold = {};
+    r->vertices = {};
+    r->graph_edges = {};
+    r->graph_risk = {};
+  }
+}
+
 }  // namespace
 
 std::vector<ReplanStep> ReplanWalk(const terrain::HeightMap& world, planner::Planner& warm,
@@ -115,6 +125,10 @@ std::vector<ReplanStep> ReplanWalk(const terrain::HeightMap& world, planner::Pla
     const bool ok = s.warm.status == planner::PlanStatus::kSuccess;
     const bool arrived = std::hypot(goal.x - robot.x, goal.y - robot.y) < 1e-3;
     if (ok) robot = Along(s.warm.path, s.goal, o.step);
+    // Only the last update keeps its graphs: a walk of many updates would
+    // otherwise hold every one, and each update would be timed writing its
+    // answer into memory never used before.
+    if (!steps.empty()) Slim(&steps.back());
     steps.push_back(std::move(s));
     if (!ok || arrived) break;
   }

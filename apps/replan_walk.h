@@ -45,7 +45,8 @@ terrain::HeightMap RobotCentredWindow(const terrain::HeightMap& world,
 /// replans; `cold`, when given (a planner on another cost object: one cost
 /// serves one map at a time), plans the same query from scratch. The robot
 /// then walks `step` m along the warm path; the walk ends at the goal, or
-/// after a failed update.
+/// after a failed update. Only the last step keeps its results' graphs and
+/// foothold layers.
 /// @throws InputError if options are out of range, or as Planner::Plan.
 std::vector<ReplanStep> ReplanWalk(const terrain::HeightMap& world, planner::Planner& warm,
                                    planner::Planner* cold, const planner::Pose2D& start,

@@ -519,18 +519,27 @@ class WindowCount {
 // m, how far from its base position (planar) a pose's validity looks: the
 // farthest corner of its torso and foot boxes as the pose holds them (the
 // footprint the pose was lifted on lies inside the torso's).
+std::vector<const BoxDescription*> BoxesOf(const ReachabilityBoxes& boxes) {
+  std::vector<const BoxDescription*> all{&boxes.torso};
+  for (const auto& f : boxes.feet) all.push_back(&f);
+  return all;
+}
+
 double SupportRadius(const ReachabilityBoxes& boxes, const Pose3& pose) {
-  const Eigen::Matrix3d rotation = pose.Rotation();
-  double r = 0;
+  // The xy rows of the rotation: a corner's planar offset is
+  // a + s0 u0 + s1 u1 + s2 u2 (signs s), u_k column k times half the size.
+  const Eigen::Matrix<double, 2, 3> xy = pose.Rotation().topRows<2>();
+  double r2 = 0;
   const auto corners = [&](const BoxDescription& box) {
-    for (int k = 0; k < 8; ++k) {
-      const Eigen::Vector3d corner(k & 1 ? 0.5 : -0.5, k & 2 ? 0.5 : -0.5, k & 4 ? 0.5 : -0.5);
-      r = std::max(r, (rotation * (box.center + corner.cwiseProduct(box.size))).head<2>().norm());
-    }
+    const Eigen::Vector2d a = xy * box.center;
+    const Eigen::Vector2d u0 = xy.col(0) * (box.size.x() / 2), u1 = xy.col(1) * (box.size.y() / 2),
+                          u2 = xy.col(2) * (box.size.z() / 2);
+    for (const Eigen::Vector2d& b : {Eigen::Vector2d(a + u0), Eigen::Vector2d(a - u0)})
+      for (const Eigen::Vector2d& c : {Eigen::Vector2d(b + u1), Eigen::Vector2d(b - u1)})
+        r2 = std::max({r2, (c + u2).squaredNorm(), (c - u2).squaredNorm()});
   };
-  corners(boxes.torso);
-  for (const auto& f : boxes.feet) corners(f);
-  return r;
+  for (const BoxDescription* box : BoxesOf(boxes)) corners(*box);
+  return std::sqrt(r2);
 }
 
 }  // namespace
@@ -799,7 +808,8 @@ PlanResult Planner::PlanInMapFrame(const terrain::HeightMap& map, const Eigen::V
   lift.footprint = robot_.torso_box.size.head<2>();
   lift.max_tilt = options_.max_tilt;
   const Scene scene{processed, checker, lift};
-  Workers workers(options_.sampling.threads);
+  if (!workers_) workers_ = std::make_unique<Workers>(options_.sampling.threads);
+  Workers& workers = *workers_;
   const auto t1 = Clock::now();
   result.stats.processing_s = Seconds(t0, t1);
 
@@ -835,6 +845,11 @@ PlanResult Planner::PlanInMapFrame(const terrain::HeightMap& map, const Eigen::V
     const Eigen::Vector2d offset(di * map.resolution(), dj * map.resolution());
     const WindowCount changed(change.cells, map.rows(), map.cols());
     // 0: off the map; 1: stands as it stood; 2: to be checked again.
+    // A support radius for every pose (rotation keeps 3-D lengths).
+    double reach = 0;
+    for (const BoxDescription* box : BoxesOf(boxes))
+      reach = std::max(reach, box->center.norm() + box->size.norm() / 2);
+    const int bound = static_cast<int>(std::ceil(reach / map.resolution())) + 2;
     std::vector<Pose3> carried(before->vertices.size());
     std::vector<char> state(before->vertices.size(), 0);
     std::vector<int> recheck;
@@ -844,13 +859,29 @@ PlanResult Planner::PlanInMapFrame(const terrain::HeightMap& map, const Eigen::V
       p.position.head<2>() -= offset;
       const auto cell = processed.IndexAt(p.position.head<2>());
       if (!cell) continue;
-      // Checked again when a changed cell is within its support, or the
-      // support reaches past the side the map left (2 cells more: the grid
-      // checker's and the interpolation's neighbours).
+      // Checked again when a changed cell is within its support (2 cells
+      // more: the grid checker's and the interpolation's neighbours), or
+      // the support may reach past the side the map left and a cell it reads
+      // is now off the map.
+      const auto near = [&](int r) {
+        return (di > 0 && cell->i < r) || (di < 0 && cell->i + r >= map.rows()) ||
+               (dj > 0 && cell->j < r) || (dj < 0 && cell->j + r >= map.cols()) ||
+               changed.Around(cell->i, cell->j, r) > 0;
+      };
+      // Most stand far from any change: first the bound of every pose.
+      if (!near(bound)) {
+        state[v] = 1;
+        continue;
+      }
       const int r = static_cast<int>(std::ceil(SupportRadius(boxes, p) / map.resolution())) + 2;
-      const bool leaves = (di > 0 && cell->i < r) || (di < 0 && cell->i + r >= map.rows()) ||
-                          (dj > 0 && cell->j < r) || (dj < 0 && cell->j + r >= map.cols());
-      state[v] = leaves || changed.Around(cell->i, cell->j, r) > 0 ? 2 : 1;
+      const bool near_side = (di > 0 && cell->i < r) || (di < 0 && cell->i + r >= map.rows()) ||
+                             (dj > 0 && cell->j < r) || (dj < 0 && cell->j + r >= map.cols());
+      const auto leaves = [&] {
+        const Eigen::Vector2d from = LiftedFrom(p, lift.stance_height);
+        return !FootprintOnMap(processed, from.x(), from.y(), p.yaw, lift) ||
+               !checker.ReadsWithinMap(p);
+      };
+      state[v] = changed.Around(cell->i, cell->j, r) > 0 || (near_side && leaves()) ? 2 : 1;
       if (state[v] == 2) recheck.push_back(static_cast<int>(v));
     }
     // The checks are independent: the workers share them (the result does
@@ -899,17 +930,24 @@ PlanResult Planner::PlanInMapFrame(const terrain::HeightMap& map, const Eigen::V
         unaffected[v] = cell && heights.Around(cell->i, cell->j, r) == 0;
       }
     }
-    graph.edges.reserve(before->edges.size());
-    reused.reserve(before->edges.size());
-    reused_out.reserve(3 * before->edges.size());
-    for (std::size_t e = 0; e < before->edges.size(); ++e) {
-      const auto [a, b] = before->edges[e];
+    // The edges between carried vertices, and their answers, compacted in
+    // place (graph.edges is empty yet: vertex 0 is unconnected).
+    graph.edges = std::move(before->edges);
+    reused_out = std::move(before->edge_out);
+    if (!answers) reused_out.assign(3 * graph.edges.size(), 0.0f);
+    reused.resize(graph.edges.size());
+    std::size_t kept = 0;
+    for (std::size_t e = 0; e < graph.edges.size(); ++e) {
+      const auto [a, b] = graph.edges[e];
       if (id[a] < 0 || id[b] < 0) continue;
-      graph.edges.push_back({id[a], id[b]});
-      reused.push_back(unaffected[id[a]]);
-      for (int k = 0; k < 3; ++k)
-        reused_out.push_back(answers ? before->edge_out[3 * e + k] : 0.0f);
+      graph.edges[kept] = {id[a], id[b]};
+      reused[kept] = unaffected[id[a]];
+      std::copy_n(&reused_out[3 * e], 3, &reused_out[3 * kept]);
+      ++kept;
     }
+    graph.edges.resize(kept);
+    reused.resize(kept);
+    reused_out.resize(3 * kept);
     result.stats.carried = static_cast<int>(graph.poses.size()) - 1;
     for (const Pose3& p : moved) graph.Add(p, so.edge_length, so.neighbours);
   }

@@ -3,10 +3,32 @@
 #include <Eigen/Dense>
 #include <cmath>
 #include <limits>
+#include <utility>
 
 #include "stride/terrain/footprint.h"
 
 namespace stride::planner {
+
+namespace {
+
+// The cells of the bounding rectangle of the footprint at (x, y) turned by
+// yaw, whose cosine and sine are c and s.
+std::pair<terrain::CellIndex, terrain::CellIndex> FootprintCells(const terrain::HeightMap& map,
+                                                                 double x, double y, double c,
+                                                                 double s, const LiftOptions& o) {
+  const Eigen::Vector2d half = o.footprint / 2;
+  const double ex = std::abs(c) * half.x() + std::abs(s) * half.y(),
+               ey = std::abs(s) * half.x() + std::abs(c) * half.y();
+  return {map.CellAt({x - ex, y - ey}), map.CellAt({x + ex, y + ey})};
+}
+
+}  // namespace
+
+bool FootprintOnMap(const terrain::HeightMap& map, double x, double y, double yaw,
+                    const LiftOptions& o) {
+  const auto [lo, hi] = FootprintCells(map, x, y, std::cos(yaw), std::sin(yaw), o);
+  return map.IsInside(lo) && map.IsInside(hi);
+}
 
 std::optional<Pose3> LiftPose(const terrain::HeightMap& map, double x, double y, double yaw, const LiftOptions& o) {
   if (!map.Contains({x, y})) return std::nullopt;
@@ -16,8 +38,7 @@ std::optional<Pose3> LiftPose(const terrain::HeightMap& map, double x, double y,
   // v left): the sums of the normal equations.
   double su = 0, sv = 0, suu = 0, suv = 0, svv = 0, sh = 0, suh = 0, svh = 0;
   int n = 0;
-  const double ex = std::abs(c) * half.x() + std::abs(s) * half.y(), ey = std::abs(s) * half.x() + std::abs(c) * half.y();
-  const terrain::CellIndex lo = map.CellAt({x - ex, y - ey}), hi = map.CellAt({x + ex, y + ey});
+  const auto [lo, hi] = FootprintCells(map, x, y, c, s, o);
   for (int i = lo.i; i <= hi.i; ++i)
     for (int j = lo.j; j <= hi.j; ++j) {
       const Eigen::Vector2d p = map.CellCenter({i, j});

@@ -5,6 +5,7 @@
 #include <fcl/narrowphase/collision.h>
 #include <fcl/narrowphase/collision_object.h>
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <optional>
@@ -347,23 +348,37 @@ GridReachabilityChecker::GridReachabilityChecker(const terrain::HeightMap& map,
     }
 }
 
+GridReachabilityChecker::CellRange GridReachabilityChecker::BoxCells(
+    const BoxDescription& box, const Eigen::Vector3d& p, const Eigen::Matrix3d& r) const {
+  const Eigen::Vector3d centre = p + r * box.center;
+  // xy bounding rectangle of the rotated box.
+  const Eigen::Vector3d extent = r.cwiseAbs() * (box.size / 2);
+  const double res = map_.resolution();
+  return {static_cast<int>(std::ceil((centre.x() - extent.x() - map_.origin().x()) / res)),
+          static_cast<int>(std::floor((centre.x() + extent.x() - map_.origin().x()) / res)),
+          static_cast<int>(std::ceil((centre.y() - extent.y() - map_.origin().y()) / res)),
+          static_cast<int>(std::floor((centre.y() + extent.y() - map_.origin().y()) / res))};
+}
+
+bool GridReachabilityChecker::ReadsWithinMap(const Pose3& pose) const {
+  const Eigen::Matrix3d r = pose.Rotation();
+  // Touches reads one cell around the centres it tests (the triangles and
+  // the tile maxima); HitsCeiling's cells lie within that ring too.
+  const auto inside = [&](const BoxDescription& box) {
+    const CellRange c = BoxCells(box, pose.position, r);
+    return c.i0 >= 1 && c.j0 >= 1 && c.i1 <= map_.rows() - 2 && c.j1 <= map_.cols() - 2;
+  };
+  if (!inside(boxes_.torso)) return false;
+  return std::all_of(boxes_.feet.begin(), boxes_.feet.end(), inside);
+}
+
 bool GridReachabilityChecker::Touches(const BoxDescription& box, const Eigen::Vector3d& p,
                                       const Eigen::Matrix3d& r, const Layer* mask) const {
   const Eigen::Vector3d centre = p + r * box.center;
   const Eigen::Vector3d half = box.size / 2;
-  // xy bounding rectangle of the rotated box.
-  const Eigen::Vector3d extent = r.cwiseAbs() * half;
-  const double res = map_.resolution();
-  const int i0 =
-      std::max(0, static_cast<int>(std::ceil((centre.x() - extent.x() - map_.origin().x()) / res)));
-  const int i1 =
-      std::min(map_.rows() - 1,
-               static_cast<int>(std::floor((centre.x() + extent.x() - map_.origin().x()) / res)));
-  const int j0 =
-      std::max(0, static_cast<int>(std::ceil((centre.y() - extent.y() - map_.origin().y()) / res)));
-  const int j1 =
-      std::min(map_.cols() - 1,
-               static_cast<int>(std::floor((centre.y() + extent.y() - map_.origin().y()) / res)));
+  const CellRange cells = BoxCells(box, p, r);
+  const int i0 = std::max(0, cells.i0), i1 = std::min(map_.rows() - 1, cells.i1);
+  const int j0 = std::max(0, cells.j0), j1 = std::min(map_.cols() - 1, cells.j1);
   // The box's lowest point. Below it, a cell centre cannot reach into the
   // box, nor a triangle: when every height the tests below read (rows
   // i0 - 1 .. i1 + 1, columns j0 - 1 .. j1 + 1) is lower, nothing touches.

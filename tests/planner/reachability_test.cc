@@ -4,9 +4,12 @@
 
 #include <chrono>
 #include <cmath>
+#include <limits>
 
 #include "stride/core/error.h"
 #include "stride/core/random.h"
+#include "stride/mapping/layers.h"
+#include "stride/planner/pose_lifting.h"
 #include "stride/terrain/terrain_generator.h"
 
 namespace stride::planner {
@@ -271,6 +274,69 @@ TEST(Reachability, GridCheckerAgreesWithFclUnderRandomCeilings) {
   EXPECT_GE(agree, n - 2);
   EXPECT_GT(blocked, n / 10);
   EXPECT_LT(blocked, n - n / 10);
+}
+
+// A window of `m` (every layer), rows i0.., columns j0.., in the same frame.
+HeightMap Window(const HeightMap& m, int i0, int j0, int rows, int cols) {
+  HeightMap w(rows, cols, m.resolution(), m.CellCenter({i0, j0}));
+  w.elevation() = m.elevation().block(i0, j0, rows, cols);
+  for (const auto& name : m.LayerNames()) w.SetLayer(name, m.layer(name).block(i0, j0, rows, cols));
+  return w;
+}
+
+// Replan carries a vertex over from a scrolled map without checking it
+// again when it reads only cells still on the map: then its answer must not
+// depend on where the map ends. Near the border it may.
+TEST(GridReachability, APoseThatReadsWithinTheMapDoesNotSeeItsEnd) {
+  terrain::TerrainOptions o;
+  HeightMap m = terrain::GenerateTerrain(o, terrain::TerrainType::kMixed, 0.6, 5);
+  HeightMap::Layer& ceiling =
+      m.AddLayer(mapping::kCeilingLayer, std::numeric_limits<float>::quiet_NaN());
+  for (int i = 40; i < 70; ++i)
+    for (int j = 60; j < 140; ++j) ceiling(i, j) = m.elevation()(i, j) + 0.75f;
+  const HeightMap w = Window(m, 30, 20, 120, 150);
+  const HeightMap::Layer& foothold = m.layer("steppable");
+  const HeightMap::Layer& window_foothold = w.layer("steppable");
+  const ReachabilityBoxes boxes = TestBoxes();
+  const GridReachabilityChecker whole(m, foothold, boxes), part(w, window_foothold, boxes);
+  LiftOptions lift;
+  lift.footprint = boxes.torso.size.head<2>();
+  RandomStream rng(8);
+  int within = 0, checked = 0, differ_outside = 0, lifted = 0;
+  for (int k = 0; k < 40000; ++k) {
+    // Anywhere over the window, up to half a robot past its edges.
+    const Eigen::Vector2d lo = w.origin() - Eigen::Vector2d::Constant(0.4);
+    const double x = rng.Uniform(lo.x(), lo.x() + 120 * w.resolution() + 0.8);
+    const double y = rng.Uniform(lo.y(), lo.y() + 150 * w.resolution() + 0.8);
+    const double yaw = rng.Uniform(-3.14, 3.14);
+    const auto whole_pose = LiftPose(m, x, y, yaw, lift);
+    if (FootprintOnMap(w, x, y, yaw, lift)) {
+      const auto part_pose = LiftPose(w, x, y, yaw, lift);
+      ASSERT_EQ(whole_pose.has_value(), part_pose.has_value()) << k;
+      if (whole_pose) {
+        ++lifted;
+        EXPECT_NEAR((whole_pose->position - part_pose->position).norm(), 0.0, 1e-9) << k;
+      }
+    }
+    if (!whole_pose) continue;
+    Pose3 p = *whole_pose;
+    p.position.z() += rng.Normal(0, 0.03);
+    const ReachabilityResult a = whole.Check(p), b = part.Check(p);
+    const bool same = a.torso_clear == b.torso_clear && a.foot_contact == b.foot_contact;
+    ++checked;
+    if (part.ReadsWithinMap(p)) {
+      ++within;
+      EXPECT_TRUE(same) << "pose " << k << " at " << x << ", " << y;
+      EXPECT_EQ(whole.IsValid(p), part.IsValid(p)) << k;
+    } else {
+      differ_outside += !same;
+    }
+  }
+  std::printf("%d lifted, %d checked, %d read within the window; %d outside it answer otherwise\n",
+              lifted, checked, within, differ_outside);
+  EXPECT_GT(lifted, 10000);
+  EXPECT_GT(within, checked / 3);
+  EXPECT_GT(differ_outside, 100);  // the map's end does matter past the predicate
 }
 
 }  // namespace

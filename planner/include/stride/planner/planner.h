@@ -171,6 +171,8 @@ inline constexpr double kMinResolution = 0.005;
 /// start of the query): the cost query, the search and the refinement get the rest.
 inline constexpr double kSamplingShare = 0.6;
 
+class Workers;  // the threads that share a query's reachability checks
+
 class Planner {
  public:
   /// @throws InputError on invalid options.
@@ -230,6 +232,7 @@ class Planner {
   MotionCost& cost_;
   PlannerOptions options_;
   std::unique_ptr<Memory> memory_;
+  std::unique_ptr<Workers> workers_;  // made by the first query, kept for the next
 };
 
 }  // namespace stride::planner
