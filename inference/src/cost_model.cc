@@ -1,6 +1,7 @@
 #include "stride/inference/cost_model.h"
 
 #include <algorithm>
+#include <bit>
 #include <cmath>
 #include <cstring>
 #include <map>
@@ -407,10 +408,16 @@ void CostModel::QueryEdges(const FeatureMap& f, const float* edges, std::int64_t
       f.values.size() != static_cast<std::size_t>(f.channels) * f.rows * f.cols || f.rows < 1 ||
       f.cols < 1)
     STRIDE_THROW_INPUT("edge query: the feature map does not come from this model");
+  // A float is not finite when its exponent bits are all set: an integer
+  // test without branches (vectorised) says whether to look for it at all.
+  unsigned any_bad = 0;
   for (std::int64_t i = 0; i < 6 * count; ++i)
-    if (!std::isfinite(edges[i]))
-      STRIDE_THROW_INPUT("edge query: edge " << i / 6 << " has a non-finite value in column "
-                                             << i % 6);
+    any_bad |= (std::bit_cast<std::uint32_t>(edges[i]) & 0x7f800000u) == 0x7f800000u;
+  if (any_bad != 0)
+    for (std::int64_t i = 0; i < 6 * count; ++i)
+      if (!std::isfinite(edges[i]))
+        STRIDE_THROW_INPUT("edge query: edge " << i / 6 << " has a non-finite value in column "
+                                               << i % 6);
   const kernels::KernelTable& k = *kernels_;
   constexpr std::int64_t kChunk = 1024;  // edges per pass: keeps the head's buffers in L2
   const double tmax = normalized ? 1.0 : m.info.time_max,
@@ -421,13 +428,20 @@ void CostModel::QueryEdges(const FeatureMap& f, const float* edges, std::int64_t
       ws.images.assign(m.head.num_values, Image{});
       Image& feat = ws.images[0];
       feat = Allocate(ws, 0, f.channels, 1, static_cast<int>(n), n, n);
+      // The start's feature of every edge, one channel plane at a time: the
+      // chunk's reads then stay within one plane (tens of KB, in L1 or L2).
+      std::vector<std::int32_t>& at = ws.cells;
+      at.resize(static_cast<std::size_t>(n));
       for (std::int64_t b = 0; b < n; ++b) {
         const float* e = edges + 6 * (b0 + b);
         const auto [u, v] = FeatureIndex(f, e[0], e[1]);
-        const std::size_t base = static_cast<std::size_t>(u) * f.cols + v;
-        const std::size_t plane = static_cast<std::size_t>(f.rows) * f.cols;
-        for (int c = 0; c < f.channels; ++c)
-          feat.data[c * feat.ps + b] = f.values[c * plane + base];
+        at[b] = u * f.cols + v;
+      }
+      const std::size_t plane = static_cast<std::size_t>(f.rows) * f.cols;
+      for (int c = 0; c < f.channels; ++c) {
+        const float* src = f.values.data() + c * plane;
+        float* dst = feat.data + c * feat.ps;
+        for (std::int64_t b = 0; b < n; ++b) dst[b] = src[at[b]];
       }
       ws.images[1] = Image{6, 1, static_cast<int>(n), n, n, nullptr};
       RunSection(m.head, ws, k, 1, edges + 6 * b0, n, 1);

@@ -108,6 +108,7 @@ struct Workspace::Impl {
   std::vector<LargeBuffer> buffers;
   std::vector<Image> images;
   std::vector<std::int64_t> taps;
+  std::vector<std::int32_t> cells;  ///< an edge query chunk's feature cells
   LargeBuffer scratch, scratch2;
   std::vector<float> fa, fb;  ///< FFT convolution stages
   std::vector<std::vector<float>> fft_pack;

@@ -14,6 +14,7 @@
 #include <cstdlib>
 #include <filesystem>
 #include <fstream>
+#include <limits>
 #include <nlohmann/json.hpp>
 #include <numeric>
 #include <random>
@@ -527,6 +528,31 @@ TEST(CostModelTest, ThreadsAndConcurrentQueriesGiveTheSameCosts) {
   EXPECT_NEAR(e1[0], n[0] * one.info().time_max, 1e-4 * std::abs(e1[0]) + 1e-6);
   EXPECT_NEAR(e1[1], n[1] * one.info().energy_max, 1e-4 * std::abs(e1[1]) + 1e-6);
   EXPECT_EQ(e1[2], n[2]);
+}
+
+TEST(CostModelTest, AnEdgeWithANonFiniteValueIsNamed) {
+  const std::string w = Weights("artplanner_light", 1);
+  const CostModel model = CostModel::Load(w);
+  const SafetensorsFile c = Case(w, 61, 77, 300, 5);
+  const FeatureMap f = model.ComputeFeatures(ViewOf(c));
+  const std::vector<float>& good = c.tensors.at("edges").values;
+  EXPECT_EQ(model.QueryEdges(f, good).size(), good.size() / 2);
+  const float bad[] = {std::numeric_limits<float>::quiet_NaN(),
+                       std::numeric_limits<float>::infinity(),
+                       -std::numeric_limits<float>::infinity()};
+  for (const float value : bad) {
+    std::vector<float> edges = good;
+    edges[6 * 123 + 4] = value;
+    edges[6 * 200 + 1] = value;  // the first is named
+    try {
+      model.QueryEdges(f, edges);
+      ADD_FAILURE() << "accepted " << value;
+    } catch (const InputError& e) {
+      EXPECT_NE(std::string(e.what()).find("edge 123 has a non-finite value in column 4"),
+                std::string::npos)
+          << e.what();
+    }
+  }
 }
 
 TEST(CostModelTest, SingleEdgeQueriesGiveTheBatchedCosts) {
