@@ -38,9 +38,12 @@ const std::uint32_t* Bf16Pairs(const Step& st, const Image& src, Workspace::Impl
   std::uint32_t* const out = ws.pairs.data();
   constexpr std::int64_t kPiece = 8192;
   const std::int64_t per = (src.ps + kPiece - 1) / kPiece;
+  // Pieces of pixels outermost, as the producing layer split them: each
+  // thread packs pixels it wrote, from its own cache.
   ParallelFor(threads, pairs * per, 1, [&](std::int64_t b, std::int64_t e) {
     for (std::int64_t i = b; i < e; ++i) {
-      const std::int64_t cp = i / per, p0 = (i % per) * kPiece, p1 = std::min(src.ps, p0 + kPiece);
+      const std::int64_t cp = i % pairs, p0 = (i / pairs) * kPiece,
+                         p1 = std::min(src.ps, p0 + kPiece);
       const float* lo = src.data + 2 * cp * src.ps;
       const float* hi = 2 * cp + 1 < st.cin ? lo + src.ps : nullptr;
       k.pack_bf16_pairs(lo + p0, hi != nullptr ? hi + p0 : nullptr, p1 - p0,
@@ -48,6 +51,26 @@ const std::uint32_t* Bf16Pairs(const Step& st, const Image& src, Workspace::Impl
     }
   });
   return out;
+}
+
+// Pixels [p0, p1) of every channel pair of `img` into `pairs` (planes of
+// img.ps words, as Bf16Pairs lays them out): the same bits as Bf16Pairs.
+void PackRange(const Image& img, std::int64_t p0, std::int64_t p1, std::uint32_t* pairs,
+               const kernels::KernelTable& k) {
+  for (int c = 0; c < img.c; c += 2) {
+    const float* lo = img.data + c * img.ps;
+    const float* hi = c + 1 < img.c ? lo + img.ps : nullptr;
+    k.pack_bf16_pairs(lo + p0, hi != nullptr ? hi + p0 : nullptr, p1 - p0,
+                      pairs + (c / 2) * img.ps + p0);
+  }
+}
+
+// `buffer` sized for the pairs of `img`, or null without one.
+std::uint32_t* PairsFor(const Image& img, std::vector<std::uint32_t>* buffer) {
+  if (buffer == nullptr) return nullptr;
+  const std::int64_t words = static_cast<std::int64_t>((img.c + 1) / 2) * img.ps + kSlack;
+  if (static_cast<std::int64_t>(buffer->size()) < words) buffer->assign(words, 0u);
+  return buffer->data();
 }
 
 // The operands of conv step `st` on `src` from its flat index `first` on:
@@ -70,12 +93,13 @@ kernels::ConvArgs ConvOperands(const Step& st, const Image& src, const std::uint
 // same sum as in the unfused conv, so the results are the same bits.
 void RunConvPooled(const Step& st, const Image& src, const std::uint32_t* pairs, int oh, int ow,
                    Image& out, Workspace::Impl& ws, int id, const kernels::KernelTable& k,
-                   int threads) {
+                   int threads, std::vector<std::uint32_t>* emit_buffer) {
   constexpr int kBandRows = 8;
   const int pk = st.pool_k, s = st.pool_s;
   const int poh = (oh - pk) / s + 1, pow_cols = (ow - pk) / s + 1;
   out =
       Allocate(ws, id, st.cout, poh, pow_cols, pow_cols, static_cast<std::int64_t>(poh) * pow_cols);
+  std::uint32_t* const emit = PairsFor(out, emit_buffer);
   const int bands = (poh + kBandRows - 1) / kBandRows;
   const std::int64_t band_npix =
       static_cast<std::int64_t>((kBandRows - 1) * s + pk - 1) * src.rs + ow;
@@ -105,12 +129,17 @@ void RunConvPooled(const Step& st, const Image& src, const std::uint32_t* pairs,
           pa.out = out.data + c * out.ps + static_cast<std::int64_t>(y) * out.rs;
           k.pool_row(pa);
         }
+      if (emit != nullptr) PackRange(out, y0 * out.rs, y1 * out.rs, emit, k);
     }
   });
 }
 
+// `given`: the input as bf16 pairs, emitted by the step before (else they
+// are made here when `bf16`); `emit`: where to write the output's pairs for
+// the next step, when it wants them (RunSection), else null.
 void RunConv(const Step& st, const Image& src_in, Image& out, Workspace::Impl& ws, int id,
-             const kernels::KernelTable& k, int threads, bool bf16) {
+             const kernels::KernelTable& k, int threads, bool bf16, const std::uint32_t* given,
+             std::vector<std::uint32_t>* emit_buffer) {
   Image src = src_in;
   if (st.ph > 0 || st.pw > 0) {  // zero padding: a padded copy
     const int h = src.h + 2 * st.ph, w = src.w + 2 * st.pw;
@@ -132,9 +161,11 @@ void RunConv(const Step& st, const Image& src_in, Image& out, Workspace::Impl& w
   for (int y = 0; y < st.kh; ++y)
     for (int x = 0; x < st.kw; ++x) ws.taps.push_back(y * st.dh * src.rs + x * st.dw);
   const std::int64_t npix = (oh - 1) * src.rs + ow;
-  const std::uint32_t* pairs = bf16 ? Bf16Pairs(st, src, ws, k, threads) : nullptr;
+  const std::uint32_t* pairs = !bf16              ? nullptr
+                               : given != nullptr ? given
+                                                  : Bf16Pairs(st, src, ws, k, threads);
   if (st.pooled) {
-    RunConvPooled(st, src, pairs, oh, ow, out, ws, id, k, threads);
+    RunConvPooled(st, src, pairs, oh, ow, out, ws, id, k, threads, emit_buffer);
     return;
   }
   const bool repack = RepacksOutput(st, src.rs, ow);
@@ -152,23 +183,39 @@ void RunConv(const Step& st, const Image& src_in, Image& out, Workspace::Impl& w
   kernels::ConvArgs a = ConvOperands(st, src, pairs, 0, ws.taps);
   a.out = full.data, a.out_plane = full.ps;
   const auto conv = pairs != nullptr ? k.conv_bf16 : k.conv;
-  ParallelFor(threads, npix, k.pixel_block, [&](std::int64_t b, std::int64_t e) { conv(a, b, e); });
+  // The output's pairs come from the pixels a task has just written, still
+  // in its cache: no second pass over the layer.
+  std::uint32_t* const emit = repack ? nullptr : PairsFor(out, emit_buffer);
+  ParallelFor(threads, npix, k.pixel_block, [&](std::int64_t b, std::int64_t e) {
+    conv(a, b, e);
+    if (emit != nullptr) PackRange(out, b, e, emit, k);
+  });
   if (repack) {
     const int sh = (oh - 1) / st.sh + 1, sw = (ow - 1) / st.sw + 1;
     out = Allocate(ws, id, st.cout, sh, sw, sw, static_cast<std::int64_t>(sh) * sw);
-    ParallelFor(threads, st.cout, 1, [&](std::int64_t c0, std::int64_t c1) {
-      for (std::int64_t c = c0; c < c1; ++c)
-        for (int y = 0; y < sh; ++y) {
+    std::uint32_t* const packed = PairsFor(out, emit_buffer);
+    // By rows, as the conv split its pixels: a thread copies (and packs)
+    // rows it computed.
+    ParallelFor(threads, sh, 1, [&](std::int64_t y0, std::int64_t y1) {
+      for (int c = 0; c < st.cout; ++c)
+        for (auto y = static_cast<int>(y0); y < y1; ++y) {
           float* dst = out.data + c * out.ps + y * out.rs;
           if (st.sw == 1 && st.sh == 1) {
             std::memcpy(dst, &full.data[c * full.ps + y * full.rs], sizeof(float) * sw);
           } else {
-            for (int x = 0; x < sw; ++x)
-              dst[x] = full.At(static_cast<int>(c), y * st.sh, x * st.sw);
+            for (int x = 0; x < sw; ++x) dst[x] = full.At(c, y * st.sh, x * st.sw);
           }
         }
+      if (packed != nullptr) PackRange(out, y0 * out.rs, y1 * out.rs, packed, k);
     });
   }
+}
+
+// Whether step `next` can take its input as pairs emitted by the step that
+// writes it: a direct bf16 conv without padding (a padded copy, or the FFT
+// path, packs its own).
+bool TakesPairs(const Step& next, bool bf16) {
+  return bf16 && next.kind == Kind::kConv && next.bf16 && !next.fft && next.ph == 0 && next.pw == 0;
 }
 
 void RunPool(const Step& st, const Image& in, Image& out, Workspace::Impl& ws, int id,
@@ -210,7 +257,12 @@ void ParallelPlanes(int threads, int channels, std::int64_t npix, const Fn& fn) 
 void RunSection(const Section& s, Workspace::Impl& ws, const kernels::KernelTable& k, int threads,
                 const float* edges, std::int64_t num_edges, int edges_value, bool bf16) {
   static const bool profile = std::getenv("STRIDE_INFERENCE_PROFILE") != nullptr;
-  for (const Step& st : s.steps) {
+  // Pairs a conv emitted for the next step (two buffers: a conv reads the
+  // ones given to it while it writes the next).
+  const std::uint32_t* given = nullptr;
+  int given_value = -1;
+  for (std::size_t i = 0; i < s.steps.size(); ++i) {
+    const Step& st = s.steps[i];
     const auto started =
         profile ? std::chrono::steady_clock::now() : std::chrono::steady_clock::time_point{};
     struct Report {  // per-step wall time on stderr when STRIDE_INFERENCE_PROFILE is set
@@ -231,7 +283,13 @@ void RunSection(const Section& s, Workspace::Impl& ws, const kernels::KernelTabl
         if (st.fft) {
           RunFftConv(st, in, out, ws, st.out, k, threads, bf16 && st.bf16);
         } else {
-          RunConv(st, in, out, ws, st.out, k, threads, bf16 && st.bf16);
+          const bool emits = i + 1 < s.steps.size() && TakesPairs(s.steps[i + 1], bf16) &&
+                             s.steps[i + 1].in[0] == st.out;
+          std::vector<std::uint32_t>* emit = emits ? &ws.emitted[i % 2] : nullptr;
+          RunConv(st, in, out, ws, st.out, k, threads, bf16 && st.bf16,
+                  given_value == st.in[0] ? given : nullptr, emit);
+          given = emits ? emit->data() : nullptr;
+          given_value = emits ? st.out : -1;
         }
         break;
       case Kind::kPool:

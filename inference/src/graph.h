@@ -114,6 +114,7 @@ struct Workspace::Impl {
   std::vector<std::vector<float>> fft_pack;
   std::vector<std::vector<float>> bands;  ///< per-thread rows of a conv fused with its pool
   std::vector<std::uint32_t> pairs;       ///< a bf16 conv's input as channel pairs
+  std::vector<std::uint32_t> emitted[2];  ///< pairs a conv wrote for the next (alternating)
   std::vector<std::vector<std::uint32_t>> fft_pairs;  ///< per-thread bf16 spectra of one bin
   std::vector<Impl> threads;  ///< per-thread spaces of a multi-threaded edge query
   FeatureMap crop;            ///< the features of one crop (UpdateFeatures)

@@ -809,6 +809,29 @@ TEST(CostModelBf16Test, ThreadsGiveTheSameBits) {
   }
 }
 
+TEST(CostModelBf16Test, AWorkspaceCarriesNothingFromOneMapToTheNext) {
+  // A conv hands the next one its output as bf16 pairs, written range by
+  // range as it computes them: a range left out would keep the pairs of
+  // the map before. One workspace on map A, then B, then A again, on 1 and
+  // 3 threads, gives a fresh workspace's bits.
+  for (const std::string arch : {"stride_net", "stride_small"}) {
+    const std::string w = Weights(arch, 1);
+    const SafetensorsFile a = Case(w, 61, 77, 300, 5), b = Case(w, 61, 77, 300, 6);
+    for (int threads : {1, 3}) {
+      CostModel::Options o = WithPrecision("bf16");
+      o.num_threads = threads;
+      const CostModel model = CostModel::Load(w, o);
+      const std::vector<float> fresh = model.ComputeFeatures(ViewOf(a)).values;
+      Workspace ws;
+      const std::vector<float> first = model.ComputeFeatures(ViewOf(a), &ws).values;
+      const std::vector<float> other = model.ComputeFeatures(ViewOf(b), &ws).values;
+      EXPECT_NE(other, first) << arch;
+      EXPECT_EQ(model.ComputeFeatures(ViewOf(a), &ws).values, fresh) << arch << ", " << threads;
+      EXPECT_EQ(first, fresh) << arch;
+    }
+  }
+}
+
 TEST(CostModelBf16Test, Bf16LeavesFp32Unchanged) {
   // A bf16 model made first (its weights converted) must not change the fp32
   // model sharing them: same bits as a model that never saw bf16.
