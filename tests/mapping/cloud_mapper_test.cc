@@ -616,15 +616,15 @@ TEST(CloudMapper, BadInputsAreInputErrors) {
   EXPECT_TRUE(std::isnan(empty.ElevationRange().first));
 }
 
-// Real clouds (PCL's, see point_cloud_test.cc): the map's extent and heights are the
-// cloud's, within a cell; every point lies at or under its cell's top, and
-// every top is a point's height.
+// Real clouds (PCL's, tests/fixtures/pcl, see point_cloud_test.cc): the map's
+// extent and heights are the cloud's, within a cell; every point lies at or
+// under its cell's top, and every top is a point's height.
 TEST(CloudMapper, RealCloudsMapToTheirBoundingBox) {
-  const char* dir = std::getenv("STRIDE_REAL_CLOUDS");  // see point_cloud_test.cc
-  if (!dir) GTEST_SKIP() << "STRIDE_REAL_CLOUDS is not set (a folder with PCL's test clouds)";
+  const char* env = std::getenv("STRIDE_REAL_CLOUDS");
+  const std::string dir = env != nullptr ? env : STRIDE_SOURCE_DIR "/tests/fixtures/pcl";
   for (const auto& [file, res] :
        {std::pair{"lamppost.pcd", 0.04}, std::pair{"office1_keypoints.pcd", 0.1}}) {
-    const PointCloud cloud = LoadPointCloud(std::string(dir) + "/" + file);
+    const PointCloud cloud = LoadPointCloud(dir + "/" + file);
     CloudMapperOptions o = NoFilters();
     o.resolution = res;
     const Eigen::Vector3d viewpoint(0, 0, 0);  // the files' VIEWPOINT

@@ -358,17 +358,15 @@ TEST_F(CloudFiles, LoadRefusesUnknownExtensionsAndMissingFiles) {
 // Real files from the Point Cloud Library's test data (BSD-3-Clause):
 // test/lamppost.pcd (an outdoor lamp post, 1771 points, DATA ascii) and
 // test/office1_keypoints.pcd (an office scan's keypoints, 1318 points, x y z
-// intensity, DATA binary); counts and bounding boxes as numpy reads them. The
-// files are another project's and are not part of this repository: the test
-// reads them from the folder STRIDE_REAL_CLOUDS names, and is skipped without it.
+// intensity, DATA binary); counts and bounding boxes as numpy reads them.
+// The fixtures in tests/fixtures/pcl (its README says where they came
+// from), or the files of the folder STRIDE_REAL_CLOUDS names.
 std::string RealCloud(const char* file) {
   const char* dir = std::getenv("STRIDE_REAL_CLOUDS");
-  return dir ? std::string(dir) + "/" + file : std::string();
+  return std::string(dir != nullptr ? dir : STRIDE_SOURCE_DIR "/tests/fixtures/pcl") + "/" + file;
 }
 
 TEST(RealPcd, LamppostAsciiAndOfficeKeypointsBinary) {
-  if (RealCloud("").empty())
-    GTEST_SKIP() << "STRIDE_REAL_CLOUDS is not set (a folder with PCL's test clouds)";
   struct Fixture {
     const char* file;
     std::size_t points;
