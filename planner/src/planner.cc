@@ -501,10 +501,13 @@ class WindowCount {
             at(i, j + 1) + at(i + 1, j) - at(i, j) + cells[static_cast<std::size_t>(i) * cols + j];
   }
   // Set cells within `r` cells of (i, j) (a square), clipped to the grid.
-  std::int64_t Around(int i, int j, int r) const {
-    const int i0 = std::clamp(i - r, 0, rows_), i1 = std::clamp(i + r + 1, 0, rows_);
-    const int j0 = std::clamp(j - r, 0, cols_), j1 = std::clamp(j + r + 1, 0, cols_);
-    return at(i1, j1) - at(i0, j1) - at(i1, j0) + at(i0, j0);
+  std::int64_t Around(int i, int j, int r) const { return In(i - r, i + r, j - r, j + r); }
+  // Set cells in rows i0..i1, columns j0..j1, clipped to the grid.
+  std::int64_t In(int i0, int i1, int j0, int j1) const {
+    const int a0 = std::clamp(i0, 0, rows_), a1 = std::clamp(i1 + 1, 0, rows_);
+    const int b0 = std::clamp(j0, 0, cols_), b1 = std::clamp(j1 + 1, 0, cols_);
+    if (a0 >= a1 || b0 >= b1) return 0;
+    return at(a1, b1) - at(a0, b1) - at(a1, b0) + at(a0, b0);
   }
 
  private:
@@ -515,32 +518,6 @@ class WindowCount {
   int rows_, cols_;
   std::vector<std::int64_t> sum_;
 };
-
-// m, how far from its base position (planar) a pose's validity looks: the
-// farthest corner of its torso and foot boxes as the pose holds them (the
-// footprint the pose was lifted on lies inside the torso's).
-std::vector<const BoxDescription*> BoxesOf(const ReachabilityBoxes& boxes) {
-  std::vector<const BoxDescription*> all{&boxes.torso};
-  for (const auto& f : boxes.feet) all.push_back(&f);
-  return all;
-}
-
-double SupportRadius(const ReachabilityBoxes& boxes, const Pose3& pose) {
-  // The xy rows of the rotation: a corner's planar offset is
-  // a + s0 u0 + s1 u1 + s2 u2 (signs s), u_k column k times half the size.
-  const Eigen::Matrix<double, 2, 3> xy = pose.Rotation().topRows<2>();
-  double r2 = 0;
-  const auto corners = [&](const BoxDescription& box) {
-    const Eigen::Vector2d a = xy * box.center;
-    const Eigen::Vector2d u0 = xy.col(0) * (box.size.x() / 2), u1 = xy.col(1) * (box.size.y() / 2),
-                          u2 = xy.col(2) * (box.size.z() / 2);
-    for (const Eigen::Vector2d& b : {Eigen::Vector2d(a + u0), Eigen::Vector2d(a - u0)})
-      for (const Eigen::Vector2d& c : {Eigen::Vector2d(b + u1), Eigen::Vector2d(b - u1)})
-        r2 = std::max({r2, (c + u2).squaredNorm(), (c - u2).squaredNorm()});
-  };
-  for (const BoxDescription* box : BoxesOf(boxes)) corners(*box);
-  return std::sqrt(r2);
-}
 
 }  // namespace
 
@@ -845,11 +822,28 @@ PlanResult Planner::PlanInMapFrame(const terrain::HeightMap& map, const Eigen::V
     const Eigen::Vector2d offset(di * map.resolution(), dj * map.resolution());
     const WindowCount changed(change.cells, map.rows(), map.cols());
     // 0: off the map; 1: stands as it stood; 2: to be checked again.
-    // A support radius for every pose (rotation keeps 3-D lengths).
-    double reach = 0;
-    for (const BoxDescription* box : BoxesOf(boxes))
-      reach = std::max(reach, box->center.norm() + box->size.norm() / 2);
+    // How far from its base any pose's check reads (rotation keeps 3-D
+    // lengths; the lifting's footprint lies within the stance height).
+    double reach = lift.stance_height + lift.footprint.norm() / 2;
+    const auto grow = [&](const BoxDescription& box) {
+      reach = std::max(reach, box.center.norm() + box.size.norm() / 2);
+    };
+    grow(boxes.torso);
+    for (const BoxDescription& foot : boxes.feet) grow(foot);
     const int bound = static_cast<int>(std::ceil(reach / map.resolution())) + 2;
+    // Whether the check of pose `p` reads a changed cell, or one off the map.
+    const auto reads_changed = [&](const Pose3& p) {
+      const auto touched = [&](int i0, int i1, int j0, int j1) {
+        return i0 < 0 || j0 < 0 || i1 >= map.rows() || j1 >= map.cols() ||
+               changed.In(i0, i1, j0, j1) > 0;
+      };
+      const Eigen::Vector2d from = LiftedFrom(p, lift.stance_height);
+      const auto [lo, hi] = FootprintCells(processed, from.x(), from.y(), p.yaw, lift);
+      if (touched(lo.i, hi.i, lo.j, hi.j)) return true;
+      for (const auto& c : checker.ReadRanges(p))
+        if (touched(c.i0, c.i1, c.j0, c.j1)) return true;
+      return false;
+    };
     std::vector<Pose3> carried(before->vertices.size());
     std::vector<char> state(before->vertices.size(), 0);
     std::vector<int> recheck;
@@ -859,29 +853,13 @@ PlanResult Planner::PlanInMapFrame(const terrain::HeightMap& map, const Eigen::V
       p.position.head<2>() -= offset;
       const auto cell = processed.IndexAt(p.position.head<2>());
       if (!cell) continue;
-      // Checked again when a changed cell is within its support (2 cells
-      // more: the grid checker's and the interpolation's neighbours), or
-      // the support may reach past the side the map left and a cell it reads
-      // is now off the map.
-      const auto near = [&](int r) {
-        return (di > 0 && cell->i < r) || (di < 0 && cell->i + r >= map.rows()) ||
-               (dj > 0 && cell->j < r) || (dj < 0 && cell->j + r >= map.cols()) ||
-               changed.Around(cell->i, cell->j, r) > 0;
-      };
-      // Most stand far from any change: first the bound of every pose.
-      if (!near(bound)) {
-        state[v] = 1;
-        continue;
-      }
-      const int r = static_cast<int>(std::ceil(SupportRadius(boxes, p) / map.resolution())) + 2;
-      const bool near_side = (di > 0 && cell->i < r) || (di < 0 && cell->i + r >= map.rows()) ||
-                             (dj > 0 && cell->j < r) || (dj < 0 && cell->j + r >= map.cols());
-      const auto leaves = [&] {
-        const Eigen::Vector2d from = LiftedFrom(p, lift.stance_height);
-        return !FootprintOnMap(processed, from.x(), from.y(), p.yaw, lift) ||
-               !checker.ReadsWithinMap(p);
-      };
-      state[v] = changed.Around(cell->i, cell->j, r) > 0 || (near_side && leaves()) ? 2 : 1;
+      // Checked again when a cell its check reads (lifting and boxes) has
+      // changed or is now off the map. Most stand far from any change: first
+      // a square as wide as any pose's support (and 2 cells more).
+      const bool near = (di > 0 && cell->i < bound) || (di < 0 && cell->i + bound >= map.rows()) ||
+                        (dj > 0 && cell->j < bound) || (dj < 0 && cell->j + bound >= map.cols()) ||
+                        changed.Around(cell->i, cell->j, bound) > 0;
+      state[v] = near && reads_changed(p) ? 2 : 1;
       if (state[v] == 2) recheck.push_back(static_cast<int>(v));
     }
     // The checks are independent: the workers share them (the result does

@@ -11,11 +11,10 @@ namespace stride::planner {
 
 namespace {
 
-// The cells of the bounding rectangle of the footprint at (x, y) turned by
-// yaw, whose cosine and sine are c and s.
-std::pair<terrain::CellIndex, terrain::CellIndex> FootprintCells(const terrain::HeightMap& map,
-                                                                 double x, double y, double c,
-                                                                 double s, const LiftOptions& o) {
+// FootprintCells of a yaw whose cosine and sine are c and s.
+std::pair<terrain::CellIndex, terrain::CellIndex> FootprintCellsAt(const terrain::HeightMap& map,
+                                                                   double x, double y, double c,
+                                                                   double s, const LiftOptions& o) {
   const Eigen::Vector2d half = o.footprint / 2;
   const double ex = std::abs(c) * half.x() + std::abs(s) * half.y(),
                ey = std::abs(s) * half.x() + std::abs(c) * half.y();
@@ -24,10 +23,10 @@ std::pair<terrain::CellIndex, terrain::CellIndex> FootprintCells(const terrain::
 
 }  // namespace
 
-bool FootprintOnMap(const terrain::HeightMap& map, double x, double y, double yaw,
-                    const LiftOptions& o) {
-  const auto [lo, hi] = FootprintCells(map, x, y, std::cos(yaw), std::sin(yaw), o);
-  return map.IsInside(lo) && map.IsInside(hi);
+std::pair<terrain::CellIndex, terrain::CellIndex> FootprintCells(const terrain::HeightMap& map,
+                                                                 double x, double y, double yaw,
+                                                                 const LiftOptions& o) {
+  return FootprintCellsAt(map, x, y, std::cos(yaw), std::sin(yaw), o);
 }
 
 std::optional<Pose3> LiftPose(const terrain::HeightMap& map, double x, double y, double yaw, const LiftOptions& o) {
@@ -38,7 +37,7 @@ std::optional<Pose3> LiftPose(const terrain::HeightMap& map, double x, double y,
   // v left): the sums of the normal equations.
   double su = 0, sv = 0, suu = 0, suv = 0, svv = 0, sh = 0, suh = 0, svh = 0;
   int n = 0;
-  const auto [lo, hi] = FootprintCells(map, x, y, c, s, o);
+  const auto [lo, hi] = FootprintCellsAt(map, x, y, c, s, o);
   for (int i = lo.i; i <= hi.i; ++i)
     for (int j = lo.j; j <= hi.j; ++j) {
       const Eigen::Vector2d p = map.CellCenter({i, j});

@@ -360,16 +360,22 @@ GridReachabilityChecker::CellRange GridReachabilityChecker::BoxCells(
           static_cast<int>(std::floor((centre.y() + extent.y() - map_.origin().y()) / res))};
 }
 
-bool GridReachabilityChecker::ReadsWithinMap(const Pose3& pose) const {
+std::vector<GridReachabilityChecker::CellRange> GridReachabilityChecker::ReadRanges(
+    const Pose3& pose) const {
   const Eigen::Matrix3d r = pose.Rotation();
-  // Touches reads one cell around the centres it tests (the triangles and
-  // the tile maxima); HitsCeiling's cells lie within that ring too.
-  const auto inside = [&](const BoxDescription& box) {
+  // Touches reads one cell around the centres it tests (the triangles, the
+  // foothold samples' neighbours); HitsCeiling's cells lie within that ring
+  // too. The tile maxima span more cells, but only to skip exact tests that
+  // would find nothing.
+  std::vector<CellRange> ranges;
+  ranges.reserve(1 + boxes_.feet.size());
+  const auto add = [&](const BoxDescription& box) {
     const CellRange c = BoxCells(box, pose.position, r);
-    return c.i0 >= 1 && c.j0 >= 1 && c.i1 <= map_.rows() - 2 && c.j1 <= map_.cols() - 2;
+    ranges.push_back({c.i0 - 1, c.i1 + 1, c.j0 - 1, c.j1 + 1});
   };
-  if (!inside(boxes_.torso)) return false;
-  return std::all_of(boxes_.feet.begin(), boxes_.feet.end(), inside);
+  add(boxes_.torso);
+  for (const BoxDescription& foot : boxes_.feet) add(foot);
+  return ranges;
 }
 
 bool GridReachabilityChecker::Touches(const BoxDescription& box, const Eigen::Vector3d& p,

@@ -61,7 +61,6 @@ class Workers {
   Workers(const Workers&) = delete;
   Workers& operator=(const Workers&) = delete;
 
-  int threads() const { return parts_; }
   void Run(std::size_t n, const std::function<void(std::size_t, std::size_t)>& fn);
 
  private:

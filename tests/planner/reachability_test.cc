@@ -284,21 +284,40 @@ HeightMap Window(const HeightMap& m, int i0, int j0, int rows, int cols) {
   return w;
 }
 
-// Replan carries a vertex over from a scrolled map without checking it
-// again when it reads only cells still on the map: then its answer must not
-// depend on where the map ends. Near the border it may.
-TEST(GridReachability, APoseThatReadsWithinTheMapDoesNotSeeItsEnd) {
+// Whether cell range `c` (rows i0..i1, columns j0..j1) lies on `m`.
+bool OnMap(const HeightMap& m, int i0, int i1, int j0, int j1) {
+  return i0 >= 0 && j0 >= 0 && i1 < m.rows() && j1 < m.cols();
+}
+
+// Whether every cell that lifting a pose at (x, y, yaw) and checking `p` read lies on `m`.
+bool ReadsOnMap(const HeightMap& m, const GridReachabilityChecker& checker, const LiftOptions& lift,
+                double x, double y, double yaw, const Pose3& p) {
+  const auto [lo, hi] = FootprintCells(m, x, y, yaw, lift);
+  if (!OnMap(m, lo.i, hi.i, lo.j, hi.j)) return false;
+  for (const auto& c : checker.ReadRanges(p))
+    if (!OnMap(m, c.i0, c.i1, c.j0, c.j1)) return false;
+  return true;
+}
+
+HeightMap MixedWithCeiling(int seed) {
   terrain::TerrainOptions o;
-  HeightMap m = terrain::GenerateTerrain(o, terrain::TerrainType::kMixed, 0.6, 5);
+  HeightMap m = terrain::GenerateTerrain(o, terrain::TerrainType::kMixed, 0.6, seed);
   HeightMap::Layer& ceiling =
       m.AddLayer(mapping::kCeilingLayer, std::numeric_limits<float>::quiet_NaN());
   for (int i = 40; i < 70; ++i)
     for (int j = 60; j < 140; ++j) ceiling(i, j) = m.elevation()(i, j) + 0.75f;
+  return m;
+}
+
+// Replan carries a vertex over from a scrolled map without checking it
+// again when every cell its lifting and its check read is still on the map:
+// then its answer must not depend on where the map ends. Near the border it may.
+TEST(GridReachability, APoseThatReadsWithinTheMapDoesNotSeeItsEnd) {
+  const HeightMap m = MixedWithCeiling(5);
   const HeightMap w = Window(m, 30, 20, 120, 150);
-  const HeightMap::Layer& foothold = m.layer("steppable");
-  const HeightMap::Layer& window_foothold = w.layer("steppable");
   const ReachabilityBoxes boxes = TestBoxes();
-  const GridReachabilityChecker whole(m, foothold, boxes), part(w, window_foothold, boxes);
+  const GridReachabilityChecker whole(m, m.layer("steppable"), boxes),
+      part(w, w.layer("steppable"), boxes);
   LiftOptions lift;
   lift.footprint = boxes.torso.size.head<2>();
   RandomStream rng(8);
@@ -310,33 +329,75 @@ TEST(GridReachability, APoseThatReadsWithinTheMapDoesNotSeeItsEnd) {
     const double y = rng.Uniform(lo.y(), lo.y() + 150 * w.resolution() + 0.8);
     const double yaw = rng.Uniform(-3.14, 3.14);
     const auto whole_pose = LiftPose(m, x, y, yaw, lift);
-    if (FootprintOnMap(w, x, y, yaw, lift)) {
-      const auto part_pose = LiftPose(w, x, y, yaw, lift);
-      ASSERT_EQ(whole_pose.has_value(), part_pose.has_value()) << k;
-      if (whole_pose) {
-        ++lifted;
-        EXPECT_NEAR((whole_pose->position - part_pose->position).norm(), 0.0, 1e-9) << k;
-      }
-    }
     if (!whole_pose) continue;
     Pose3 p = *whole_pose;
     p.position.z() += rng.Normal(0, 0.03);
     const ReachabilityResult a = whole.Check(p), b = part.Check(p);
     const bool same = a.torso_clear == b.torso_clear && a.foot_contact == b.foot_contact;
     ++checked;
-    if (part.ReadsWithinMap(p)) {
+    if (ReadsOnMap(w, part, lift, x, y, yaw, p)) {
       ++within;
+      const auto part_pose = LiftPose(w, x, y, yaw, lift);
+      ASSERT_TRUE(part_pose.has_value()) << k;
+      ++lifted;
+      EXPECT_NEAR((whole_pose->position - part_pose->position).norm(), 0.0, 1e-9) << k;
       EXPECT_TRUE(same) << "pose " << k << " at " << x << ", " << y;
       EXPECT_EQ(whole.IsValid(p), part.IsValid(p)) << k;
     } else {
       differ_outside += !same;
     }
   }
-  std::printf("%d lifted, %d checked, %d read within the window; %d outside it answer otherwise\n",
-              lifted, checked, within, differ_outside);
-  EXPECT_GT(lifted, 10000);
+  std::printf("%d checked, %d read within the window; %d outside it answer otherwise\n", checked,
+              within, differ_outside);
   EXPECT_GT(within, checked / 3);
-  EXPECT_GT(differ_outside, 100);  // the map's end does matter past the predicate
+  EXPECT_GT(differ_outside, 100);  // the map's end does matter past the ranges
+}
+
+// Replan checks a carried vertex again only when a changed cell lies in what
+// its lifting and its check read: changes anywhere else must not matter.
+TEST(GridReachability, ChangesOutsideTheCellsAPoseReadsDoNotChangeItsAnswer) {
+  const HeightMap m = MixedWithCeiling(6);
+  const ReachabilityBoxes boxes = TestBoxes();
+  const GridReachabilityChecker checker(m, m.layer("steppable"), boxes);
+  LiftOptions lift;
+  lift.footprint = boxes.torso.size.head<2>();
+  RandomStream rng(9);
+  int tested = 0, valid = 0;
+  for (int k = 0; k < 400 && tested < 150; ++k) {
+    const double x = rng.Uniform(-3.0, 3.0), y = rng.Uniform(-3.0, 3.0);
+    const double yaw = rng.Uniform(-3.14, 3.14);
+    const auto pose = LiftPose(m, x, y, yaw, lift);
+    if (!pose || !ReadsOnMap(m, checker, lift, x, y, yaw, *pose)) continue;
+    // Every cell outside the ranges gets new heights, footholds and ceilings.
+    HeightMap::Layer read = HeightMap::Layer::Zero(m.rows(), m.cols());
+    const auto [lo, hi] = FootprintCells(m, x, y, yaw, lift);
+    read.block(lo.i, lo.j, hi.i - lo.i + 1, hi.j - lo.j + 1).setOnes();
+    for (const auto& c : checker.ReadRanges(*pose))
+      read.block(c.i0, c.j0, c.i1 - c.i0 + 1, c.j1 - c.j0 + 1).setOnes();
+    HeightMap changed = m;
+    HeightMap::Layer& steppable = changed.layer("steppable");
+    HeightMap::Layer& ceiling = changed.layer(mapping::kCeilingLayer);
+    for (int i = 0; i < m.rows(); ++i)
+      for (int j = 0; j < m.cols(); ++j) {
+        if (read(i, j) != 0) continue;
+        changed.elevation()(i, j) += static_cast<float>(rng.Uniform(-0.6, 0.6));
+        steppable(i, j) = rng.Uniform() < 0.5 ? 1.0f : 0.0f;
+        ceiling(i, j) = rng.Uniform() < 0.5 ? changed.elevation()(i, j) + 0.6f
+                                            : std::numeric_limits<float>::quiet_NaN();
+      }
+    const GridReachabilityChecker after(changed, steppable, boxes);
+    const auto again = LiftPose(changed, x, y, yaw, lift);
+    ASSERT_TRUE(again.has_value()) << k;
+    EXPECT_EQ((again->position - pose->position).norm(), 0.0) << k;
+    const ReachabilityResult a = checker.Check(*pose), b = after.Check(*pose);
+    EXPECT_EQ(a.torso_clear, b.torso_clear) << k;
+    EXPECT_EQ(a.foot_contact, b.foot_contact) << k;
+    EXPECT_EQ(checker.IsValid(*pose), after.IsValid(*pose)) << k;
+    ++tested;
+    valid += a.valid();
+  }
+  EXPECT_EQ(tested, 150);
+  EXPECT_GT(valid, 10);  // valid poses too, not only failing ones
 }
 
 }  // namespace

@@ -6,6 +6,7 @@
 // robot's footprint.
 
 #include <optional>
+#include <utility>
 
 #include "stride/planner/reachability.h"
 #include "stride/terrain/height_map.h"
@@ -22,10 +23,11 @@ struct LiftOptions {
 /// fewer than three known cells, or the fitted plane is steeper than max_tilt.
 std::optional<Pose3> LiftPose(const terrain::HeightMap& map, double x, double y, double yaw, const LiftOptions& options);
 
-/// Whether every cell LiftPose(x, y, yaw) reads lies on the map (the cells
-/// of its footprint's bounding rectangle).
-bool FootprintOnMap(const terrain::HeightMap& map, double x, double y, double yaw,
-                    const LiftOptions& options);
+/// The cells LiftPose(x, y, yaw) reads, or would read were the map
+/// unbounded: its footprint's bounding rectangle, corners `first` and `last`.
+std::pair<terrain::CellIndex, terrain::CellIndex> FootprintCells(const terrain::HeightMap& map,
+                                                                 double x, double y, double yaw,
+                                                                 const LiftOptions& options);
 
 /// Where LiftPose was asked to lift `pose` (its footprint centre): the base
 /// less the stance height along the fitted plane's normal. On a slope the

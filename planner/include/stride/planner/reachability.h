@@ -93,17 +93,19 @@ class GridReachabilityChecker : public ReachabilityChecker {
   ReachabilityResult Check(const Pose3& pose) const override;
   /// The feet first (small boxes), then the torso; stops at the first that fails.
   bool IsValid(const Pose3& pose) const override;
-  /// Whether every cell a check of `pose` reads, or would read were the map
-  /// unbounded, lies on the map: then its answer does not depend on where
-  /// the map ends.
-  bool ReadsWithinMap(const Pose3& pose) const;
-
- private:
-  /// The cells whose centres lie in the xy bounding rectangle of `box`
-  /// (base frame) at this pose, unclipped: rows i0..i1, columns j0..j1.
+  /// Rows i0..i1, columns j0..j1 of a map, unclipped (they may lie off it).
   struct CellRange {
     int i0, i1, j0, j1;
   };
+  /// The cells a check of `pose` reads, or would read were the map
+  /// unbounded, one range per box (torso first): the check's answer depends
+  /// on these cells' heights, footholds and ceilings and on nothing else,
+  /// not even on where the map ends when they all lie on it.
+  std::vector<CellRange> ReadRanges(const Pose3& pose) const;
+
+ private:
+  /// The cells whose centres lie in the xy bounding rectangle of `box`
+  /// (base frame) at this pose, unclipped.
   CellRange BoxCells(const BoxDescription& box, const Eigen::Vector3d& position,
                      const Eigen::Matrix3d& rotation) const;
   /// True when the solid under the surface (restricted to steppable
