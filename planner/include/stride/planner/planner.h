@@ -204,8 +204,8 @@ class Planner {
   /// by whole cells, less than the map's size, the query is warm: the map is
   /// processed again, but the cost's map pass is updated only where changed
   /// cells reach (MotionCost::UpdateMap); the graph's vertices and edges come
-  /// over, and only vertices near changed cells (new ground included), or
-  /// whose check would read a cell now off the map, are checked again (on
+  /// over, and only vertices whose lifting or check reads a changed cell
+  /// (new ground included) or one now off the map are checked again (on
   /// the sampling threads), and only edges within the cost's reach
   /// (MotionCost::InfluenceRadius) of a changed height are asked again; the
   /// previous path's poses are added as vertices (a path through them alone
