@@ -28,33 +28,8 @@ Image Allocate(Workspace::Impl& ws, int id, int c, int h, int w, std::int64_t rs
 
 namespace {
 
-// The input of a bf16 conv as channel pairs, every plane whole (slack
-// included: the taps and the last vector block read past the pixels).
-const std::uint32_t* Bf16Pairs(const Step& st, const Image& src, Workspace::Impl& ws,
-                               const kernels::KernelTable& k, int threads) {
-  const int pairs = (st.cin + 1) / 2;
-  const std::int64_t words = pairs * src.ps + kSlack;
-  if (static_cast<std::int64_t>(ws.pairs.size()) < words) ws.pairs.assign(words, 0u);
-  std::uint32_t* const out = ws.pairs.data();
-  constexpr std::int64_t kPiece = 8192;
-  const std::int64_t per = (src.ps + kPiece - 1) / kPiece;
-  // Pieces of pixels outermost, as the producing layer split them: each
-  // thread packs pixels it wrote, from its own cache.
-  ParallelFor(threads, pairs * per, 1, [&](std::int64_t b, std::int64_t e) {
-    for (std::int64_t i = b; i < e; ++i) {
-      const std::int64_t cp = i % pairs, p0 = (i / pairs) * kPiece,
-                         p1 = std::min(src.ps, p0 + kPiece);
-      const float* lo = src.data + 2 * cp * src.ps;
-      const float* hi = 2 * cp + 1 < st.cin ? lo + src.ps : nullptr;
-      k.pack_bf16_pairs(lo + p0, hi != nullptr ? hi + p0 : nullptr, p1 - p0,
-                        out + cp * src.ps + p0);
-    }
-  });
-  return out;
-}
-
 // Pixels [p0, p1) of every channel pair of `img` into `pairs` (planes of
-// img.ps words, as Bf16Pairs lays them out): the same bits as Bf16Pairs.
+// img.ps words, as Bf16Pairs lays them out).
 void PackRange(const Image& img, std::int64_t p0, std::int64_t p1, std::uint32_t* pairs,
                const kernels::KernelTable& k) {
   for (int c = 0; c < img.c; c += 2) {
@@ -63,6 +38,22 @@ void PackRange(const Image& img, std::int64_t p0, std::int64_t p1, std::uint32_t
     k.pack_bf16_pairs(lo + p0, hi != nullptr ? hi + p0 : nullptr, p1 - p0,
                       pairs + (c / 2) * img.ps + p0);
   }
+}
+
+// The input of a bf16 conv as channel pairs, every plane whole (slack
+// included: the taps and the last vector block read past the pixels).
+const std::uint32_t* Bf16Pairs(const Step& st, const Image& src, Workspace::Impl& ws,
+                               const kernels::KernelTable& k, int threads) {
+  STRIDE_CHECK(src.c == st.cin);
+  const std::int64_t words = static_cast<std::int64_t>((st.cin + 1) / 2) * src.ps + kSlack;
+  if (static_cast<std::int64_t>(ws.pairs.size()) < words) ws.pairs.assign(words, 0u);
+  std::uint32_t* const out = ws.pairs.data();
+  // Pieces of pixels, as the producing layer split them: each thread packs
+  // pixels it wrote, from its own cache.
+  constexpr std::int64_t kPiece = 2048;
+  ParallelFor(threads, src.ps, kPiece,
+              [&](std::int64_t p0, std::int64_t p1) { PackRange(src, p0, p1, out, k); });
+  return out;
 }
 
 // `buffer` sized for the pairs of `img`, or null without one.

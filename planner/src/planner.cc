@@ -821,7 +821,6 @@ PlanResult Planner::PlanInMapFrame(const terrain::HeightMap& map, const Eigen::V
     // changed cells is checked again, the others stand as they stood.
     const Eigen::Vector2d offset(di * map.resolution(), dj * map.resolution());
     const WindowCount changed(change.cells, map.rows(), map.cols());
-    // 0: off the map; 1: stands as it stood; 2: to be checked again.
     // How far from its base any pose's check reads (rotation keeps 3-D
     // lengths; the lifting's footprint lies within the stance height).
     double reach = lift.stance_height + lift.footprint.norm() / 2;
@@ -845,6 +844,7 @@ PlanResult Planner::PlanInMapFrame(const terrain::HeightMap& map, const Eigen::V
       return false;
     };
     std::vector<Pose3> carried(before->vertices.size());
+    // 0: off the map; 1: stands as it stood; 2: to be checked again.
     std::vector<char> state(before->vertices.size(), 0);
     std::vector<int> recheck;
     for (std::size_t v = 0; v < before->vertices.size(); ++v) {
