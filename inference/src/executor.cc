@@ -56,6 +56,16 @@ const std::uint32_t* Bf16Pairs(const Step& st, const Image& src, Workspace::Impl
   return out;
 }
 
+// Every `step`-th of `n` elements from `src` to `dst` (a row of a repack).
+template <typename T>
+void CopyRow(const T* src, int step, int n, T* dst) {
+  if (step == 1) {
+    std::memcpy(dst, src, sizeof(T) * n);
+  } else {
+    for (int x = 0; x < n; ++x) dst[x] = src[static_cast<std::int64_t>(x) * step];
+  }
+}
+
 // `buffer` sized for the pairs of `img`, or null without one.
 std::uint32_t* PairsFor(const Image& img, std::vector<std::uint32_t>* buffer) {
   if (buffer == nullptr) return nullptr;
@@ -91,6 +101,20 @@ void RunConvPooled(const Step& st, const Image& src, const std::uint32_t* pairs,
   out =
       Allocate(ws, id, st.cout, poh, pow_cols, pow_cols, static_cast<std::int64_t>(poh) * pow_cols);
   std::uint32_t* const emit = PairsFor(out, emit_buffer);
+  if (pairs == nullptr && pk == 2 && s == 2) {
+    // 2 x 2, stride 2 (stride_net's pool): pooled in registers, rows spread
+    // over the threads.
+    kernels::ConvPoolArgs pa;
+    pa.conv = ConvOperands(st, src, nullptr, 0, ws.taps);
+    pa.conv.out = out.data, pa.conv.out_plane = out.ps;
+    pa.in_rs = src.rs, pa.out_rs = out.rs, pa.ow = pow_cols, pa.max = st.pool_max;
+    pa.epilogue = st.pool_epilogue, pa.alpha = st.pool_alpha;
+    ParallelFor(threads, poh, 1, [&](std::int64_t y0, std::int64_t y1) {
+      k.conv_pool2(pa, static_cast<int>(y0), static_cast<int>(y1));
+      if (emit != nullptr) PackRange(out, y0 * out.rs, y1 * out.rs, emit, k);
+    });
+    return;
+  }
   const int bands = (poh + kBandRows - 1) / kBandRows;
   const std::int64_t band_npix =
       static_cast<std::int64_t>((kBandRows - 1) * s + pk - 1) * src.rs + ow;
@@ -127,10 +151,11 @@ void RunConvPooled(const Step& st, const Image& src, const std::uint32_t* pairs,
 
 // `given`: the input as bf16 pairs, emitted by the step before (else they
 // are made here when `bf16`); `emit`: where to write the output's pairs for
-// the next step, when it wants them (RunSection), else null.
+// the next step, when it wants them (RunSection), else null; `pairs_only`:
+// only that step reads the output, so a bf16 conv need not store it in fp32.
 void RunConv(const Step& st, const Image& src_in, Image& out, Workspace::Impl& ws, int id,
              const kernels::KernelTable& k, int threads, bool bf16, const std::uint32_t* given,
-             std::vector<std::uint32_t>* emit_buffer) {
+             std::vector<std::uint32_t>* emit_buffer, bool pairs_only) {
   Image src = src_in;
   if (st.ph > 0 || st.pw > 0) {  // zero padding: a padded copy
     const int h = src.h + 2 * st.ph, w = src.w + 2 * st.pw;
@@ -160,26 +185,33 @@ void RunConv(const Step& st, const Image& src_in, Image& out, Workspace::Impl& w
     return;
   }
   const bool repack = RepacksOutput(st, src.rs, ow);
+  // A bf16 conv writes the output's pairs from its registers (ConvArgs::
+  // out_pairs); an fp32 one's are packed from each range it wrote, still in
+  // its cache. Either way no second pass over the layer.
+  const bool tile_pairs = pairs != nullptr && emit_buffer != nullptr;
+  const bool fp32_out = !(tile_pairs && pairs_only);
   Image full;
   if (repack) {
     full.c = st.cout, full.h = oh, full.w = ow, full.rs = src.rs,
     full.ps = RoundUp(npix + kSlack, 16);
     const std::int64_t need = RoundUp(st.cout, kBlock) * full.ps + kSlack;
-    if (static_cast<std::int64_t>(ws.scratch2.size()) < need) ws.scratch2.assign(need, 0.0f);
-    full.data = ws.scratch2.data();
+    if (fp32_out && static_cast<std::int64_t>(ws.scratch2.size()) < need)
+      ws.scratch2.assign(need, 0.0f);
+    full.data = fp32_out ? ws.scratch2.data() : nullptr;
   } else {
     out = Allocate(ws, id, st.cout, oh, ow, src.rs, npix);
     full = out;
   }
+  std::uint32_t* const emit = !repack      ? PairsFor(out, emit_buffer)
+                              : tile_pairs ? PairsFor(full, &ws.wide_pairs)
+                                           : nullptr;
   kernels::ConvArgs a = ConvOperands(st, src, pairs, 0, ws.taps);
-  a.out = full.data, a.out_plane = full.ps;
+  a.out = fp32_out ? full.data : nullptr, a.out_plane = full.ps;
+  a.out_pairs = tile_pairs ? emit : nullptr;
   const auto conv = pairs != nullptr ? k.conv_bf16 : k.conv;
-  // The output's pairs come from the pixels a task has just written, still
-  // in its cache: no second pass over the layer.
-  std::uint32_t* const emit = repack ? nullptr : PairsFor(out, emit_buffer);
   ParallelFor(threads, npix, k.pixel_block, [&](std::int64_t b, std::int64_t e) {
     conv(a, b, e);
-    if (emit != nullptr) PackRange(out, b, e, emit, k);
+    if (emit != nullptr && !tile_pairs) PackRange(out, b, e, emit, k);
   });
   if (repack) {
     const int sh = (oh - 1) / st.sh + 1, sw = (ow - 1) / st.sw + 1;
@@ -188,16 +220,20 @@ void RunConv(const Step& st, const Image& src_in, Image& out, Workspace::Impl& w
     // By rows, as the conv split its pixels: a thread copies (and packs)
     // rows it computed.
     ParallelFor(threads, sh, 1, [&](std::int64_t y0, std::int64_t y1) {
-      for (int c = 0; c < st.cout; ++c)
-        for (auto y = static_cast<int>(y0); y < y1; ++y) {
-          float* dst = out.data + c * out.ps + y * out.rs;
-          if (st.sw == 1 && st.sh == 1) {
-            std::memcpy(dst, &full.data[c * full.ps + y * full.rs], sizeof(float) * sw);
-          } else {
-            for (int x = 0; x < sw; ++x) dst[x] = full.At(c, y * st.sh, x * st.sw);
-          }
-        }
-      if (packed != nullptr) PackRange(out, y0 * out.rs, y1 * out.rs, packed, k);
+      if (fp32_out)
+        for (int c = 0; c < st.cout; ++c)
+          for (auto y = static_cast<int>(y0); y < y1; ++y)
+            CopyRow(full.data + c * full.ps + y * st.sh * full.rs, st.sw, sw,
+                    out.data + c * out.ps + y * out.rs);
+      if (packed == nullptr) return;
+      if (!tile_pairs) {
+        PackRange(out, y0 * out.rs, y1 * out.rs, packed, k);
+        return;
+      }
+      for (int c = 0; c < (st.cout + 1) / 2; ++c)
+        for (auto y = static_cast<int>(y0); y < y1; ++y)
+          CopyRow(emit + c * full.ps + y * st.sh * full.rs, st.sw, sw,
+                  packed + c * out.ps + y * out.rs);
     });
   }
 }
@@ -278,7 +314,7 @@ void RunSection(const Section& s, Workspace::Impl& ws, const kernels::KernelTabl
                              s.steps[i + 1].in[0] == st.out;
           std::vector<std::uint32_t>* emit = emits ? &ws.emitted[i % 2] : nullptr;
           RunConv(st, in, out, ws, st.out, k, threads, bf16 && st.bf16,
-                  given_value == st.in[0] ? given : nullptr, emit);
+                  given_value == st.in[0] ? given : nullptr, emit, emits && st.readers == 1);
           given = emits ? emit->data() : nullptr;
           given_value = emits ? st.out : -1;
         }

@@ -86,6 +86,8 @@ struct Step {
   bool bf16{false};
   std::vector<std::uint32_t> packed_bf16;       ///< [block][ci / 2][tap][kBlock]
   std::vector<std::uint32_t> fft_weights_bf16;  ///< per bin [ci / 2][2 cout]
+  /// Readers of the output value: steps and the section's outputs.
+  int readers{0};
 };
 
 /// Whether conv step `st`, whose output of `ow` columns keeps its input's
@@ -115,6 +117,7 @@ struct Workspace::Impl {
   std::vector<std::vector<float>> bands;  ///< per-thread rows of a conv fused with its pool
   std::vector<std::uint32_t> pairs;       ///< a bf16 conv's input as channel pairs
   std::vector<std::uint32_t> emitted[2];  ///< pairs a conv wrote for the next (alternating)
+  std::vector<std::uint32_t> wide_pairs;  ///< those pairs at the conv's row stride, before a repack
   std::vector<std::vector<std::uint32_t>> fft_pairs;  ///< per-thread bf16 spectra of one bin
   std::vector<Impl> threads;  ///< per-thread spaces of a multi-threaded edge query
   FeatureMap crop;            ///< the features of one crop (UpdateFeatures)

@@ -296,6 +296,7 @@ void GraphCompiler::Compile(const std::vector<arch::Node>& nodes, Section& s,
     producer[step.out] = static_cast<int>(s.steps.size());
     s.steps.push_back(std::move(step));
   }
+  for (Step& st : s.steps) st.readers = readers[st.out];
 }
 
 void GraphCompiler::CheckUnused() const {

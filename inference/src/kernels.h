@@ -57,6 +57,11 @@ struct ConvArgs {
   // `weights` above are then unused; in_plane counts words.
   const std::uint32_t* in_pairs{nullptr};      ///< [ceil(in_channels / 2)][pixel]
   const std::uint32_t* weight_pairs{nullptr};  ///< packed [block][ci / 2][tap][kBlock]
+  /// conv_bf16 only: the output's channel pairs, laid out as `in_pairs` in
+  /// planes of out_plane words, for a next bf16 conv (the same bits as
+  /// pack_bf16_pairs of the fp32 output); null for none. With it `out` may be
+  /// null: no fp32 output is stored.
+  std::uint32_t* out_pairs{nullptr};
 };
 
 /// One output row of a max or average pool (kernel k x k, stride s), with
@@ -69,6 +74,18 @@ struct PoolArgs {
   int k{1}, stride{1};
   bool max{true};  ///< else average
   Epilogue epilogue{Epilogue::kNone};
+  float alpha{0.0f};
+};
+
+/// A stride-1 conv with a 2 x 2, stride-2 pool fused in registers: pooled
+/// row y comes from conv rows 2y and 2y + 1, which never reach memory.
+struct ConvPoolArgs {
+  ConvArgs conv;          ///< the conv (fp32 operands); conv.out, conv.out_plane: the pooled planes
+  std::int64_t in_rs{0};  ///< the input's row stride (floats)
+  std::int64_t out_rs{0};              ///< the pooled output's row stride (floats)
+  int ow{0};                           ///< pooled columns
+  bool max{true};                      ///< else average
+  Epilogue epilogue{Epilogue::kNone};  ///< after the pool (conv.epilogue applies before it)
   float alpha{0.0f};
 };
 
@@ -97,6 +114,10 @@ struct KernelTable {
   /// nearest even; `hi` null means zeros. nullptr where conv_bf16 is.
   void (*pack_bf16_pairs)(const float* lo, const float* hi, std::int64_t n,
                           std::uint32_t* out) noexcept;
+  /// Pooled rows [y0, y1) of every output channel of ConvPoolArgs; the same
+  /// bits as `conv` then `pool_row`. Reads up to 2 vectors past a conv row's
+  /// last column, writes exactly `ow` floats per pooled row.
+  void (*conv_pool2)(const ConvPoolArgs& args, int y0, int y1) noexcept;
 };
 
 const KernelTable& GenericKernels();

@@ -193,9 +193,32 @@ void ActivateArray(Epilogue e, float alpha, const float* in, float* out, std::in
   }
 }
 
+// fn(std::integral_constant<Epilogue, e>{}): a kernel with its epilogue as
+// a constant compiles to registers; a switch per vector inside its loops
+// keeps the vectors in memory.
+template <typename Fn>
+void WithEpilogue(Epilogue e, const Fn& fn) {
+  switch (e) {
+    case Epilogue::kNone:
+      return fn(std::integral_constant<Epilogue, Epilogue::kNone>{});
+    case Epilogue::kRelu:
+      return fn(std::integral_constant<Epilogue, Epilogue::kRelu>{});
+    case Epilogue::kLeakyRelu:
+      return fn(std::integral_constant<Epilogue, Epilogue::kLeakyRelu>{});
+    case Epilogue::kElu:
+      return fn(std::integral_constant<Epilogue, Epilogue::kElu>{});
+    case Epilogue::kSigmoid:
+      return fn(std::integral_constant<Epilogue, Epilogue::kSigmoid>{});
+    case Epilogue::kSoftplus:
+      return fn(std::integral_constant<Epilogue, Epilogue::kSoftplus>{});
+    case Epilogue::kTanh:
+      return fn(std::integral_constant<Epilogue, Epilogue::kTanh>{});
+  }
+}
+
 // NC output channels (a slice of one packed block starting at channel c0)
 // times NP vectors of pixels, accumulated in registers.
-template <int NC, int NP>
+template <int NC, int NP, Epilogue E>
 inline void ConvTile(const ConvArgs& a, int block, int c0, std::int64_t p) noexcept {
   Vec acc[NC][NP];
   const float* bias = a.bias + block * kBlock + c0;
@@ -219,7 +242,7 @@ inline void ConvTile(const ConvArgs& a, int block, int c0, std::int64_t p) noexc
   const Vec alpha = Splat(a.alpha);
   for (int c = 0; c < NC; ++c)
     for (int j = 0; j < NP; ++j)
-      Store(dst + c * a.out_plane + j * kLanes, Activate(a.epilogue, acc[c][j], alpha));
+      Store(dst + c * a.out_plane + j * kLanes, Activate(E, acc[c][j], alpha));
 }
 
 // ---- Pooling ------------------------------------------------------------------
@@ -236,6 +259,23 @@ struct EvenLanes {
   IVec mask;
   EvenLanes() {
     for (int i = 0; i < kLanes; ++i) mask[i] = 2 * i;
+  }
+  Vec operator()(Vec a, Vec b) const { return __builtin_shuffle(a, b, mask); }
+#endif
+};
+
+// Lanes 1, 3, 5, ... of the pair (a, b): the odd columns.
+struct OddLanes {
+#if defined(__clang__)
+  Vec operator()(Vec a, Vec b) const {
+    Vec r;
+    for (int i = 0; i < kLanes; ++i) r[i] = 2 * i < kLanes ? a[2 * i + 1] : b[2 * i + 1 - kLanes];
+    return r;
+  }
+#else
+  IVec mask;
+  OddLanes() {
+    for (int i = 0; i < kLanes; ++i) mask[i] = 2 * i + 1;
   }
   Vec operator()(Vec a, Vec b) const { return __builtin_shuffle(a, b, mask); }
 #endif
@@ -463,7 +503,7 @@ inline void ConvPixel(const ConvArgs& a, int block, std::int64_t p) noexcept {
 // 2k + 1 at one pixel and tap), so one vdpbf16ps does two multiply-adds per
 // lane into the fp32 accumulator: half the instructions of the fp32 tile,
 // and half the bytes read.
-template <int NC, int NP>
+template <int NC, int NP, Epilogue E>
 inline void ConvTileBf16(const ConvArgs& a, int block, int c0, std::int64_t p) noexcept {
   __m512 acc[NC][NP];
   const float* bias = a.bias + block * kBlock + c0;
@@ -484,11 +524,37 @@ inline void ConvTileBf16(const ConvArgs& a, int block, int c0, std::int64_t p) n
       }
     }
   }
-  float* dst = a.out + static_cast<std::int64_t>(block * kBlock + c0) * a.out_plane + p;
   const Vec alpha = Splat(a.alpha);
+  Vec y[NC][NP];
   for (int c = 0; c < NC; ++c)
-    for (int j = 0; j < NP; ++j)
-      Store(dst + c * a.out_plane + j * kLanes, Activate(a.epilogue, (Vec)acc[c][j], alpha));
+    for (int j = 0; j < NP; ++j) y[c][j] = Activate(E, (Vec)acc[c][j], alpha);
+  if (a.out != nullptr) {
+    float* dst = a.out + static_cast<std::int64_t>(block * kBlock + c0) * a.out_plane + p;
+    for (int c = 0; c < NC; ++c)
+      for (int j = 0; j < NP; ++j) Store(dst + c * a.out_plane + j * kLanes, y[c][j]);
+  }
+  if (a.out_pairs != nullptr) {
+    // Channels (c, c + 1) to one vector of 32 bf16, [c's 16 | c + 1's 16]
+    // (vcvtne2ps2bf16, round to nearest even as PackBf16Pairs), then
+    // interleaved into words, c in the low half (vpermw). Channels past the
+    // layer's last pair no plane; an odd last channel pairs with zeros.
+    static_assert(NC == 1 || NC % 2 == 0, "pairs start at an even channel");
+    const int first = block * kBlock + c0;
+    const int have = a.channels > 0 ? std::min(NC, a.channels - first) : NC;
+    const __m512i order = _mm512_set_epi16(31, 15, 30, 14, 29, 13, 28, 12, 27, 11, 26, 10, 25, 9,
+                                           24, 8, 23, 7, 22, 6, 21, 5, 20, 4, 19, 3, 18, 2, 17,
+                                           1, 16, 0);
+    std::uint32_t* dst = a.out_pairs + static_cast<std::int64_t>(first / 2) * a.out_plane + p;
+    auto channel = [&](int c, int j) {
+      return c < have ? (__m512)y[c < NC ? c : 0][j] : _mm512_setzero_ps();
+    };
+    for (int c = 0; c < NC && c < have; c += 2)
+      for (int j = 0; j < NP; ++j) {
+        const __m512i both = (__m512i)_mm512_cvtne2ps_pbh(channel(c + 1, j), channel(c, j));
+        _mm512_storeu_si512(dst + (c / 2) * a.out_plane + j * kLanes,
+                            _mm512_permutexvar_epi16(order, both));
+      }
+  }
 }
 
 // Two fp32 planes to bf16 pairs, rounded to nearest even (vcvtneps2bf16).
@@ -508,14 +574,105 @@ void PackBf16Pairs(const float* lo, const float* hi, std::int64_t n, std::uint32
   }
 }
 #else  // no bf16 dot products in this unit: ConvOf<true> is never made
-template <int NC, int NP>
+template <int NC, int NP, Epilogue E>
 inline void ConvTileBf16(const ConvArgs&, int, int, std::int64_t) noexcept {}
 #endif
 
+// ---- Conv with a 2 x 2, stride-2 pool in registers --------------------------
+//
+// NC channels of one block at kLanes pooled columns from x0 of pooled row y:
+// the conv outputs of 2 kLanes columns on 2 rows, in 4 vectors per channel,
+// accumulated as ConvTile does (bias, then input channels, then taps, one
+// MulAdd each), then pooled as PoolRowOf<2> does (row 0's even and odd
+// columns, then row 1's): the same bits as the conv stored and pooled.
+template <int NC, bool kMax, bool kPre, Epilogue kPool>
+inline void ConvPool2Tile(const ConvPoolArgs& pa, int block, int c0, int y, int x0,
+                          const EvenLanes& even, const OddLanes& odd) noexcept {
+  const ConvArgs& a = pa.conv;
+  const std::int64_t rs = pa.in_rs;
+  Vec acc[NC][4];
+  const float* bias = a.bias + block * kBlock + c0;
+  for (int c = 0; c < NC; ++c)
+    for (int j = 0; j < 4; ++j) acc[c][j] = Splat(bias[c]);
+  const float* w =
+      a.weights + static_cast<std::int64_t>(block) * a.in_channels * a.num_taps * kBlock + c0;
+  const std::int64_t p = 2 * y * rs + 2 * static_cast<std::int64_t>(x0);
+  for (int ci = 0; ci < a.in_channels; ++ci) {
+    const float* src = a.in + ci * a.in_plane + p;
+    for (int t = 0; t < a.num_taps; ++t, w += kBlock) {
+      const float* s = src + a.taps[t];
+      const Vec x[4] = {Load(s), Load(s + kLanes), Load(s + rs), Load(s + rs + kLanes)};
+      for (int c = 0; c < NC; ++c) {
+        const Vec b = Splat(w[c]);
+        for (int j = 0; j < 4; ++j) acc[c][j] = MulAdd(x[j], b, acc[c][j]);
+      }
+    }
+  }
+  if constexpr (kPre) {
+    const Vec alpha = Splat(a.alpha);
+    for (int c = 0; c < NC; ++c)
+      for (int j = 0; j < 4; ++j) acc[c][j] = Activate(a.epilogue, acc[c][j], alpha);
+  }
+  Vec r[NC];
+  for (int c = 0; c < NC; ++c) {
+    const Vec parts[4] = {even(acc[c][0], acc[c][1]), odd(acc[c][0], acc[c][1]),
+                          even(acc[c][2], acc[c][3]), odd(acc[c][2], acc[c][3])};
+    r[c] = kMax ? Splat(-__builtin_inff()) : Vec{};
+    for (const Vec& part : parts) r[c] = kMax ? Max(r[c], part) : r[c] + part;
+    if (!kMax) r[c] *= Splat(0.25f);
+  }
+  const Vec pool_alpha = Splat(pa.alpha);
+  for (int c = 0; c < NC; ++c) r[c] = Activate(kPool, r[c], pool_alpha);
+  const int n = pa.ow - x0;
+  float* dst =
+      a.out + static_cast<std::int64_t>(block * kBlock + c0) * a.out_plane + y * pa.out_rs + x0;
+  for (int c = 0; c < NC; ++c, dst += a.out_plane) {
+    if (n >= kLanes) {
+      Store(dst, r[c]);
+    } else {  // through memory: indexing a lane would keep every vector there
+      float tail[kLanes];
+      Store(tail, r[c]);
+      for (int i = 0; i < n; ++i) dst[i] = tail[i];
+    }
+  }
+}
+
+// Four accumulators per channel: half the channels of a conv tile.
+constexpr int kPoolNC = STRIDE_NC >= 2 ? STRIDE_NC / 2 : 1;
+
+// kPre: conv.epilogue is not kNone; kPool: ConvPoolArgs::epilogue. Both
+// constants, so that the tile compiles to registers (a switch inside keeps
+// its vectors in memory).
+template <bool kMax, bool kPre, Epilogue kPool>
+void ConvPool2Of(const ConvPoolArgs& pa, int y0, int y1) noexcept {
+  const ConvArgs& a = pa.conv;
+  const EvenLanes even;
+  const OddLanes odd;
+  for (int y = y0; y < y1; ++y)
+    for (int x0 = 0; x0 < pa.ow; x0 += kLanes)
+      for (int block = 0; block < a.blocks; ++block) {
+        const int wanted = a.channels > 0 ? std::min(kBlock, a.channels - block * kBlock) : kBlock;
+        for (int c0 = 0; c0 < wanted; c0 += kPoolNC)
+          ConvPool2Tile<kPoolNC, kMax, kPre, kPool>(pa, block, c0, y, x0, even, odd);
+      }
+}
+
+void ConvPool2(const ConvPoolArgs& pa, int y0, int y1) noexcept {
+  WithEpilogue(pa.epilogue, [&](auto e) {
+    constexpr Epilogue kPool = decltype(e)::value;
+    if (pa.conv.epilogue != Epilogue::kNone)
+      return pa.max ? ConvPool2Of<true, true, kPool>(pa, y0, y1)
+                    : ConvPool2Of<false, true, kPool>(pa, y0, y1);
+    return pa.max ? ConvPool2Of<true, false, kPool>(pa, y0, y1)
+                  : ConvPool2Of<false, false, kPool>(pa, y0, y1);
+  });
+}
+
 // Pixel chunks outside, channel blocks inside: a chunk of every input plane
 // stays in L2 while all output channels are computed from it.
-template <bool kBf16>
-void ConvOf(const ConvArgs& a, std::int64_t p_begin, std::int64_t p_end) noexcept {
+// E: a.epilogue, as a constant (see WithEpilogue).
+template <bool kBf16, Epilogue E>
+void ConvOfWith(const ConvArgs& a, std::int64_t p_begin, std::int64_t p_end) noexcept {
   constexpr int kPix = STRIDE_NP * kLanes;
   if (!kBf16 && p_end - p_begin < kPix / 2) {  // a few pixels: per pixel, channels in the vector
     for (int block = 0; block < a.blocks; ++block)
@@ -532,22 +689,27 @@ void ConvOf(const ConvArgs& a, std::int64_t p_begin, std::int64_t p_end) noexcep
       for (std::int64_t p = chunk; p < chunk_end; p += kPix) {
         if constexpr (kBf16) {
           if (wanted == 1) {
-            ConvTileBf16<1, STRIDE_NP>(a, block, 0, p);
+            ConvTileBf16<1, STRIDE_NP, E>(a, block, 0, p);
             continue;
           }
           for (int c0 = 0; c0 < wanted; c0 += STRIDE_NC)
-            ConvTileBf16<STRIDE_NC, STRIDE_NP>(a, block, c0, p);
+            ConvTileBf16<STRIDE_NC, STRIDE_NP, E>(a, block, c0, p);
         } else {
           if (wanted == 1) {
-            ConvTile<1, STRIDE_NP>(a, block, 0, p);
+            ConvTile<1, STRIDE_NP, E>(a, block, 0, p);
             continue;
           }
           for (int c0 = 0; c0 < wanted; c0 += STRIDE_NC)
-            ConvTile<STRIDE_NC, STRIDE_NP>(a, block, c0, p);
+            ConvTile<STRIDE_NC, STRIDE_NP, E>(a, block, c0, p);
         }
       }
     }
   }
+}
+
+template <bool kBf16>
+void ConvOf(const ConvArgs& a, std::int64_t p_begin, std::int64_t p_end) noexcept {
+  WithEpilogue(a.epilogue, [&](auto e) { ConvOfWith<kBf16, decltype(e)::value>(a, p_begin, p_end); });
 }
 
 void Conv(const ConvArgs& a, std::int64_t p_begin, std::int64_t p_end) noexcept {
@@ -559,7 +721,7 @@ void Conv(const ConvArgs& a, std::int64_t p_begin, std::int64_t p_end) noexcept 
 const KernelTable& Table() {
   KernelTable t{STRIDE_KERNEL_NAME, &Conv,    STRIDE_NP * kLanes,
                 &ActivateArray,     &PoolRow, &MotionFeaturesBatch,
-                nullptr,            nullptr};
+                nullptr,            nullptr,  &ConvPool2};
 #if defined(__AVX512BF16__) && STRIDE_VECTOR_BYTES == 64
   t.conv_bf16 = &ConvOf<true>;
   t.pack_bf16_pairs = &PackBf16Pairs;

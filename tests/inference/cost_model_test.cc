@@ -677,6 +677,50 @@ TEST(CostModelBf16Test, RoundsToNearestEven) {
   }
 }
 
+// A 3x3 conv of `cin` to `cout` channels on a 13 x 29 image of random
+// values, set up for the bf16 kernel: packed weights, the input as pairs.
+struct Bf16ConvCase {
+  static constexpr int h = 13, w = 29, oh = h - 2, ow = w - 2;
+  static constexpr std::int64_t ps = (h * w + kernels::kSlack + 15) / 16 * 16;
+  static constexpr std::int64_t npix = static_cast<std::int64_t>(oh - 1) * w + ow;
+  Step st;
+  std::vector<float> weights;  ///< [cout][cin][3][3], before packing
+  std::vector<float> in;
+  std::vector<std::uint32_t> pairs;
+  std::vector<std::int64_t> taps;
+
+  Bf16ConvCase(int cin, int cout, std::mt19937& rng) {
+    std::normal_distribution<float> g(0.0f, 1.0f);
+    st.kind = Kind::kConv, st.cin = cin, st.cout = cout, st.kh = st.kw = 3;
+    st.blocks = static_cast<int>(RoundUp(st.cout, kernels::kBlock) / kernels::kBlock);
+    st.weights.resize(static_cast<std::size_t>(st.cout) * cin * 9);
+    st.bias.resize(st.cout);
+    for (float& x : st.weights) x = g(rng);
+    for (float& b : st.bias) b = g(rng);
+    weights = st.weights;
+    Pack(st, false);
+    PackBf16(st);
+    in.assign(cin * ps + kernels::kSlack, 0.0f);
+    for (int c = 0; c < cin; ++c)
+      for (int i = 0; i < h * w; ++i) in[c * ps + i] = 3.0f * g(rng);
+    pairs.assign((cin + 1) / 2 * ps + kernels::kSlack, 0u);
+    for (int c = 0; c < cin; c += 2)
+      Bf16Kernels().pack_bf16_pairs(&in[c * ps], c + 1 < cin ? &in[(c + 1) * ps] : nullptr, ps,
+                                    &pairs[c / 2 * ps]);
+    for (int y = 0; y < 3; ++y)
+      for (int x = 0; x < 3; ++x) taps.push_back(y * w + x);
+  }
+  // The kernel's arguments, writing fp32 to `out` (may be null).
+  kernels::ConvArgs Args(float* out, kernels::Epilogue epilogue) const {
+    kernels::ConvArgs a;
+    a.in_plane = ps, a.in_channels = st.cin, a.taps = taps.data(), a.num_taps = 9;
+    a.bias = st.packed_bias.data(), a.blocks = st.blocks, a.channels = st.cout;
+    a.out = out, a.out_plane = ps, a.epilogue = epilogue;
+    a.in_pairs = pairs.data(), a.weight_pairs = st.packed_bf16.data();
+    return a;
+  }
+};
+
 TEST(CostModelBf16Test, ConvIsFloat64OnTheRoundedOperands) {
   // The bf16 kernel on an odd channel count (a zero partner channel) and an
   // even one, 3x3 taps, a ReLU epilogue: each output is the float64 sum of
@@ -685,53 +729,26 @@ TEST(CostModelBf16Test, ConvIsFloat64OnTheRoundedOperands) {
   if (!HasBf16()) GTEST_SKIP() << "no AVX512-BF16 on this CPU";
   const kernels::KernelTable& k = Bf16Kernels();
   std::mt19937 rng(7);
-  std::normal_distribution<float> g(0.0f, 1.0f);
   for (int cin : {5, 8}) {
-    Step st;
-    st.kind = Kind::kConv, st.cin = cin, st.cout = 11, st.kh = st.kw = 3;
-    st.blocks = static_cast<int>(RoundUp(st.cout, kernels::kBlock) / kernels::kBlock);
-    st.weights.resize(static_cast<std::size_t>(st.cout) * cin * 9);
-    st.bias.resize(st.cout);
-    for (float& w : st.weights) w = g(rng);
-    for (float& b : st.bias) b = g(rng);
-    const std::vector<float> weights = st.weights;
-    Pack(st, false);
-    PackBf16(st);
-    const int h = 13, w = 29, oh = h - 2, ow = w - 2;
-    const std::int64_t ps = RoundUp(h * w + kernels::kSlack, 16);
-    std::vector<float> in(cin * ps + kernels::kSlack, 0.0f);
-    for (int c = 0; c < cin; ++c)
-      for (int i = 0; i < h * w; ++i) in[c * ps + i] = 3.0f * g(rng);
-    std::vector<std::uint32_t> pairs((cin + 1) / 2 * ps + kernels::kSlack, 0u);
-    for (int c = 0; c < cin; c += 2)
-      k.pack_bf16_pairs(&in[c * ps], c + 1 < cin ? &in[(c + 1) * ps] : nullptr, ps,
-                        &pairs[c / 2 * ps]);
-    std::vector<std::int64_t> taps;
-    for (int y = 0; y < 3; ++y)
-      for (int x = 0; x < 3; ++x) taps.push_back(y * w + x);
-    std::vector<float> out(RoundUp(st.cout, kernels::kBlock) * ps + kernels::kSlack, 0.0f);
-    kernels::ConvArgs a;
-    a.in_plane = ps, a.in_channels = cin, a.taps = taps.data(), a.num_taps = 9;
-    a.bias = st.packed_bias.data(), a.blocks = st.blocks, a.channels = st.cout;
-    a.out = out.data(), a.out_plane = ps, a.epilogue = kernels::Epilogue::kRelu;
-    a.in_pairs = pairs.data(), a.weight_pairs = st.packed_bf16.data();
-    const std::int64_t npix = static_cast<std::int64_t>(oh - 1) * w + ow;
-    k.conv_bf16(a, 0, npix);
+    const Bf16ConvCase t(cin, 11, rng);
+    using T = Bf16ConvCase;
+    std::vector<float> out(RoundUp(t.st.cout, kernels::kBlock) * T::ps + kernels::kSlack, 0.0f);
+    k.conv_bf16(t.Args(out.data(), kernels::Epilogue::kRelu), 0, T::npix);
     auto round = [](float x) { return double(kernels::FromBf16(kernels::ToBf16(x))); };
     double worst = 0.0, worst_fp32 = 0.0;
-    for (int co = 0; co < st.cout; ++co)
-      for (int y = 0; y < oh; ++y)
-        for (int x = 0; x < ow; ++x) {
-          double sum = st.bias[co], exact = st.bias[co], scale = 0.0;
+    for (int co = 0; co < t.st.cout; ++co)
+      for (int y = 0; y < T::oh; ++y)
+        for (int x = 0; x < T::ow; ++x) {
+          double sum = t.st.bias[co], exact = t.st.bias[co], scale = 0.0;
           for (int ci = 0; ci < cin; ++ci)
-            for (int t = 0; t < 9; ++t) {
-              const float v = in[ci * ps + y * w + x + taps[t]];
-              const float wt = weights[(co * cin + ci) * 9 + t];
+            for (int tap = 0; tap < 9; ++tap) {
+              const float v = t.in[ci * T::ps + y * T::w + x + t.taps[tap]];
+              const float wt = t.weights[(co * cin + ci) * 9 + tap];
               sum += round(v) * round(wt);
               exact += double(v) * wt;
               scale += std::abs(round(v) * round(wt));
             }
-          const double got = out[co * ps + y * w + x];
+          const double got = out[co * T::ps + y * T::w + x];
           worst = std::max(worst, std::abs(got - std::max(sum, 0.0)) / (scale + 1e-30));
           worst_fp32 = std::max(worst_fp32, std::abs(got - std::max(exact, 0.0)) / (scale + 1e-30));
         }
@@ -739,6 +756,45 @@ TEST(CostModelBf16Test, ConvIsFloat64OnTheRoundedOperands) {
               << ", vs the fp32 operands " << worst_fp32 << " (relative to sum |products|)\n";
     EXPECT_LT(worst, 1e-5) << cin;
     EXPECT_LT(worst_fp32, 1e-2) << cin;
+  }
+}
+
+TEST(CostModelBf16Test, AConvWritesThePairsOfItsOutputAsPackingThemWould) {
+  // ConvArgs::out_pairs: the words pack_bf16_pairs makes of the fp32 output,
+  // with or without that output stored; an odd last channel pairs with
+  // zeros (sigmoid, whose zero is not zero, shows a padded channel leaking
+  // in), and nothing is written past the last pair's plane.
+  if (!HasBf16()) GTEST_SKIP() << "no AVX512-BF16 on this CPU";
+  const kernels::KernelTable& k = Bf16Kernels();
+  std::mt19937 rng(9);
+  using T = Bf16ConvCase;
+  for (int cout : {1, 11, 16}) {
+    const Bf16ConvCase t(6, cout, rng);
+    const int planes = (cout + 1) / 2;
+    constexpr std::uint32_t kUntouched = 0xdeadbeefu;
+    std::vector<float> out(RoundUp(cout, kernels::kBlock) * T::ps + kernels::kSlack, 0.0f);
+    std::vector<std::uint32_t> both((planes + 1) * T::ps, kUntouched), only = both;
+    kernels::ConvArgs a = t.Args(out.data(), kernels::Epilogue::kSigmoid);
+    a.out_pairs = both.data();
+    k.conv_bf16(a, 0, T::npix);
+    a = t.Args(nullptr, kernels::Epilogue::kSigmoid);
+    a.out_pairs = only.data();
+    k.conv_bf16(a, 0, T::npix);
+    std::vector<std::uint32_t> packed(planes * T::ps);
+    for (int c = 0; c < cout; c += 2)
+      k.pack_bf16_pairs(&out[c * T::ps], c + 1 < cout ? &out[(c + 1) * T::ps] : nullptr, T::npix,
+                        &packed[c / 2 * T::ps]);
+    for (int c = 0; c < planes; ++c)
+      for (std::int64_t p = 0; p < T::npix; ++p) {
+        ASSERT_EQ(both[c * T::ps + p], packed[c * T::ps + p])
+            << cout << ", pair " << c << ", " << p;
+        ASSERT_EQ(only[c * T::ps + p], packed[c * T::ps + p])
+            << cout << ", pair " << c << ", " << p;
+      }
+    for (std::int64_t i = planes * T::ps; i < (planes + 1) * T::ps; ++i) {
+      ASSERT_EQ(both[i], kUntouched) << cout << ": wrote past the last pair at " << i;
+      ASSERT_EQ(only[i], kUntouched) << cout << ": wrote past the last pair at " << i;
+    }
   }
 }
 

@@ -148,6 +148,72 @@ TEST(KernelsTest, PoolRowsMatchAScalarPoolForEveryKernelStrideAndWidth) {
           }
 }
 
+TEST(KernelsTest, AConvPooledInRegistersIsTheConvThenItsPoolToTheLastBit) {
+  // conv_pool2 against conv into a buffer, then pool_row: max and average,
+  // an epilogue before the pool or none, one after; odd and even widths
+  // (the last pooled columns of a row are a partial vector), 1 to 9 input
+  // channels, channel counts that leave a block part empty, dilation 1 and 2.
+  std::mt19937 rng(21);
+  std::normal_distribution<float> g(0.0f, 1.0f);
+  for (const KernelTable* k : Tables())
+    for (const int cin : {1, 3, 9})
+      for (const int cout : {5, 16})
+        for (const int dil : {1, 2})
+          for (const int w : {21, 38}) {
+            const int h = 11, oh = h - 2 * dil, ow = w - 2 * dil;
+            const int poh = oh / 2, pow_cols = ow / 2;
+            const std::int64_t ps = (h * w + kSlack + 15) / 16 * 16;
+            std::vector<float> in(cin * ps + kSlack);
+            for (float& v : in) v = g(rng);
+            const int blocks = (cout + kBlock - 1) / kBlock;
+            std::vector<float> weights(blocks * cin * 9 * kBlock, 0.0f),
+                bias(blocks * kBlock, 0.0f);
+            for (int co = 0; co < cout; ++co) {
+              bias[co] = g(rng);
+              for (int ci = 0; ci < cin; ++ci)
+                for (int t = 0; t < 9; ++t)
+                  weights[((co / kBlock * cin + ci) * 9 + t) * kBlock + co % kBlock] = g(rng);
+            }
+            std::vector<std::int64_t> taps;
+            for (int y = 0; y < 3; ++y)
+              for (int x = 0; x < 3; ++x) taps.push_back(y * dil * w + x * dil);
+            for (const bool max : {true, false})
+              for (const Epilogue before : {Epilogue::kNone, Epilogue::kTanh}) {
+                ConvArgs c;
+                c.in = in.data(), c.in_plane = ps, c.in_channels = cin, c.taps = taps.data();
+                c.num_taps = 9, c.weights = weights.data(), c.bias = bias.data(), c.blocks = blocks;
+                c.channels = cout, c.epilogue = before;
+                std::vector<float> full(blocks * kBlock * ps + kSlack);
+                c.out = full.data(), c.out_plane = ps;
+                k->conv(c, 0, static_cast<std::int64_t>(oh - 1) * w + ow);
+                const std::int64_t pps = poh * pow_cols + kSlack;
+                std::vector<float> want(blocks * kBlock * pps, 7.0f), got = want;
+                PoolArgs pa;
+                pa.in_rs = w, pa.ow = pow_cols, pa.k = 2, pa.stride = 2, pa.max = max;
+                pa.epilogue = Epilogue::kSigmoid;
+                for (int co = 0; co < cout; ++co)
+                  for (int y = 0; y < poh; ++y) {
+                    pa.in = full.data() + co * ps + 2 * y * w;
+                    pa.out = want.data() + co * pps + y * pow_cols;
+                    k->pool_row(pa);
+                  }
+                ConvPoolArgs fused;
+                fused.conv = c;
+                fused.conv.out = got.data(), fused.conv.out_plane = pps;
+                fused.in_rs = w, fused.out_rs = pow_cols, fused.ow = pow_cols, fused.max = max;
+                fused.epilogue = Epilogue::kSigmoid;
+                k->conv_pool2(fused, 0, 2);  // two ranges of rows, as threads split them
+                k->conv_pool2(fused, 2, poh);
+                for (int co = 0; co < cout; ++co)
+                  for (std::int64_t i = 0; i < pps; ++i)
+                    ASSERT_EQ(got[co * pps + i], want[co * pps + i])
+                        << k->name << " cin " << cin << " cout " << cout << " dilation " << dil
+                        << " width " << w << (max ? " max" : " avg") << " channel " << co << " at "
+                        << i << (i >= poh * pow_cols ? " (past the output)" : "");
+              }
+          }
+}
+
 TEST(KernelsTest, BatchedMotionFeaturesAreTheScalarOnesToTheLastBit) {
   std::mt19937 rng(9);
   std::uniform_real_distribution<float> pos(-20.0f, 20.0f), yaw(-3.2f, 3.2f),
