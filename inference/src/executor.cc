@@ -184,7 +184,13 @@ void RunConv(const Step& st, const Image& src_in, Image& out, Workspace::Impl& w
     RunConvPooled(st, src, pairs, oh, ow, out, ws, id, k, threads, emit_buffer);
     return;
   }
-  const bool repack = RepacksOutput(st, src.rs, ow);
+  // An output the wide layout would waste columns of is written compact by
+  // kernels that store parts of vectors (ConvArgs::out_w), else written wide
+  // and repacked.
+  const bool narrow = RepacksOutput(st, src.rs, ow);
+  const bool compact = narrow && k.compact_out && st.sh == 1 && st.sw == 1 &&
+                       src.rs >= kernels::kCompactMinWidth && ow >= kernels::kCompactMinWidth;
+  const bool repack = narrow && !compact;
   // A bf16 conv writes the output's pairs from its registers (ConvArgs::
   // out_pairs); an fp32 one's are packed from each range it wrote, still in
   // its cache. Either way no second pass over the layer.
@@ -198,6 +204,9 @@ void RunConv(const Step& st, const Image& src_in, Image& out, Workspace::Impl& w
     if (fp32_out && static_cast<std::int64_t>(ws.scratch2.size()) < need)
       ws.scratch2.assign(need, 0.0f);
     full.data = fp32_out ? ws.scratch2.data() : nullptr;
+  } else if (compact) {
+    out = Allocate(ws, id, st.cout, oh, ow, ow, static_cast<std::int64_t>(oh) * ow);
+    full = out;
   } else {
     out = Allocate(ws, id, st.cout, oh, ow, src.rs, npix);
     full = out;
@@ -208,10 +217,15 @@ void RunConv(const Step& st, const Image& src_in, Image& out, Workspace::Impl& w
   kernels::ConvArgs a = ConvOperands(st, src, pairs, 0, ws.taps);
   a.out = fp32_out ? full.data : nullptr, a.out_plane = full.ps;
   a.out_pairs = tile_pairs ? emit : nullptr;
+  if (compact) a.in_rs = src.rs, a.out_w = ow;
+  // Wide pixel q in the output's layout.
+  auto stored = [&](std::int64_t q) {
+    return compact ? q / src.rs * ow + std::min<std::int64_t>(q % src.rs, ow) : q;
+  };
   const auto conv = pairs != nullptr ? k.conv_bf16 : k.conv;
   ParallelFor(threads, npix, k.pixel_block, [&](std::int64_t b, std::int64_t e) {
     conv(a, b, e);
-    if (emit != nullptr && !tile_pairs) PackRange(out, b, e, emit, k);
+    if (emit != nullptr && !tile_pairs) PackRange(out, stored(b), stored(e), emit, k);
   });
   if (repack) {
     const int sh = (oh - 1) / st.sh + 1, sw = (ow - 1) / st.sw + 1;

@@ -20,6 +20,9 @@ namespace stride::inference::kernels {
 
 /// Channels per packed weight block: weights are stored [block][ci][tap][kBlock].
 inline constexpr int kBlock = 8;
+/// The least row stride and width of a compact conv output (ConvArgs::out_w):
+/// the widest vector, so one spans at most two rows.
+inline constexpr int kCompactMinWidth = 16;
 /// Floats of slack every buffer keeps after its last element.
 inline constexpr std::int64_t kSlack = 128;
 
@@ -62,6 +65,12 @@ struct ConvArgs {
   /// pack_bf16_pairs of the fp32 output); null for none. With it `out` may be
   /// null: no fp32 output is stored.
   std::uint32_t* out_pairs{nullptr};
+  /// Compact output (KernelTable::compact_out) when out_w > 0: pixel
+  /// p = y * in_rs + x of the wide layout goes to y * out_w + x of `out`
+  /// (and `out_pairs`) when x < out_w, else nowhere. in_rs and out_w are at
+  /// least kCompactMinWidth.
+  std::int64_t in_rs{0};
+  int out_w{0};
 };
 
 /// One output row of a max or average pool (kernel k x k, stride s), with
@@ -118,6 +127,11 @@ struct KernelTable {
   /// bits as `conv` then `pool_row`. Reads up to 2 vectors past a conv row's
   /// last column, writes exactly `ow` floats per pooled row.
   void (*conv_pool2)(const ConvPoolArgs& args, int y0, int y1) noexcept;
+  /// Whether `conv` and `conv_bf16` should be given compact outputs
+  /// (ConvArgs::out_w) rather than have a wide one repacked: true where they
+  /// store a vector's part in a row with masked stores. Every unit computes
+  /// them correctly; the others store such a vector lane by lane.
+  bool compact_out;
 };
 
 const KernelTable& GenericKernels();

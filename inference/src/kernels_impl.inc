@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
 #include <type_traits>
 #if defined(__x86_64__) && (defined(__FMA__) || defined(__AVX512F__))
 #include <immintrin.h>
@@ -216,6 +217,77 @@ void WithEpilogue(Epilogue e, const Fn& fn) {
   }
 }
 
+// ---- Compact outputs (ConvArgs::out_w) --------------------------------------
+//
+// A vector of wide pixels q, q + 1, ... starting at column c of row r spans
+// at most two rows (row stride rs >= kLanes): lanes [0, n0) land at
+// at0 + lane (row r), lanes [b1, e1) at at1 + lane (row r + 1), the lanes in
+// the unused columns [w, rs) nowhere. at1 + b1 = (r + 1) w >= 0, and with
+// w >= kLanes at1 >= 0 too.
+struct Runs {
+  std::int64_t at0, at1;
+  int n0, b1, e1;
+};
+
+inline int ClampLanes(std::int64_t n) {
+  return static_cast<int>(std::max<std::int64_t>(0, std::min<std::int64_t>(kLanes, n)));
+}
+
+inline Runs RunsAt(std::int64_t q, std::int64_t r, std::int64_t c, std::int64_t rs, int w) {
+  const std::int64_t d = rs - w;
+  return {q - r * d, q - (r + 1) * d, ClampLanes(w - c), ClampLanes(rs - c), ClampLanes(rs + w - c)};
+}
+
+#if STRIDE_VECTOR_BYTES == 64 && defined(__AVX512F__)
+inline __mmask16 LaneMask(int b, int e) {
+  return e > b ? static_cast<__mmask16>(((1u << e) - 1u) & ~((1u << b) - 1u)) : 0;
+}
+#endif
+
+// The lanes of `v` (floats, or 32-bit words as a Vec's bits) to their places
+// in `plane`.
+template <typename T>
+inline void StoreRuns(T* plane, const Runs& u, Vec v) {
+  static_assert(sizeof(T) == 4, "floats or words");
+  if (u.n0 == kLanes) {
+    *reinterpret_cast<Vec*>(plane + u.at0) = v;
+    return;
+  }
+#if STRIDE_VECTOR_BYTES == 64 && defined(__AVX512F__)
+  _mm512_mask_storeu_ps(plane + u.at0, LaneMask(0, u.n0), (__m512)v);
+  if (u.e1 > u.b1) _mm512_mask_storeu_ps(plane + u.at1, LaneMask(u.b1, u.e1), (__m512)v);
+#else
+  float lanes[kLanes];
+  Store(lanes, v);
+  std::memcpy(plane + u.at0, lanes, sizeof(float) * u.n0);
+  if (u.e1 > u.b1) std::memcpy(plane + u.at1 + u.b1, lanes + u.b1, sizeof(float) * (u.e1 - u.b1));
+#endif
+}
+
+// NC x NP vectors of a tile at pixel p into the planes from `base` (one per
+// channel, `plane` apart): wide at p, or compact when out_w > 0.
+template <typename T, int NC, int NP>
+inline void StoreTile(const ConvArgs& a, T* base, std::int64_t p, const Vec (&y)[NC][NP]) {
+  if (a.out_w == 0) {
+    for (int c = 0; c < NC; ++c)
+      for (int j = 0; j < NP; ++j)
+        *reinterpret_cast<Vec*>(base + c * a.out_plane + p + j * kLanes) = y[c][j];
+    return;
+  }
+  std::int64_t r = p / a.in_rs, col = p - r * a.in_rs;
+  for (int j = 0; j < NP; ++j) {
+    const Runs u = RunsAt(p + j * kLanes, r, col, a.in_rs, a.out_w);
+    if (u.n0 == kLanes) {  // the whole vector in row r: a plain store
+      for (int c = 0; c < NC; ++c)
+        *reinterpret_cast<Vec*>(base + c * a.out_plane + u.at0) = y[c][j];
+    } else {
+      for (int c = 0; c < NC; ++c) StoreRuns(base + c * a.out_plane, u, y[c][j]);
+    }
+    col += kLanes;
+    while (col >= a.in_rs) col -= a.in_rs, ++r;
+  }
+}
+
 // NC output channels (a slice of one packed block starting at channel c0)
 // times NP vectors of pixels, accumulated in registers.
 template <int NC, int NP, Epilogue E>
@@ -238,11 +310,11 @@ inline void ConvTile(const ConvArgs& a, int block, int c0, std::int64_t p) noexc
       }
     }
   }
-  float* dst = a.out + static_cast<std::int64_t>(block * kBlock + c0) * a.out_plane + p;
   const Vec alpha = Splat(a.alpha);
+  Vec y[NC][NP];
   for (int c = 0; c < NC; ++c)
-    for (int j = 0; j < NP; ++j)
-      Store(dst + c * a.out_plane + j * kLanes, Activate(E, acc[c][j], alpha));
+    for (int j = 0; j < NP; ++j) y[c][j] = Activate(E, acc[c][j], alpha);
+  StoreTile(a, a.out + static_cast<std::int64_t>(block * kBlock + c0) * a.out_plane, p, y);
 }
 
 // ---- Pooling ------------------------------------------------------------------
@@ -491,7 +563,13 @@ inline void ConvPixel(const ConvArgs& a, int block, std::int64_t p) noexcept {
 #endif
   for (int i = 0; i < kBlock; i += kLanes)
     Store(v + i, Activate(a.epilogue, Load(v + i), Splat(a.alpha)));
-  float* dst = a.out + static_cast<std::int64_t>(block * kBlock) * a.out_plane + p;
+  std::int64_t at = p;
+  if (a.out_w > 0) {  // compact: pixels in the unused columns go nowhere
+    const std::int64_t r = p / a.in_rs, col = p - r * a.in_rs;
+    if (col >= a.out_w) return;
+    at = r * a.out_w + col;
+  }
+  float* dst = a.out + static_cast<std::int64_t>(block * kBlock) * a.out_plane + at;
   for (int c = 0; c < kBlock; ++c) dst[c * a.out_plane] = v[c];
 }
 
@@ -528,11 +606,8 @@ inline void ConvTileBf16(const ConvArgs& a, int block, int c0, std::int64_t p) n
   Vec y[NC][NP];
   for (int c = 0; c < NC; ++c)
     for (int j = 0; j < NP; ++j) y[c][j] = Activate(E, (Vec)acc[c][j], alpha);
-  if (a.out != nullptr) {
-    float* dst = a.out + static_cast<std::int64_t>(block * kBlock + c0) * a.out_plane + p;
-    for (int c = 0; c < NC; ++c)
-      for (int j = 0; j < NP; ++j) Store(dst + c * a.out_plane + j * kLanes, y[c][j]);
-  }
+  if (a.out != nullptr)
+    StoreTile(a, a.out + static_cast<std::int64_t>(block * kBlock + c0) * a.out_plane, p, y);
   if (a.out_pairs != nullptr) {
     // Channels (c, c + 1) to one vector of 32 bf16, [c's 16 | c + 1's 16]
     // (vcvtne2ps2bf16, round to nearest even as PackBf16Pairs), then
@@ -544,16 +619,25 @@ inline void ConvTileBf16(const ConvArgs& a, int block, int c0, std::int64_t p) n
     const __m512i order = _mm512_set_epi16(31, 15, 30, 14, 29, 13, 28, 12, 27, 11, 26, 10, 25, 9,
                                            24, 8, 23, 7, 22, 6, 21, 5, 20, 4, 19, 3, 18, 2, 17,
                                            1, 16, 0);
-    std::uint32_t* dst = a.out_pairs + static_cast<std::int64_t>(first / 2) * a.out_plane + p;
     auto channel = [&](int c, int j) {
       return c < have ? (__m512)y[c < NC ? c : 0][j] : _mm512_setzero_ps();
     };
-    for (int c = 0; c < NC && c < have; c += 2)
+    constexpr int kPairs = (NC + 1) / 2;
+    Vec words[kPairs][NP];
+    for (int c = 0; c < NC; c += 2)
       for (int j = 0; j < NP; ++j) {
         const __m512i both = (__m512i)_mm512_cvtne2ps_pbh(channel(c + 1, j), channel(c, j));
-        _mm512_storeu_si512(dst + (c / 2) * a.out_plane + j * kLanes,
-                            _mm512_permutexvar_epi16(order, both));
+        words[c / 2][j] = (Vec)_mm512_permutexvar_epi16(order, both);
       }
+    std::uint32_t* base = a.out_pairs + static_cast<std::int64_t>(first / 2) * a.out_plane;
+    if ((have + 1) / 2 == kPairs) {
+      StoreTile(a, base, p, words);
+    } else {  // the layer's last pairs: no plane past them
+      for (int c = 0; c < (have + 1) / 2; ++c) {
+        const Vec(&one)[1][NP] = *reinterpret_cast<const Vec(*)[1][NP]>(&words[c]);
+        StoreTile(a, base + c * a.out_plane, p, one);
+      }
+    }
   }
 }
 
@@ -721,7 +805,8 @@ void Conv(const ConvArgs& a, std::int64_t p_begin, std::int64_t p_end) noexcept 
 const KernelTable& Table() {
   KernelTable t{STRIDE_KERNEL_NAME, &Conv,    STRIDE_NP * kLanes,
                 &ActivateArray,     &PoolRow, &MotionFeaturesBatch,
-                nullptr,            nullptr,  &ConvPool2};
+                nullptr,            nullptr,  &ConvPool2,
+                STRIDE_VECTOR_BYTES == 64};
 #if defined(__AVX512BF16__) && STRIDE_VECTOR_BYTES == 64
   t.conv_bf16 = &ConvOf<true>;
   t.pack_bf16_pairs = &PackBf16Pairs;

@@ -761,7 +761,8 @@ TEST(CostModelBf16Test, ConvIsFloat64OnTheRoundedOperands) {
 
 TEST(CostModelBf16Test, AConvWritesThePairsOfItsOutputAsPackingThemWould) {
   // ConvArgs::out_pairs: the words pack_bf16_pairs makes of the fp32 output,
-  // with or without that output stored; an odd last channel pairs with
+  // with or without that output stored, wide or compact (ConvArgs::out_w);
+  // an odd last channel pairs with
   // zeros (sigmoid, whose zero is not zero, shows a padded channel leaking
   // in), and nothing is written past the last pair's plane.
   if (!HasBf16()) GTEST_SKIP() << "no AVX512-BF16 on this CPU";
@@ -780,6 +781,11 @@ TEST(CostModelBf16Test, AConvWritesThePairsOfItsOutputAsPackingThemWould) {
     a = t.Args(nullptr, kernels::Epilogue::kSigmoid);
     a.out_pairs = only.data();
     k.conv_bf16(a, 0, T::npix);
+    // Compact (ConvArgs::out_w): rows of ow words.
+    const std::int64_t cps = T::oh * T::ow + kernels::kSlack;
+    std::vector<std::uint32_t> compact((planes + 1) * cps, kUntouched);
+    a.out_pairs = compact.data(), a.out_plane = cps, a.in_rs = T::w, a.out_w = T::ow;
+    k.conv_bf16(a, 0, T::npix);
     std::vector<std::uint32_t> packed(planes * T::ps);
     for (int c = 0; c < cout; c += 2)
       k.pack_bf16_pairs(&out[c * T::ps], c + 1 < cout ? &out[(c + 1) * T::ps] : nullptr, T::npix,
@@ -791,6 +797,13 @@ TEST(CostModelBf16Test, AConvWritesThePairsOfItsOutputAsPackingThemWould) {
         ASSERT_EQ(only[c * T::ps + p], packed[c * T::ps + p])
             << cout << ", pair " << c << ", " << p;
       }
+    for (int c = 0; c < planes; ++c)
+      for (int y = 0; y < T::oh; ++y)
+        for (int x = 0; x < T::ow; ++x)
+          ASSERT_EQ(compact[c * cps + y * T::ow + x], packed[c * T::ps + y * T::w + x])
+              << cout << ", compact pair " << c << " at (" << y << ", " << x << ")";
+    for (std::int64_t i = planes * cps; i < (planes + 1) * cps; ++i)
+      ASSERT_EQ(compact[i], kUntouched) << cout << ": wrote past the last compact pair at " << i;
     for (std::int64_t i = planes * T::ps; i < (planes + 1) * T::ps; ++i) {
       ASSERT_EQ(both[i], kUntouched) << cout << ": wrote past the last pair at " << i;
       ASSERT_EQ(only[i], kUntouched) << cout << ": wrote past the last pair at " << i;

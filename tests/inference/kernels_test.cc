@@ -214,6 +214,57 @@ TEST(KernelsTest, AConvPooledInRegistersIsTheConvThenItsPoolToTheLastBit) {
           }
 }
 
+TEST(KernelsTest, ACompactOutputIsTheWideOneWithoutItsUnusedColumns) {
+  // ConvArgs::out_w on every ISA (masked stores where compact_out is set,
+  // lane by lane elsewhere): the same bits as the wide output's first out_w
+  // columns, nothing past the last tile, for pixel ranges split as threads
+  // split them (a last range of a few pixels takes the per-pixel path).
+  std::mt19937 rng(23);
+  std::normal_distribution<float> g(0.0f, 1.0f);
+  for (const KernelTable* k : Tables())
+    for (const int w : {16, 37, 64, 99})
+      for (const int dil : {1, 4}) {
+        const int cin = 3, cout = 11, h = 12, oh = h - 2 * dil, ow = w - 2 * dil;
+        if (ow < kCompactMinWidth) continue;
+        const std::int64_t ps = (h * w + kSlack + 15) / 16 * 16;
+        std::vector<float> in(cin * ps + kSlack);
+        for (float& v : in) v = g(rng);
+        const int blocks = (cout + kBlock - 1) / kBlock;
+        std::vector<float> weights(blocks * cin * 9 * kBlock), bias(blocks * kBlock);
+        for (float& v : weights) v = g(rng);
+        for (float& v : bias) v = g(rng);
+        std::vector<std::int64_t> taps;
+        for (int y = 0; y < 3; ++y)
+          for (int x = 0; x < 3; ++x) taps.push_back(y * dil * w + x * dil);
+        ConvArgs c;
+        c.in = in.data(), c.in_plane = ps, c.in_channels = cin, c.taps = taps.data();
+        c.num_taps = 9, c.weights = weights.data(), c.bias = bias.data(), c.blocks = blocks;
+        c.channels = cout, c.epilogue = Epilogue::kElu, c.alpha = 1.0f;
+        const std::int64_t npix = static_cast<std::int64_t>(oh - 1) * w + ow;
+        std::vector<float> wide(blocks * kBlock * ps + kSlack);
+        c.out = wide.data(), c.out_plane = ps;
+        k->conv(c, 0, npix);
+        const std::int64_t cps = oh * ow + kSlack;
+        std::vector<float> compact(blocks * kBlock * cps, 5.0f);
+        c.out = compact.data(), c.out_plane = cps, c.in_rs = w, c.out_w = ow;
+        const std::int64_t cut = (npix - 7) / k->pixel_block * k->pixel_block;
+        k->conv(c, 0, cut / 2 / k->pixel_block * k->pixel_block);
+        k->conv(c, cut / 2 / k->pixel_block * k->pixel_block, cut);
+        k->conv(c, cut, npix);  // fewer pixels than a tile
+        for (int co = 0; co < cout; ++co) {
+          for (int y = 0; y < oh; ++y)
+            for (int x = 0; x < ow; ++x)
+              ASSERT_EQ(compact[co * cps + y * ow + x], wide[co * ps + y * w + x])
+                  << k->name << " width " << w << " dilation " << dil << " channel " << co
+                  << " at (" << y << ", " << x << ")";
+          // The last tile may run a tile past the last pixel, into the slack.
+          for (std::int64_t i = oh * ow + k->pixel_block; i < cps; ++i)
+            ASSERT_EQ(compact[co * cps + i], 5.0f)
+                << k->name << " width " << w << ": wrote past the last tile, at " << i;
+        }
+      }
+}
+
 TEST(KernelsTest, BatchedMotionFeaturesAreTheScalarOnesToTheLastBit) {
   std::mt19937 rng(9);
   std::uniform_real_distribution<float> pos(-20.0f, 20.0f), yaw(-3.2f, 3.2f),
