@@ -177,10 +177,13 @@ void Gemm(const kernels::KernelTable& kt, const float* packed, int blocks, int K
               [&](std::int64_t p0, std::int64_t p1) { kt.conv(a, p0, p1); });
 }
 
-float* Scratch(std::vector<float>& v, std::int64_t floats) {
+template <typename Vector>
+float* Scratch(Vector& v, std::int64_t floats) {
   if (static_cast<std::int64_t>(v.size()) < floats) v.assign(floats, 0.0f);
   return v.data();
 }
+template float* Scratch(std::vector<float>&, std::int64_t);
+template float* Scratch(Workspace::Impl::LargeBuffer&, std::int64_t);
 
 void RunFftConv(const Step& st, const Image& x, Image& out, Workspace::Impl& ws, int id,
                 const kernels::KernelTable& kt, int threads, bool bf16) {

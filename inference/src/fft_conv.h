@@ -31,7 +31,9 @@ void RunFftConv(const Step& st, const Image& x, Image& out, Workspace::Impl& ws,
 void Gemm(const kernels::KernelTable& kt, const float* packed, int blocks, int K, const float* b,
           std::int64_t bs, float* c, std::int64_t cs, std::int64_t P, int threads);
 
-/// `v` grown to at least `floats` floats.
-float* Scratch(std::vector<float>& v, std::int64_t floats);
+/// `v` (a std::vector<float> or a Workspace::Impl::LargeBuffer) grown to at
+/// least `floats` floats.
+template <typename Vector>
+float* Scratch(Vector& v, std::int64_t floats);
 
 }  // namespace stride::inference

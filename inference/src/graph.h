@@ -112,7 +112,7 @@ struct Workspace::Impl {
   std::vector<std::int64_t> taps;
   std::vector<std::int32_t> cells;  ///< an edge query chunk's feature cells
   LargeBuffer scratch, scratch2;
-  std::vector<float> fa, fb;  ///< FFT convolution stages
+  LargeBuffer fa, fb;  ///< FFT convolution stages (MBs each: huge pages)
   std::vector<std::vector<float>> fft_pack;
   std::vector<std::vector<float>> bands;  ///< per-thread rows of a conv fused with its pool
   std::vector<std::uint32_t> pairs;       ///< a bf16 conv's input as channel pairs
