@@ -364,16 +364,22 @@ void CostModel::MapPass(const MapView& map, float reference, const CellRect& cro
   }
 
   const kernels::KernelTable& k = *kernels_;
+  FeatureMap& f = *features;
+  // The last conv writes the features into f.values where it can; else
+  // they are copied there.
+  ws.sink = &f.values, ws.sink_value = m.map_output, ws.sink_written = false;
   RunSection(m.map, ws, k, options_.num_threads, nullptr, 0, -1, bf16_);
+  ws.sink = nullptr;
   const Image& out = ws.images[m.map_output];
   if (out.h < 1 || out.w < 1) STRIDE_THROW_INPUT("map pass: the map is too small for this network");
-  FeatureMap& f = *features;
   f.channels = out.c, f.rows = out.h, f.cols = out.w;
-  f.values.resize(static_cast<std::size_t>(out.c) * out.h * out.w);
-  for (int c = 0; c < out.c; ++c)
-    for (int y = 0; y < out.h; ++y)
-      std::memcpy(&f.values[(static_cast<std::size_t>(c) * out.h + y) * out.w],
-                  out.data + c * out.ps + y * out.rs, sizeof(float) * out.w);
+  if (!ws.sink_written) {
+    f.values.resize(static_cast<std::size_t>(out.c) * out.h * out.w);
+    for (int c = 0; c < out.c; ++c)
+      for (int y = 0; y < out.h; ++y)
+        std::memcpy(&f.values[(static_cast<std::size_t>(c) * out.h + y) * out.w],
+                    out.data + c * out.ps + y * out.rs, sizeof(float) * out.w);
+  }
   f.resolution = map.resolution;
   f.origin_x = map.origin_x + crop.row0 * map.resolution;
   f.origin_y = map.origin_y + crop.col0 * map.resolution;

@@ -153,9 +153,12 @@ void RunConvPooled(const Step& st, const Image& src, const std::uint32_t* pairs,
 // are made here when `bf16`); `emit`: where to write the output's pairs for
 // the next step, when it wants them (RunSection), else null; `pairs_only`:
 // only that step reads the output, so a bf16 conv need not store it in fp32.
-void RunConv(const Step& st, const Image& src_in, Image& out, Workspace::Impl& ws, int id,
+// `sink`: the output goes there, compact and without slack (Workspace::
+// Impl::sink), if its rows are wide enough; returns whether it did.
+bool RunConv(const Step& st, const Image& src_in, Image& out, Workspace::Impl& ws, int id,
              const kernels::KernelTable& k, int threads, bool bf16, const std::uint32_t* given,
-             std::vector<std::uint32_t>* emit_buffer, bool pairs_only) {
+             std::vector<std::uint32_t>* emit_buffer, bool pairs_only,
+             std::vector<float>* sink = nullptr) {
   Image src = src_in;
   if (st.ph > 0 || st.pw > 0) {  // zero padding: a padded copy
     const int h = src.h + 2 * st.ph, w = src.w + 2 * st.pw;
@@ -182,14 +185,17 @@ void RunConv(const Step& st, const Image& src_in, Image& out, Workspace::Impl& w
                                                   : Bf16Pairs(st, src, ws, k, threads);
   if (st.pooled) {
     RunConvPooled(st, src, pairs, oh, ow, out, ws, id, k, threads, emit_buffer);
-    return;
+    return false;
   }
   // An output the wide layout would waste columns of is written compact by
   // kernels that store parts of vectors (ConvArgs::out_w), else written wide
   // and repacked.
+  const bool compactable = k.compact_out && st.sh == 1 && st.sw == 1 &&
+                           src.rs >= kernels::kCompactMinWidth && ow >= kernels::kCompactMinWidth;
+  if (!compactable) sink = nullptr;
+  STRIDE_CHECK(sink == nullptr || (emit_buffer == nullptr && st.cout % kBlock == 0 && !st.pooled));
   const bool narrow = RepacksOutput(st, src.rs, ow);
-  const bool compact = narrow && k.compact_out && st.sh == 1 && st.sw == 1 &&
-                       src.rs >= kernels::kCompactMinWidth && ow >= kernels::kCompactMinWidth;
+  const bool compact = compactable && (narrow || sink != nullptr);
   const bool repack = narrow && !compact;
   // A bf16 conv writes the output's pairs from its registers (ConvArgs::
   // out_pairs); an fp32 one's are packed from each range it wrote, still in
@@ -204,6 +210,11 @@ void RunConv(const Step& st, const Image& src_in, Image& out, Workspace::Impl& w
     if (fp32_out && static_cast<std::int64_t>(ws.scratch2.size()) < need)
       ws.scratch2.assign(need, 0.0f);
     full.data = fp32_out ? ws.scratch2.data() : nullptr;
+  } else if (sink != nullptr) {
+    sink->resize(static_cast<std::size_t>(st.cout) * oh * ow);
+    out.c = st.cout, out.h = oh, out.w = ow, out.rs = ow;
+    out.ps = static_cast<std::int64_t>(oh) * ow, out.data = sink->data();
+    full = out;
   } else if (compact) {
     out = Allocate(ws, id, st.cout, oh, ow, ow, static_cast<std::int64_t>(oh) * ow);
     full = out;
@@ -218,6 +229,7 @@ void RunConv(const Step& st, const Image& src_in, Image& out, Workspace::Impl& w
   a.out = fp32_out ? full.data : nullptr, a.out_plane = full.ps;
   a.out_pairs = tile_pairs ? emit : nullptr;
   if (compact) a.in_rs = src.rs, a.out_w = ow;
+  if (sink != nullptr) a.out_end = out.ps;
   // Wide pixel q in the output's layout.
   auto stored = [&](std::int64_t q) {
     return compact ? q / src.rs * ow + std::min<std::int64_t>(q % src.rs, ow) : q;
@@ -250,6 +262,7 @@ void RunConv(const Step& st, const Image& src_in, Image& out, Workspace::Impl& w
                   packed + c * out.ps + y * out.rs);
     });
   }
+  return sink != nullptr;
 }
 
 // Whether step `next` can take its input as pairs emitted by the step that
@@ -327,8 +340,14 @@ void RunSection(const Section& s, Workspace::Impl& ws, const kernels::KernelTabl
           const bool emits = i + 1 < s.steps.size() && TakesPairs(s.steps[i + 1], bf16) &&
                              s.steps[i + 1].in[0] == st.out;
           std::vector<std::uint32_t>* emit = emits ? &ws.emitted[i % 2] : nullptr;
-          RunConv(st, in, out, ws, st.out, k, threads, bf16 && st.bf16,
-                  given_value == st.in[0] ? given : nullptr, emit, emits && st.readers == 1);
+          // The section's output, read by nothing else, straight into the
+          // sink (a whole last block: no padding channels to store).
+          const bool sink = ws.sink != nullptr && st.out == ws.sink_value && st.readers == 1 &&
+                            !st.pooled && !emits && st.cout % kBlock == 0;
+          if (RunConv(st, in, out, ws, st.out, k, threads, bf16 && st.bf16,
+                      given_value == st.in[0] ? given : nullptr, emit, emits && st.readers == 1,
+                      sink ? ws.sink : nullptr))
+            ws.sink_written = true;
           given = emits ? emit->data() : nullptr;
           given_value = emits ? st.out : -1;
         }

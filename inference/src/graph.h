@@ -121,6 +121,13 @@ struct Workspace::Impl {
   std::vector<std::vector<std::uint32_t>> fft_pairs;  ///< per-thread bf16 spectra of one bin
   std::vector<Impl> threads;  ///< per-thread spaces of a multi-threaded edge query
   FeatureMap crop;            ///< the features of one crop (UpdateFeatures)
+  /// Where RunSection may write value `sink_value` as [c][h][w] floats
+  /// (resized), when a conv that can write compact rows without slack makes
+  /// it; `sink_written` says whether it did. The map pass's output goes
+  /// straight into the caller's FeatureMap so.
+  std::vector<float>* sink{nullptr};
+  int sink_value{-1};
+  bool sink_written{false};
 
   float* Buffer(int id, std::int64_t floats) {
     if (static_cast<int>(buffers.size()) <= id) buffers.resize(id + 1);

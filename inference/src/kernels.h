@@ -71,6 +71,9 @@ struct ConvArgs {
   /// least kCompactMinWidth.
   std::int64_t in_rs{0};
   int out_w{0};
+  /// Compact outputs: pixels at or past this index of a plane are not stored
+  /// (a plane without slack); 0: no bound, the slack takes a tile's overrun.
+  std::int64_t out_end{0};
 };
 
 /// One output row of a max or average pool (kernel k x k, stride s), with

@@ -233,9 +233,16 @@ inline int ClampLanes(std::int64_t n) {
   return static_cast<int>(std::max<std::int64_t>(0, std::min<std::int64_t>(kLanes, n)));
 }
 
-inline Runs RunsAt(std::int64_t q, std::int64_t r, std::int64_t c, std::int64_t rs, int w) {
+// `end`: ConvArgs::out_end (0: none).
+inline Runs RunsAt(std::int64_t q, std::int64_t r, std::int64_t c, std::int64_t rs, int w,
+                   std::int64_t end) {
   const std::int64_t d = rs - w;
-  return {q - r * d, q - (r + 1) * d, ClampLanes(w - c), ClampLanes(rs - c), ClampLanes(rs + w - c)};
+  Runs u{q - r * d, q - (r + 1) * d, ClampLanes(w - c), ClampLanes(rs - c), ClampLanes(rs + w - c)};
+  if (end > 0) {
+    u.n0 = std::min(u.n0, ClampLanes(end - u.at0));
+    u.e1 = std::min(u.e1, ClampLanes(end - u.at1));
+  }
+  return u;
 }
 
 #if STRIDE_VECTOR_BYTES == 64 && defined(__AVX512F__)
@@ -276,7 +283,7 @@ inline void StoreTile(const ConvArgs& a, T* base, std::int64_t p, const Vec (&y)
   }
   std::int64_t r = p / a.in_rs, col = p - r * a.in_rs;
   for (int j = 0; j < NP; ++j) {
-    const Runs u = RunsAt(p + j * kLanes, r, col, a.in_rs, a.out_w);
+    const Runs u = RunsAt(p + j * kLanes, r, col, a.in_rs, a.out_w, a.out_end);
     if (u.n0 == kLanes) {  // the whole vector in row r: a plain store
       for (int c = 0; c < NC; ++c)
         *reinterpret_cast<Vec*>(base + c * a.out_plane + u.at0) = y[c][j];
@@ -568,6 +575,7 @@ inline void ConvPixel(const ConvArgs& a, int block, std::int64_t p) noexcept {
     const std::int64_t r = p / a.in_rs, col = p - r * a.in_rs;
     if (col >= a.out_w) return;
     at = r * a.out_w + col;
+    if (a.out_end > 0 && at >= a.out_end) return;
   }
   float* dst = a.out + static_cast<std::int64_t>(block * kBlock) * a.out_plane + at;
   for (int c = 0; c < kBlock; ++c) dst[c * a.out_plane] = v[c];

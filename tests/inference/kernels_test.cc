@@ -218,7 +218,8 @@ TEST(KernelsTest, ACompactOutputIsTheWideOneWithoutItsUnusedColumns) {
   // ConvArgs::out_w on every ISA (masked stores where compact_out is set,
   // lane by lane elsewhere): the same bits as the wide output's first out_w
   // columns, nothing past the last tile, for pixel ranges split as threads
-  // split them (a last range of a few pixels takes the per-pixel path).
+  // split them (a last range of a few pixels takes the per-pixel path);
+  // with ConvArgs::out_end, nothing past a plane's last pixel.
   std::mt19937 rng(23);
   std::normal_distribution<float> g(0.0f, 1.0f);
   for (const KernelTable* k : Tables())
@@ -251,6 +252,19 @@ TEST(KernelsTest, ACompactOutputIsTheWideOneWithoutItsUnusedColumns) {
         k->conv(c, 0, cut / 2 / k->pixel_block * k->pixel_block);
         k->conv(c, cut / 2 / k->pixel_block * k->pixel_block, cut);
         k->conv(c, cut, npix);  // fewer pixels than a tile
+        // Planes without slack (ConvArgs::out_end): not a lane past each.
+        const std::int64_t tight_ps = static_cast<std::int64_t>(oh) * ow;
+        std::vector<float> tight(blocks * kBlock * tight_ps + kSlack, 5.0f);
+        c.out = tight.data(), c.out_plane = tight_ps, c.out_end = tight_ps;
+        k->conv(c, 0, cut);
+        k->conv(c, cut, npix);
+        for (std::int64_t i = 0; i < blocks * kBlock * tight_ps; ++i)
+          ASSERT_EQ(tight[i], compact[i / tight_ps * cps + i % tight_ps])
+              << k->name << " width " << w << " dilation " << dil << ": plane " << i / tight_ps
+              << " without slack differs at " << i % tight_ps;
+        for (std::int64_t i = blocks * kBlock * tight_ps;
+             i < static_cast<std::int64_t>(tight.size()); ++i)
+          ASSERT_EQ(tight[i], 5.0f) << k->name << ": wrote past the last plane's end, at " << i;
         for (int co = 0; co < cout; ++co) {
           for (int y = 0; y < oh; ++y)
             for (int x = 0; x < ow; ++x)
