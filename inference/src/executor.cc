@@ -335,7 +335,10 @@ void RunSection(const Section& s, Workspace::Impl& ws, const kernels::KernelTabl
     switch (st.kind) {
       case Kind::kConv:
         if (st.fft) {
-          RunFftConv(st, in, out, ws, st.out, k, threads, bf16 && st.bf16);
+          const bool sink = ws.sink != nullptr && st.out == ws.sink_value && st.readers == 1;
+          RunFftConv(st, in, out, ws, st.out, k, threads, bf16 && st.bf16,
+                     sink ? ws.sink : nullptr);
+          ws.sink_written = ws.sink_written || sink;
         } else {
           const bool emits = i + 1 < s.steps.size() && TakesPairs(s.steps[i + 1], bf16) &&
                              s.steps[i + 1].in[0] == st.out;

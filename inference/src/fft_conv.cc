@@ -186,7 +186,7 @@ template float* Scratch(std::vector<float>&, std::int64_t);
 template float* Scratch(Workspace::Impl::LargeBuffer&, std::int64_t);
 
 void RunFftConv(const Step& st, const Image& x, Image& out, Workspace::Impl& ws, int id,
-                const kernels::KernelTable& kt, int threads, bool bf16) {
+                const kernels::KernelTable& kt, int threads, bool bf16, std::vector<float>* sink) {
   const int n = kFftN, k = st.kh, t = n - k + 1, cin = st.cin, cout = st.cout;
   const int oh = x.h - k + 1, ow = x.w - k + 1;
   const int nty = (oh + t - 1) / t, ntx = (ow + t - 1) / t, tiles = nty * ntx;
@@ -345,7 +345,13 @@ void RunFftConv(const Step& st, const Image& x, Image& out, Workspace::Impl& ws,
   Gemm(kt, d.irow.data(), d.irow_blocks, 2 * kFftBinsJ, e_in, se, e_out, se, pe, threads);
   lap("inv row");
   // Scatter the valid outputs, with bias and activation.
-  out = Allocate(ws, id, cout, oh, ow, ow, static_cast<std::int64_t>(oh) * ow);
+  if (sink != nullptr) {  // straight into the caller's features: [co][oh][ow]
+    sink->resize(static_cast<std::size_t>(cout) * oh * ow);
+    out.c = cout, out.h = oh, out.w = ow, out.rs = ow;
+    out.ps = static_cast<std::int64_t>(oh) * ow, out.data = sink->data();
+  } else {
+    out = Allocate(ws, id, cout, oh, ow, ow, static_cast<std::int64_t>(oh) * ow);
+  }
   ParallelFor(threads, cout, 1, [&](std::int64_t lo_, std::int64_t hi_) {
     for (int co = static_cast<int>(lo_); co < hi_; ++co) {
       const float bias = st.packed_bias[co];

@@ -22,10 +22,12 @@ bool UseFft(const Step& st, bool allowed);
 void PrepareFft(Step& st);
 /// st.fft_weights as bf16 pairs of input channels (Step::fft_weights_bf16).
 void PrepareFftBf16(Step& st);
-/// The convolution of `x` by FFT into value `id` of `ws`; `bf16`: the
-/// per-bin products in bf16 (kt.conv_bf16, st.fft_weights_bf16).
+/// The convolution of `x` by FFT into value `id` of `ws`, or into `sink`
+/// as [c][h][w] when given (Workspace::Impl::sink); `bf16`: the per-bin
+/// products in bf16 (kt.conv_bf16, st.fft_weights_bf16).
 void RunFftConv(const Step& st, const Image& x, Image& out, Workspace::Impl& ws, int id,
-                const kernels::KernelTable& kt, int threads, bool bf16);
+                const kernels::KernelTable& kt, int threads, bool bf16,
+                std::vector<float>* sink = nullptr);
 
 /// C[rows][P] = A (packed, `blocks`) x B[K][P]; planes of B and C at the given strides.
 void Gemm(const kernels::KernelTable& kt, const float* packed, int blocks, int K, const float* b,
