@@ -1,13 +1,15 @@
 // A large stride-1 kernel (ArtPlanner's 15 x 15 layer, 82% of its FLOPs) runs
 // as overlap-save FFT convolution on 32 x 32 tiles (18 x 18 outputs per tile
-// for k = 15): ~9x fewer operations than the direct form. Every stage is a
-// matrix product done by the same vector kernel as the convolutions:
+// for k = 15): ~9x fewer operations than the direct form. The real row
+// transforms and the products are matrix products done by the same vector
+// kernel as the convolutions, the complex column transforms radix-2 FFTs
+// (KernelTable::fft32, 6x fewer operations than their matrices):
 //   A  row DFT (32 real -> 17 complex) of every tile row,
-//   B  column DFT (32-point complex) -> spectra X[bin][ci][tile],
+//   B  column FFT (32-point complex) -> spectra X[bin][ci][tile],
 //   C  per bin: Y[tile][co] = sum_ci conj(W[co][ci]) X[ci][tile], W's
 //      spectrum stored once per bin as complex (computed at load in double),
 //      two real products on it (real and imaginary parts of X),
-//   D  inverse column DFT (only the 18 valid rows),
+//   D  inverse column FFT (only the 18 valid rows stored),
 //   E  inverse real row DFT (only the 18 valid columns), then bias,
 //      activation and scatter into the output.
 
@@ -47,9 +49,9 @@ std::vector<float> PackMatrix(const std::vector<double>& a, int rows, int cols) 
 }
 
 struct DftMatrices {
-  int t{0};                                 // valid outputs per tile side
-  std::vector<float> row, col, icol, irow;  // packed
-  int row_blocks, col_blocks, icol_blocks, irow_blocks;
+  int t{0};                      // valid outputs per tile side
+  std::vector<float> row, irow;  // packed
+  int row_blocks, irow_blocks;
 };
 
 // DFT matrices for output tile side t (depends on the kernel size only).
@@ -62,30 +64,11 @@ const DftMatrices& Dft(int t) {
   auto d = std::make_unique<DftMatrices>();
   d->t = t;
   const int n = kFftN;
-  std::vector<double> row(2 * kFftBinsJ * n), col(2 * n * 2 * n), icol(2 * t * 2 * n),
-      irow(t * 2 * kFftBinsJ);
+  std::vector<double> row(2 * kFftBinsJ * n), irow(t * 2 * kFftBinsJ);
   for (int j = 0; j < kFftBinsJ; ++j)
     for (int c = 0; c < n; ++c) {
       row[(2 * j) * n + c] = std::cos(kTwoPi * j * c / n);
       row[(2 * j + 1) * n + c] = -std::sin(kTwoPi * j * c / n);
-    }
-  // Forward complex DFT on [re(32); im(32)]: multiply by exp(-i theta).
-  for (int k = 0; k < n; ++k)
-    for (int r = 0; r < n; ++r) {
-      const double c = std::cos(kTwoPi * k * r / n), s = std::sin(kTwoPi * k * r / n);
-      col[k * 2 * n + r] = c;
-      col[k * 2 * n + n + r] = s;
-      col[(n + k) * 2 * n + r] = -s;
-      col[(n + k) * 2 * n + n + r] = c;
-    }
-  // Inverse on [re; im] over k, rows r < t only: multiply by exp(+i theta).
-  for (int r = 0; r < t; ++r)
-    for (int k = 0; k < n; ++k) {
-      const double c = std::cos(kTwoPi * k * r / n), s = std::sin(kTwoPi * k * r / n);
-      icol[r * 2 * n + k] = c;
-      icol[r * 2 * n + n + k] = -s;
-      icol[(t + r) * 2 * n + k] = s;
-      icol[(t + r) * 2 * n + n + k] = c;
     }
   // Inverse real row DFT from the 17 Hermitian bins, columns c < t, with 1/N^2.
   for (int c = 0; c < t; ++c)
@@ -95,12 +78,8 @@ const DftMatrices& Dft(int t) {
       irow[c * 2 * kFftBinsJ + 2 * j + 1] = -w * std::sin(kTwoPi * j * c / n);
     }
   d->row = PackMatrix(row, 2 * kFftBinsJ, n);
-  d->col = PackMatrix(col, 2 * n, 2 * n);
-  d->icol = PackMatrix(icol, 2 * t, 2 * n);
   d->irow = PackMatrix(irow, t, 2 * kFftBinsJ);
   d->row_blocks = static_cast<int>(RoundUp(2 * kFftBinsJ, kBlock) / kBlock);
-  d->col_blocks = 2 * n / kBlock;
-  d->icol_blocks = static_cast<int>(RoundUp(2 * t, kBlock) / kBlock);
   d->irow_blocks = static_cast<int>(RoundUp(t, kBlock) / kBlock);
   slot = std::move(d);
   return *slot;
@@ -177,6 +156,14 @@ void Gemm(const kernels::KernelTable& kt, const float* packed, int blocks, int K
               [&](std::int64_t p0, std::int64_t p1) { kt.conv(a, p0, p1); });
 }
 
+// kt.fft32 over lanes [0, P), in ranges of whole vectors spread over the threads.
+void Fft32(const kernels::KernelTable& kt, const float* in, std::int64_t in_plane, float* out,
+           std::int64_t out_plane, std::int64_t P, bool inverse, int rows, int threads) {
+  ParallelFor(threads, P, 64, [&](std::int64_t p0, std::int64_t p1) {
+    kt.fft32(in + p0, in_plane, out + p0, out_plane, p1 - p0, inverse, rows);
+  });
+}
+
 template <typename Vector>
 float* Scratch(Vector& v, std::int64_t floats) {
   if (static_cast<std::int64_t>(v.size()) < floats) v.assign(floats, 0.0f);
@@ -244,8 +231,8 @@ void RunFftConv(const Step& st, const Image& x, Image& out, Workspace::Impl& ws,
   });
   lap("relayout B");
   float* b_out = Scratch(ws.fb, 2 * n * sb + kSlack);
-  Gemm(kt, d.col.data(), d.col_blocks, 2 * n, b_in, sb, b_out, sb, pb, threads);
-  lap("col dft");
+  Fft32(kt, b_in, sb, b_out, sb, pb, false, n, threads);
+  lap("col fft");
   // C: per bin, Y = conj(W) X. With M = [Re W, -Im W] (cin x 2 cout, stored
   // once), A = Re X . M and B = Im X . M are two real products on the same
   // M, and Re Y = A_re - B_im, Im Y = A_im + B_re, written straight into the
@@ -318,9 +305,9 @@ void RunFftConv(const Step& st, const Image& x, Image& out, Workspace::Impl& ws,
     }
   });
   lap("product");
-  float* d_out = Scratch(ws.fb, d.icol_blocks * kBlock * sd + kSlack);
-  Gemm(kt, d.icol.data(), d.icol_blocks, 2 * n, d_in, sd, d_out, sd, pd, threads);
-  lap("inv col");
+  float* d_out = Scratch(ws.fb, 2 * t * sd + kSlack);
+  Fft32(kt, d_in, sd, d_out, sd, pd, true, t, threads);
+  lap("inv col fft");
   // E: inverse real row DFT, columns c < t. Planes (j, part); P = (co, tile, r).
   const std::int64_t pe = static_cast<std::int64_t>(cout) * tiles * t, se = RoundUp(pe + 64, 16);
   float* e_in = Scratch(ws.fa, 2 * kFftBinsJ * se + kSlack);

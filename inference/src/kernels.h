@@ -130,6 +130,14 @@ struct KernelTable {
   /// bits as `conv` then `pool_row`. Reads up to 2 vectors past a conv row's
   /// last column, writes exactly `ow` floats per pooled row.
   void (*conv_pool2)(const ConvPoolArgs& args, int y0, int y1) noexcept;
+  /// 32-point complex DFTs, one per lane p in [0, n): out[k] = sum_r in[r]
+  /// e^(-+2 pi i k r / 32) (e^+ when `inverse`; not normalised), by radix-2
+  /// FFT in float. Values are planes, `in`: [re r = 0..31][im r = 0..31] at
+  /// in_plane floats apart; `out`: only k < rows stored, [re k < rows][im
+  /// k < rows] at out_plane apart. Reads and writes up to a vector past n
+  /// in a plane (the planes' slack); in and out must not overlap.
+  void (*fft32)(const float* in, std::int64_t in_plane, float* out, std::int64_t out_plane,
+                std::int64_t n, bool inverse, int rows) noexcept;
   /// Whether `conv` and `conv_bf16` should be given compact outputs
   /// (ConvArgs::out_w) rather than have a wide one repacked: true where they
   /// store a vector's part in a row with masked stores. Every unit computes

@@ -760,6 +760,65 @@ void ConvPool2(const ConvPoolArgs& pa, int y0, int y1) noexcept {
   });
 }
 
+// ---- 32-point FFT over planes -------------------------------------------------
+//
+// KernelTable::fft32: per vector of lanes, the 32 complex inputs in
+// bit-reversed order, then five radix-2 stages (decimation in time), the
+// twiddles e^(-+2 pi i m / 32) rounded from double once.
+struct Twiddles32 {
+  float c[16], s[16];  // cos and sin of 2 pi m / 32
+  Twiddles32() {
+    for (int m = 0; m < 16; ++m) {
+      c[m] = static_cast<float>(std::cos(6.283185307179586476925286766559 * m / 32));
+      s[m] = static_cast<float>(std::sin(6.283185307179586476925286766559 * m / 32));
+    }
+  }
+};
+
+constexpr int BitReverse5(int i) {
+  return ((i & 1) << 4) | ((i & 2) << 2) | (i & 4) | ((i & 8) >> 2) | ((i & 16) >> 4);
+}
+
+template <bool kInverse>
+void Fft32Of(const float* in, std::int64_t in_plane, float* out, std::int64_t out_plane,
+             std::int64_t n, int rows) noexcept {
+  static const Twiddles32 tw;
+  for (std::int64_t p = 0; p < n; p += kLanes) {
+    Vec re[32], im[32];
+    for (int i = 0; i < 32; ++i) {
+      re[i] = Load(in + BitReverse5(i) * in_plane + p);
+      im[i] = Load(in + (32 + BitReverse5(i)) * in_plane + p);
+    }
+    for (int half = 1; half < 32; half *= 2) {
+      const int step = 16 / half;  // twiddle m = k * 32 / (2 half)
+      for (int start = 0; start < 32; start += 2 * half)
+        for (int k = 0; k < half; ++k) {
+          const int a = start + k, b = a + half;
+          Vec tr = re[b], ti = im[b];
+          if (k != 0) {
+            // w = cos - i sin (forward), cos + i sin (inverse); t = w x[b].
+            const Vec wc = Splat(tw.c[k * step]);
+            const Vec ws = Splat(kInverse ? tw.s[k * step] : -tw.s[k * step]);
+            tr = MulAdd(re[b], wc, -(im[b] * ws));
+            ti = MulAdd(re[b], ws, im[b] * wc);
+          }
+          re[b] = re[a] - tr, im[b] = im[a] - ti;
+          re[a] = re[a] + tr, im[a] = im[a] + ti;
+        }
+    }
+    for (int k = 0; k < rows; ++k) {
+      Store(out + k * out_plane + p, re[k]);
+      Store(out + (rows + k) * out_plane + p, im[k]);
+    }
+  }
+}
+
+void Fft32(const float* in, std::int64_t in_plane, float* out, std::int64_t out_plane,
+           std::int64_t n, bool inverse, int rows) noexcept {
+  return inverse ? Fft32Of<true>(in, in_plane, out, out_plane, n, rows)
+                 : Fft32Of<false>(in, in_plane, out, out_plane, n, rows);
+}
+
 // Pixel chunks outside, channel blocks inside: a chunk of every input plane
 // stays in L2 while all output channels are computed from it.
 // E: a.epilogue, as a constant (see WithEpilogue).
@@ -814,7 +873,7 @@ const KernelTable& Table() {
   KernelTable t{STRIDE_KERNEL_NAME, &Conv,    STRIDE_NP * kLanes,
                 &ActivateArray,     &PoolRow, &MotionFeaturesBatch,
                 nullptr,            nullptr,  &ConvPool2,
-                STRIDE_VECTOR_BYTES == 64};
+                &Fft32,             STRIDE_VECTOR_BYTES == 64};
 #if defined(__AVX512BF16__) && STRIDE_VECTOR_BYTES == 64
   t.conv_bf16 = &ConvOf<true>;
   t.pack_bf16_pairs = &PackBf16Pairs;

@@ -279,6 +279,43 @@ TEST(KernelsTest, ACompactOutputIsTheWideOneWithoutItsUnusedColumns) {
       }
 }
 
+TEST(KernelsTest, Fft32IsTheDftInFloat64ToAFewUlps) {
+  // Forward and inverse, all 32 outputs and the first 18 (the FFT
+  // convolution's inverse column DFT), a lane count that ends in a partial
+  // vector; against the DFT summed in double.
+  constexpr int kN = 37;
+  constexpr std::int64_t kPlane = kN + kSlack;
+  std::mt19937 rng(29);
+  std::normal_distribution<float> g(0.0f, 1.0f);
+  std::vector<float> in(64 * kPlane);
+  for (float& v : in) v = g(rng);
+  for (const KernelTable* k : Tables())
+    for (const bool inverse : {false, true})
+      for (const int rows : {32, 18}) {
+        std::vector<float> out(2 * rows * kPlane + kSlack, 9.0f);
+        k->fft32(in.data(), kPlane, out.data(), kPlane, kN, inverse, rows);
+        double worst = 0.0;
+        for (int p = 0; p < kN; ++p) {
+          double scale = 0.0;
+          for (int r = 0; r < 64; ++r) scale += std::abs(in[r * kPlane + p]);
+          for (int kk = 0; kk < rows; ++kk) {
+            double re = 0.0, im = 0.0;
+            for (int r = 0; r < 32; ++r) {
+              const double a = (inverse ? 1 : -1) * 6.283185307179586 * kk * r / 32;
+              const double xr = in[r * kPlane + p], xi = in[(32 + r) * kPlane + p];
+              re += xr * std::cos(a) - xi * std::sin(a);
+              im += xr * std::sin(a) + xi * std::cos(a);
+            }
+            worst = std::max({worst, std::abs(out[kk * kPlane + p] - re) / scale,
+                              std::abs(out[(rows + kk) * kPlane + p] - im) / scale});
+          }
+        }
+        std::cout << "[fft32] " << k->name << (inverse ? " inverse" : " forward") << ", " << rows
+                  << " rows: max error " << worst << " of the sum of |inputs|\n";
+        EXPECT_LT(worst, 2e-7) << k->name;
+      }
+}
+
 TEST(KernelsTest, BatchedMotionFeaturesAreTheScalarOnesToTheLastBit) {
   std::mt19937 rng(9);
   std::uniform_real_distribution<float> pos(-20.0f, 20.0f), yaw(-3.2f, 3.2f),
