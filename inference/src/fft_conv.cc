@@ -1,10 +1,11 @@
 // A large stride-1 kernel (ArtPlanner's 15 x 15 layer, 82% of its FLOPs) runs
 // as overlap-save FFT convolution on 32 x 32 tiles (18 x 18 outputs per tile
-// for k = 15): ~9x fewer operations than the direct form. The real row
-// transforms and the products are matrix products done by the same vector
-// kernel as the convolutions, the complex column transforms radix-2 FFTs
-// (KernelTable::fft32, 6x fewer operations than their matrices):
-//   A  row DFT (32 real -> 17 complex) of every tile row,
+// for k = 15): ~9x fewer operations than the direct form. The forward and
+// inverse column transforms and the forward row transform are FFTs
+// (KernelTable::fft32, rfft32: 6x and 2.5x fewer operations than the DFT
+// matrices); the products and the inverse row DFT (18 of 32 outputs) are
+// matrix products done by the same vector kernel as the convolutions:
+//   A  row FFT (32 real -> 17 complex) of every tile row,
 //   B  column FFT (32-point complex) -> spectra X[bin][ci][tile],
 //   C  per bin: Y[tile][co] = sum_ci conj(W[co][ci]) X[ci][tile], W's
 //      spectrum stored once per bin as complex (computed at load in double),
@@ -49,12 +50,13 @@ std::vector<float> PackMatrix(const std::vector<double>& a, int rows, int cols) 
 }
 
 struct DftMatrices {
-  int t{0};                      // valid outputs per tile side
-  std::vector<float> row, irow;  // packed
-  int row_blocks, irow_blocks;
+  int t{0};                 // valid outputs per tile side
+  std::vector<float> irow;  // packed
+  int irow_blocks;
 };
 
-// DFT matrices for output tile side t (depends on the kernel size only).
+// The inverse row DFT's matrix for output tile side t (depends on the kernel
+// size only).
 const DftMatrices& Dft(int t) {
   static std::mutex mutex;
   static std::map<int, std::unique_ptr<DftMatrices>> cache;
@@ -64,12 +66,7 @@ const DftMatrices& Dft(int t) {
   auto d = std::make_unique<DftMatrices>();
   d->t = t;
   const int n = kFftN;
-  std::vector<double> row(2 * kFftBinsJ * n), irow(t * 2 * kFftBinsJ);
-  for (int j = 0; j < kFftBinsJ; ++j)
-    for (int c = 0; c < n; ++c) {
-      row[(2 * j) * n + c] = std::cos(kTwoPi * j * c / n);
-      row[(2 * j + 1) * n + c] = -std::sin(kTwoPi * j * c / n);
-    }
+  std::vector<double> irow(t * 2 * kFftBinsJ);
   // Inverse real row DFT from the 17 Hermitian bins, columns c < t, with 1/N^2.
   for (int c = 0; c < t; ++c)
     for (int j = 0; j < kFftBinsJ; ++j) {
@@ -77,9 +74,7 @@ const DftMatrices& Dft(int t) {
       irow[c * 2 * kFftBinsJ + 2 * j] = w * std::cos(kTwoPi * j * c / n);
       irow[c * 2 * kFftBinsJ + 2 * j + 1] = -w * std::sin(kTwoPi * j * c / n);
     }
-  d->row = PackMatrix(row, 2 * kFftBinsJ, n);
   d->irow = PackMatrix(irow, t, 2 * kFftBinsJ);
-  d->row_blocks = static_cast<int>(RoundUp(2 * kFftBinsJ, kBlock) / kBlock);
   d->irow_blocks = static_cast<int>(RoundUp(t, kBlock) / kBlock);
   slot = std::move(d);
   return *slot;
@@ -205,9 +200,11 @@ void RunFftConv(const Step& st, const Image& x, Image& out, Workspace::Impl& ws,
         }
   });
   lap("gather");
-  float* a_out = Scratch(ws.fb, d.row_blocks * kBlock * sa + kSlack);
-  Gemm(kt, d.row.data(), d.row_blocks, n, a_in, sa, a_out, sa, pa, threads);
-  lap("row dft");
+  float* a_out = Scratch(ws.fb, 2 * kFftBinsJ * sa + kSlack);
+  ParallelFor(threads, pa, 64, [&](std::int64_t p0, std::int64_t p1) {
+    kt.rfft32(a_in + p0, sa, a_out + p0, sa, p1 - p0);
+  });
+  lap("row fft");
   // B: column DFT. Planes (part, r); P = (j, tile block, ci, tile % 8): each
   // bin's spectra come out packed as the product's operand (stage C reads
   // them in place). Padding tiles hold stale values; every product output

@@ -138,6 +138,13 @@ struct KernelTable {
   /// in a plane (the planes' slack); in and out must not overlap.
   void (*fft32)(const float* in, std::int64_t in_plane, float* out, std::int64_t out_plane,
                 std::int64_t n, bool inverse, int rows) noexcept;
+  /// 32-point real DFTs, one per lane p in [0, n): out[2k] + i out[2k + 1]
+  /// = sum_c in[c] e^(-2 pi i k c / 32) for k = 0..16 (the other bins are
+  /// their conjugates), by a 16-point complex FFT. `in`: 32 planes at
+  /// in_plane floats apart; `out`: 34 planes at out_plane. Same slack rule
+  /// as fft32.
+  void (*rfft32)(const float* in, std::int64_t in_plane, float* out, std::int64_t out_plane,
+                 std::int64_t n) noexcept;
   /// Whether `conv` and `conv_bf16` should be given compact outputs
   /// (ConvArgs::out_w) rather than have a wide one repacked: true where they
   /// store a vector's part in a row with masked stores. Every unit computes

@@ -775,8 +775,36 @@ struct Twiddles32 {
   }
 };
 
-constexpr int BitReverse5(int i) {
-  return ((i & 1) << 4) | ((i & 2) << 2) | (i & 4) | ((i & 8) >> 2) | ((i & 16) >> 4);
+// i with its log2(N) low bits reversed.
+template <int N>
+constexpr int BitReverse(int i) {
+  int r = 0;
+  for (int bit = 1, top = N / 2; bit < N; bit *= 2, top /= 2)
+    if (i & bit) r |= top;
+  return r;
+}
+
+// The radix-2 stages of an N-point FFT (N <= 32) on inputs in bit-reversed
+// order; e^(-+2 pi i m / N) is Twiddles32 entry m * 32 / N.
+template <int N, bool kInverse>
+__attribute__((always_inline)) inline void FftStages(Vec* re, Vec* im, const Twiddles32& tw) {
+  for (int half = 1; half < N; half *= 2) {
+    const int step = 16 / half;  // twiddle m = k * 32 / (2 half)
+    for (int start = 0; start < N; start += 2 * half)
+      for (int k = 0; k < half; ++k) {
+        const int a = start + k, b = a + half;
+        Vec tr = re[b], ti = im[b];
+        if (k != 0) {
+          // w = cos - i sin (forward), cos + i sin (inverse); t = w x[b].
+          const Vec wc = Splat(tw.c[k * step]);
+          const Vec ws = Splat(kInverse ? tw.s[k * step] : -tw.s[k * step]);
+          tr = MulAdd(re[b], wc, -(im[b] * ws));
+          ti = MulAdd(re[b], ws, im[b] * wc);
+        }
+        re[b] = re[a] - tr, im[b] = im[a] - ti;
+        re[a] = re[a] + tr, im[a] = im[a] + ti;
+      }
+  }
 }
 
 template <bool kInverse>
@@ -786,26 +814,10 @@ void Fft32Of(const float* in, std::int64_t in_plane, float* out, std::int64_t ou
   for (std::int64_t p = 0; p < n; p += kLanes) {
     Vec re[32], im[32];
     for (int i = 0; i < 32; ++i) {
-      re[i] = Load(in + BitReverse5(i) * in_plane + p);
-      im[i] = Load(in + (32 + BitReverse5(i)) * in_plane + p);
+      re[i] = Load(in + BitReverse<32>(i) * in_plane + p);
+      im[i] = Load(in + (32 + BitReverse<32>(i)) * in_plane + p);
     }
-    for (int half = 1; half < 32; half *= 2) {
-      const int step = 16 / half;  // twiddle m = k * 32 / (2 half)
-      for (int start = 0; start < 32; start += 2 * half)
-        for (int k = 0; k < half; ++k) {
-          const int a = start + k, b = a + half;
-          Vec tr = re[b], ti = im[b];
-          if (k != 0) {
-            // w = cos - i sin (forward), cos + i sin (inverse); t = w x[b].
-            const Vec wc = Splat(tw.c[k * step]);
-            const Vec ws = Splat(kInverse ? tw.s[k * step] : -tw.s[k * step]);
-            tr = MulAdd(re[b], wc, -(im[b] * ws));
-            ti = MulAdd(re[b], ws, im[b] * wc);
-          }
-          re[b] = re[a] - tr, im[b] = im[a] - ti;
-          re[a] = re[a] + tr, im[a] = im[a] + ti;
-        }
-    }
+    FftStages<32, kInverse>(re, im, tw);
     for (int k = 0; k < rows; ++k) {
       Store(out + k * out_plane + p, re[k]);
       Store(out + (rows + k) * out_plane + p, im[k]);
@@ -817,6 +829,42 @@ void Fft32(const float* in, std::int64_t in_plane, float* out, std::int64_t out_
            std::int64_t n, bool inverse, int rows) noexcept {
   return inverse ? Fft32Of<true>(in, in_plane, out, out_plane, n, rows)
                  : Fft32Of<false>(in, in_plane, out, out_plane, n, rows);
+}
+
+// KernelTable::rfft32: the 32 real inputs as 16 complex ones z[m] = x[2m] +
+// i x[2m + 1], a 16-point FFT Z, then X[k] = E[k] + e^(-2 pi i k / 32) O[k]
+// with E = (Z[k] + conj Z[16 - k]) / 2 and O = (Z[k] - conj Z[16 - k]) / 2i
+// the transforms of the even and odd inputs (Z[16] = Z[0]).
+void Rfft32(const float* in, std::int64_t in_plane, float* out, std::int64_t out_plane,
+            std::int64_t n) noexcept {
+  static const Twiddles32 tw;
+  const Vec half = Splat(0.5f);
+  for (std::int64_t p = 0; p < n; p += kLanes) {
+    Vec re[16], im[16];
+    for (int m = 0; m < 16; ++m) {
+      re[m] = Load(in + 2 * BitReverse<16>(m) * in_plane + p);
+      im[m] = Load(in + (2 * BitReverse<16>(m) + 1) * in_plane + p);
+    }
+    FftStages<16, false>(re, im, tw);
+    for (int k = 0; k <= 16; ++k) {
+      const int a = k % 16, b = (16 - k) % 16;
+      // A = Z[k], B = conj Z[16 - k].
+      const Vec er = (re[a] + re[b]) * half, ei = (im[a] - im[b]) * half;
+      const Vec orr = (im[a] + im[b]) * half, oi = (re[b] - re[a]) * half;
+      Vec xr = er + orr, xi = ei + oi;
+      if (k % 16 != 0) {
+        // w = cos - i sin of 2 pi k / 32 (k = 16: -1, cos of pi).
+        const float c = k < 16 ? tw.c[k] : -1.0f, s = k < 16 ? tw.s[k] : 0.0f;
+        const Vec wc = Splat(c), ws = Splat(-s);
+        xr = er + MulAdd(orr, wc, -(oi * ws));
+        xi = ei + MulAdd(orr, ws, oi * wc);
+      } else if (k == 16) {
+        xr = er - orr, xi = ei - oi;
+      }
+      Store(out + (2 * k) * out_plane + p, xr);
+      Store(out + (2 * k + 1) * out_plane + p, xi);
+    }
+  }
 }
 
 // Pixel chunks outside, channel blocks inside: a chunk of every input plane
@@ -873,7 +921,7 @@ const KernelTable& Table() {
   KernelTable t{STRIDE_KERNEL_NAME, &Conv,    STRIDE_NP * kLanes,
                 &ActivateArray,     &PoolRow, &MotionFeaturesBatch,
                 nullptr,            nullptr,  &ConvPool2,
-                &Fft32,             STRIDE_VECTOR_BYTES == 64};
+                &Fft32,             &Rfft32,  STRIDE_VECTOR_BYTES == 64};
 #if defined(__AVX512BF16__) && STRIDE_VECTOR_BYTES == 64
   t.conv_bf16 = &ConvOf<true>;
   t.pack_bf16_pairs = &PackBf16Pairs;

@@ -316,6 +316,36 @@ TEST(KernelsTest, Fft32IsTheDftInFloat64ToAFewUlps) {
       }
 }
 
+TEST(KernelsTest, Rfft32IsTheRealDftInFloat64ToAFewUlps) {
+  constexpr int kN = 37;
+  constexpr std::int64_t kPlane = kN + kSlack;
+  std::mt19937 rng(31);
+  std::normal_distribution<float> g(0.0f, 1.0f);
+  std::vector<float> in(32 * kPlane);
+  for (float& v : in) v = g(rng);
+  for (const KernelTable* k : Tables()) {
+    std::vector<float> out(34 * kPlane + kSlack, 9.0f);
+    k->rfft32(in.data(), kPlane, out.data(), kPlane, kN);
+    double worst = 0.0;
+    for (int p = 0; p < kN; ++p) {
+      double scale = 0.0;
+      for (int c = 0; c < 32; ++c) scale += std::abs(in[c * kPlane + p]);
+      for (int j = 0; j <= 16; ++j) {
+        double re = 0.0, im = 0.0;
+        for (int c = 0; c < 32; ++c) {
+          const double a = -6.283185307179586 * j * c / 32;
+          re += in[c * kPlane + p] * std::cos(a);
+          im += in[c * kPlane + p] * std::sin(a);
+        }
+        worst = std::max({worst, std::abs(out[2 * j * kPlane + p] - re) / scale,
+                          std::abs(out[(2 * j + 1) * kPlane + p] - im) / scale});
+      }
+    }
+    std::cout << "[rfft32] " << k->name << ": max error " << worst << " of the sum of |inputs|\n";
+    EXPECT_LT(worst, 2e-7) << k->name;
+  }
+}
+
 TEST(KernelsTest, BatchedMotionFeaturesAreTheScalarOnesToTheLastBit) {
   std::mt19937 rng(9);
   std::uniform_real_distribution<float> pos(-20.0f, 20.0f), yaw(-3.2f, 3.2f),
