@@ -279,16 +279,23 @@ TEST(KernelsTest, ACompactOutputIsTheWideOneWithoutItsUnusedColumns) {
       }
 }
 
+// The FFT kernels' tests: kN lanes (a partial last vector) of `planes`
+// random planes, kPlane floats apart (slack included).
+constexpr int kN = 37;
+constexpr std::int64_t kPlane = kN + kSlack;
+std::vector<float> FftInput(int planes, unsigned seed) {
+  std::mt19937 rng(seed);
+  std::normal_distribution<float> g(0.0f, 1.0f);
+  std::vector<float> in(planes * kPlane);
+  for (float& v : in) v = g(rng);
+  return in;
+}
+
 TEST(KernelsTest, Fft32IsTheDftInFloat64ToAFewUlps) {
   // Forward and inverse, all 32 outputs and the first 18 (the FFT
   // convolution's inverse column DFT), a lane count that ends in a partial
   // vector; against the DFT summed in double.
-  constexpr int kN = 37;
-  constexpr std::int64_t kPlane = kN + kSlack;
-  std::mt19937 rng(29);
-  std::normal_distribution<float> g(0.0f, 1.0f);
-  std::vector<float> in(64 * kPlane);
-  for (float& v : in) v = g(rng);
+  const std::vector<float> in = FftInput(64, 29);
   for (const KernelTable* k : Tables())
     for (const bool inverse : {false, true})
       for (const int rows : {32, 18}) {
@@ -317,12 +324,7 @@ TEST(KernelsTest, Fft32IsTheDftInFloat64ToAFewUlps) {
 }
 
 TEST(KernelsTest, Rfft32IsTheRealDftInFloat64ToAFewUlps) {
-  constexpr int kN = 37;
-  constexpr std::int64_t kPlane = kN + kSlack;
-  std::mt19937 rng(31);
-  std::normal_distribution<float> g(0.0f, 1.0f);
-  std::vector<float> in(32 * kPlane);
-  for (float& v : in) v = g(rng);
+  const std::vector<float> in = FftInput(32, 31);
   for (const KernelTable* k : Tables()) {
     std::vector<float> out(34 * kPlane + kSlack, 9.0f);
     k->rfft32(in.data(), kPlane, out.data(), kPlane, kN);
