@@ -23,6 +23,12 @@ namespace {
 typedef float Vec __attribute__((vector_size(STRIDE_VECTOR_BYTES), aligned(4), may_alias));
 constexpr int kLanes = STRIDE_VECTOR_BYTES / 4;
 
+// Arrays of Vec that are passed by pointer or reference are declared with
+// this alignment: Clang (14) accesses them with the vector's natural
+// alignment, not the typedef's 4, and an aligned move on a 4-aligned stack
+// slot faults (seen under ASan, whose stack layout honours the 4).
+inline constexpr std::size_t kVecAlign = STRIDE_VECTOR_BYTES;
+
 inline Vec Load(const float* p) { return *reinterpret_cast<const Vec*>(p); }
 inline void Store(float* p, Vec v) { *reinterpret_cast<Vec*>(p) = v; }
 // x - 0 is x for every x (-0 and NaN included), so this folds to a broadcast.
@@ -318,7 +324,7 @@ inline void ConvTile(const ConvArgs& a, int block, int c0, std::int64_t p) noexc
     }
   }
   const Vec alpha = Splat(a.alpha);
-  Vec y[NC][NP];
+  alignas(kVecAlign) Vec y[NC][NP];
   for (int c = 0; c < NC; ++c)
     for (int j = 0; j < NP; ++j) y[c][j] = Activate(E, acc[c][j], alpha);
   StoreTile(a, a.out + static_cast<std::int64_t>(block * kBlock + c0) * a.out_plane, p, y);
@@ -611,7 +617,7 @@ inline void ConvTileBf16(const ConvArgs& a, int block, int c0, std::int64_t p) n
     }
   }
   const Vec alpha = Splat(a.alpha);
-  Vec y[NC][NP];
+  alignas(kVecAlign) Vec y[NC][NP];
   for (int c = 0; c < NC; ++c)
     for (int j = 0; j < NP; ++j) y[c][j] = Activate(E, (Vec)acc[c][j], alpha);
   if (a.out != nullptr)
@@ -631,7 +637,7 @@ inline void ConvTileBf16(const ConvArgs& a, int block, int c0, std::int64_t p) n
       return c < have ? (__m512)y[c < NC ? c : 0][j] : _mm512_setzero_ps();
     };
     constexpr int kPairs = (NC + 1) / 2;
-    Vec words[kPairs][NP];
+    alignas(kVecAlign) Vec words[kPairs][NP];
     for (int c = 0; c < NC; c += 2)
       for (int j = 0; j < NP; ++j) {
         const __m512i both = (__m512i)_mm512_cvtne2ps_pbh(channel(c + 1, j), channel(c, j));
@@ -682,7 +688,7 @@ inline void ConvPool2Tile(const ConvPoolArgs& pa, int block, int c0, int y, int 
                           const EvenLanes& even, const OddLanes& odd) noexcept {
   const ConvArgs& a = pa.conv;
   const std::int64_t rs = pa.in_rs;
-  Vec acc[NC][4];
+  alignas(kVecAlign) Vec acc[NC][4];
   const float* bias = a.bias + block * kBlock + c0;
   for (int c = 0; c < NC; ++c)
     for (int j = 0; j < 4; ++j) acc[c][j] = Splat(bias[c]);
@@ -705,9 +711,9 @@ inline void ConvPool2Tile(const ConvPoolArgs& pa, int block, int c0, int y, int 
     for (int c = 0; c < NC; ++c)
       for (int j = 0; j < 4; ++j) acc[c][j] = Activate(a.epilogue, acc[c][j], alpha);
   }
-  Vec r[NC];
+  alignas(kVecAlign) Vec r[NC];
   for (int c = 0; c < NC; ++c) {
-    const Vec parts[4] = {even(acc[c][0], acc[c][1]), odd(acc[c][0], acc[c][1]),
+    alignas(kVecAlign) const Vec parts[4] = {even(acc[c][0], acc[c][1]), odd(acc[c][0], acc[c][1]),
                           even(acc[c][2], acc[c][3]), odd(acc[c][2], acc[c][3])};
     r[c] = kMax ? Splat(-__builtin_inff()) : Vec{};
     for (const Vec& part : parts) r[c] = kMax ? Max(r[c], part) : r[c] + part;
@@ -812,7 +818,8 @@ void Fft32Of(const float* in, std::int64_t in_plane, float* out, std::int64_t ou
              std::int64_t n, int rows) noexcept {
   static const Twiddles32 tw;
   for (std::int64_t p = 0; p < n; p += kLanes) {
-    Vec re[32], im[32];
+    alignas(kVecAlign) Vec re[32];
+    alignas(kVecAlign) Vec im[32];
     for (int i = 0; i < 32; ++i) {
       re[i] = Load(in + BitReverse<32>(i) * in_plane + p);
       im[i] = Load(in + (32 + BitReverse<32>(i)) * in_plane + p);
@@ -840,7 +847,8 @@ void Rfft32(const float* in, std::int64_t in_plane, float* out, std::int64_t out
   static const Twiddles32 tw;
   const Vec half = Splat(0.5f);
   for (std::int64_t p = 0; p < n; p += kLanes) {
-    Vec re[16], im[16];
+    alignas(kVecAlign) Vec re[16];
+    alignas(kVecAlign) Vec im[16];
     for (int m = 0; m < 16; ++m) {
       re[m] = Load(in + 2 * BitReverse<16>(m) * in_plane + p);
       im[m] = Load(in + (2 * BitReverse<16>(m) + 1) * in_plane + p);
