@@ -26,6 +26,14 @@ Image Allocate(Workspace::Impl& ws, int id, int c, int h, int w, std::int64_t rs
   return im;
 }
 
+Image SinkImage(std::vector<float>& sink, int c, int h, int w) {
+  sink.resize(static_cast<std::size_t>(c) * h * w);
+  Image im;
+  im.c = c, im.h = h, im.w = w, im.rs = w, im.ps = static_cast<std::int64_t>(h) * w;
+  im.data = sink.data();
+  return im;
+}
+
 namespace {
 
 // Pixels [p0, p1) of every channel pair of `img` into `pairs` (planes of
@@ -193,7 +201,7 @@ bool RunConv(const Step& st, const Image& src_in, Image& out, Workspace::Impl& w
   const bool compactable = k.compact_out && st.sh == 1 && st.sw == 1 &&
                            src.rs >= kernels::kCompactMinWidth && ow >= kernels::kCompactMinWidth;
   if (!compactable) sink = nullptr;
-  STRIDE_CHECK(sink == nullptr || (emit_buffer == nullptr && st.cout % kBlock == 0 && !st.pooled));
+  STRIDE_CHECK(sink == nullptr || (emit_buffer == nullptr && st.cout % kBlock == 0));
   const bool narrow = RepacksOutput(st, src.rs, ow);
   const bool compact = compactable && (narrow || sink != nullptr);
   const bool repack = narrow && !compact;
@@ -211,9 +219,7 @@ bool RunConv(const Step& st, const Image& src_in, Image& out, Workspace::Impl& w
       ws.scratch2.assign(need, 0.0f);
     full.data = fp32_out ? ws.scratch2.data() : nullptr;
   } else if (sink != nullptr) {
-    sink->resize(static_cast<std::size_t>(st.cout) * oh * ow);
-    out.c = st.cout, out.h = oh, out.w = ow, out.rs = ow;
-    out.ps = static_cast<std::int64_t>(oh) * ow, out.data = sink->data();
+    out = SinkImage(*sink, st.cout, oh, ow);
     full = out;
   } else if (compact) {
     out = Allocate(ws, id, st.cout, oh, ow, ow, static_cast<std::int64_t>(oh) * ow);

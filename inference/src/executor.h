@@ -3,6 +3,7 @@
 // Runs a compiled section (graph.h) over the images of a workspace.
 
 #include <cstdint>
+#include <vector>
 
 #include "graph.h"
 #include "kernels.h"
@@ -13,6 +14,10 @@ namespace stride::inference {
 /// plane, in buffer `id` of `ws` (grown as needed).
 Image Allocate(Workspace::Impl& ws, int id, int c, int h, int w, std::int64_t rs,
                std::int64_t npix);
+
+/// Image of `c` channels, h x w, rows and planes without slack, in `sink`
+/// (resized): Workspace::Impl::sink, the caller's FeatureMap values.
+Image SinkImage(std::vector<float>& sink, int c, int h, int w);
 
 /// Runs section `s` on `threads` threads; its input images are set in
 /// ws.images. `edges` feeds a motion_features step (edge head only).

@@ -329,13 +329,9 @@ void RunFftConv(const Step& st, const Image& x, Image& out, Workspace::Impl& ws,
   Gemm(kt, d.irow.data(), d.irow_blocks, 2 * kFftBinsJ, e_in, se, e_out, se, pe, threads);
   lap("inv row");
   // Scatter the valid outputs, with bias and activation.
-  if (sink != nullptr) {  // straight into the caller's features: [co][oh][ow]
-    sink->resize(static_cast<std::size_t>(cout) * oh * ow);
-    out.c = cout, out.h = oh, out.w = ow, out.rs = ow;
-    out.ps = static_cast<std::int64_t>(oh) * ow, out.data = sink->data();
-  } else {
-    out = Allocate(ws, id, cout, oh, ow, ow, static_cast<std::int64_t>(oh) * ow);
-  }
+  // Straight into the caller's features ([co][oh][ow]) when given.
+  out = sink != nullptr ? SinkImage(*sink, cout, oh, ow)
+                        : Allocate(ws, id, cout, oh, ow, ow, static_cast<std::int64_t>(oh) * ow);
   ParallelFor(threads, cout, 1, [&](std::int64_t lo_, std::int64_t hi_) {
     for (int co = static_cast<int>(lo_); co < hi_; ++co) {
       const float bias = st.packed_bias[co];

@@ -290,12 +290,7 @@ inline void StoreTile(const ConvArgs& a, T* base, std::int64_t p, const Vec (&y)
   std::int64_t r = p / a.in_rs, col = p - r * a.in_rs;
   for (int j = 0; j < NP; ++j) {
     const Runs u = RunsAt(p + j * kLanes, r, col, a.in_rs, a.out_w, a.out_end);
-    if (u.n0 == kLanes) {  // the whole vector in row r: a plain store
-      for (int c = 0; c < NC; ++c)
-        *reinterpret_cast<Vec*>(base + c * a.out_plane + u.at0) = y[c][j];
-    } else {
-      for (int c = 0; c < NC; ++c) StoreRuns(base + c * a.out_plane, u, y[c][j]);
-    }
+    for (int c = 0; c < NC; ++c) StoreRuns(base + c * a.out_plane, u, y[c][j]);
     col += kLanes;
     while (col >= a.in_rs) col -= a.in_rs, ++r;
   }
