@@ -396,15 +396,41 @@ std::vector<float> CostModel::PatchFeature(const float* patch, Workspace* worksp
   return out;
 }
 
+namespace {
+
+// floor(x) as an integer without a libm call (the library is built for the
+// baseline ISA, which has no rounding instruction) and without a branch
+// (half the edges would mispredict one, and starts near the border the
+// grid's clamp: 18 ns an edge): exact below 2^62 in magnitude, saturated
+// beyond, which no caller can tell from the truth (they clamp to a grid).
+inline std::int64_t FloorInt(double x) {
+  x = x > -0x1p62 ? x : -0x1p62;  // maxsd and minsd
+  x = x < 0x1p62 ? x : 0x1p62;
+  const std::int64_t i = static_cast<std::int64_t>(x);
+  return i - static_cast<std::int64_t>(static_cast<double>(i) > x);
+}
+
+// The start's cell along one axis (see FeatureIndex).
+inline std::int64_t CellOf(const FeatureMap& f, double pos, double origin) {
+  return FloorInt((pos - origin) / f.resolution + 0.5);
+}
+
+// The feature along one axis of a start in `cell`: the one centred nearest
+// to it, ties towards the lower index (ceil(x) is -floor(-x)), clamped to the
+// grid in integers (without a branch).
+inline int FeatureOfCell(const FeatureMap& f, std::int64_t cell, int size) {
+  const std::int64_t u =
+      -FloorInt((f.offset + (f.window - 1) / 2.0 - static_cast<double>(cell)) / f.stride + 0.5);
+  return static_cast<int>(std::min<std::int64_t>(std::max<std::int64_t>(u, 0), size - 1));
+}
+
+}  // namespace
+
 std::pair<int, int> CostModel::FeatureIndex(const FeatureMap& f, double x, double y) const {
-  auto index = [&](double pos, double origin, int size) {
-    // The rule of terrain's FeatureWindowAt: the start's cell, then the
-    // feature centred nearest to it, ties towards the lower index.
-    const double cell = std::floor((pos - origin) / f.resolution + 0.5);
-    const double u = std::ceil((cell - f.offset - (f.window - 1) / 2.0) / f.stride - 0.5);
-    return static_cast<int>(std::clamp(u, 0.0, static_cast<double>(size - 1)));
-  };
-  return {index(x, f.origin_x, f.rows), index(y, f.origin_y, f.cols)};
+  // The rule of terrain's FeatureWindowAt: the start's cell, then the
+  // feature centred nearest to it.
+  return {FeatureOfCell(f, CellOf(f, x, f.origin_x), f.rows),
+          FeatureOfCell(f, CellOf(f, y, f.origin_y), f.cols)};
 }
 
 void CostModel::QueryEdges(const FeatureMap& f, const float* edges, std::int64_t count, float* out,
@@ -428,20 +454,70 @@ void CostModel::QueryEdges(const FeatureMap& f, const float* edges, std::int64_t
   constexpr std::int64_t kChunk = 1024;  // edges per pass: keeps the head's buffers in L2
   const double tmax = normalized ? 1.0 : m.info.time_max,
                emax = normalized ? 1.0 : m.info.energy_max;
-  auto run = [&](std::int64_t begin, std::int64_t end, Workspace::Impl& ws) {
+  // Without a caller's workspace, this thread's own: a planner asking for one
+  // edge at a time allocates nothing after its first query.
+  thread_local Workspace::Impl own;
+  Workspace::Impl& ws = workspace != nullptr ? workspace->impl() : own;
+  // Every edge's feature cell, and the edges in the order of their cells'
+  // rows (a stable counting sort): a chunk's gathers then read a few rows of
+  // each feature plane, from L1, instead of lines all over the planes (MBs,
+  // one line per edge and channel). An edge's costs do not depend on the
+  // order; they go to the edge's own place.
+  std::vector<std::int32_t>& cell = ws.edge_cells;
+  std::vector<std::int32_t>& order = ws.edge_order;
+  cell.resize(static_cast<std::size_t>(count));
+  order.resize(static_cast<std::size_t>(count));
+  if (count < 64) {
+    for (std::int64_t b = 0; b < count; ++b) {
+      const auto [u, v] = FeatureIndex(f, edges[6 * b], edges[6 * b + 1]);
+      cell[b] = u * f.cols + v;
+    }
+  } else {
+    // The feature of each cell along each axis, tabled from the first cell
+    // of feature 0's window to the last of the last feature's: cells
+    // beyond clamp to the ends (their features are the grid's first and
+    // last).
+    std::vector<std::int32_t>& ux = ws.row_feature;
+    std::vector<std::int32_t>& vy = ws.col_feature;
+    const std::int64_t tx = static_cast<std::int64_t>(f.rows - 1) * f.stride + f.window,
+                       ty = static_cast<std::int64_t>(f.cols - 1) * f.stride + f.window;
+    ux.resize(static_cast<std::size_t>(tx));
+    vy.resize(static_cast<std::size_t>(ty));
+    for (std::int64_t c = 0; c < tx; ++c) ux[c] = FeatureOfCell(f, f.offset + c, f.rows) * f.cols;
+    for (std::int64_t c = 0; c < ty; ++c) vy[c] = FeatureOfCell(f, f.offset + c, f.cols);
+    for (std::int64_t b = 0; b < count; ++b) {
+      const std::int64_t i = CellOf(f, edges[6 * b], f.origin_x) - f.offset,
+                         j = CellOf(f, edges[6 * b + 1], f.origin_y) - f.offset;
+      cell[b] = ux[std::min<std::int64_t>(std::max<std::int64_t>(i, 0), tx - 1)] +
+                vy[std::min<std::int64_t>(std::max<std::int64_t>(j, 0), ty - 1)];
+    }
+  }
+  if (count > 1) {
+    std::vector<std::int32_t>& first = ws.row_first;  // per row: its first place in `order`
+    first.assign(static_cast<std::size_t>(f.rows) + 1, 0);
+    for (std::int64_t b = 0; b < count; ++b) ++first[cell[b] / f.cols + 1];
+    for (int u = 0; u < f.rows; ++u) first[u + 1] += first[u];
+    for (std::int64_t b = 0; b < count; ++b)
+      order[first[cell[b] / f.cols]++] = static_cast<std::int32_t>(b);
+  } else if (count == 1) {
+    order[0] = 0;
+  }
+  auto run = [&](std::int64_t begin, std::int64_t end, Workspace::Impl& ts) {
     for (std::int64_t b0 = begin; b0 < end; b0 += kChunk) {
       const std::int64_t n = std::min(kChunk, end - b0);
-      ws.images.assign(m.head.num_values, Image{});
-      Image& feat = ws.images[0];
-      feat = Allocate(ws, 0, f.channels, 1, static_cast<int>(n), n, n);
-      // The start's feature of every edge, one channel plane at a time: the
-      // chunk's reads then stay within one plane (tens of KB, in L1 or L2).
-      std::vector<std::int32_t>& at = ws.cells;
+      const std::int32_t* which = order.data() + b0;
+      ts.images.assign(m.head.num_values, Image{});
+      Image& feat = ts.images[0];
+      feat = Allocate(ts, 0, f.channels, 1, static_cast<int>(n), n, n);
+      // The chunk's edges, and the start's feature of each, one channel
+      // plane at a time.
+      std::vector<float>& rows = ts.edge_rows;
+      std::vector<std::int32_t>& at = ts.cells;
+      rows.resize(static_cast<std::size_t>(6 * n));
       at.resize(static_cast<std::size_t>(n));
       for (std::int64_t b = 0; b < n; ++b) {
-        const float* e = edges + 6 * (b0 + b);
-        const auto [u, v] = FeatureIndex(f, e[0], e[1]);
-        at[b] = u * f.cols + v;
+        std::copy_n(edges + 6 * static_cast<std::int64_t>(which[b]), 6, rows.data() + 6 * b);
+        at[b] = cell[which[b]];
       }
       const std::size_t plane = static_cast<std::size_t>(f.rows) * f.cols;
       for (int c = 0; c < f.channels; ++c) {
@@ -449,13 +525,13 @@ void CostModel::QueryEdges(const FeatureMap& f, const float* edges, std::int64_t
         float* dst = feat.data + c * feat.ps;
         for (std::int64_t b = 0; b < n; ++b) dst[b] = src[at[b]];
       }
-      ws.images[1] = Image{6, 1, static_cast<int>(n), n, n, nullptr};
-      RunSection(m.head, ws, k, 1, edges + 6 * b0, n, 1);
-      const Image& t = ws.images[m.out_time];
-      const Image& en = ws.images[m.out_energy];
-      const Image& r = ws.images[m.out_risk];
+      ts.images[1] = Image{6, 1, static_cast<int>(n), n, n, nullptr};
+      RunSection(m.head, ts, k, 1, rows.data(), n, 1);
+      const Image& t = ts.images[m.out_time];
+      const Image& en = ts.images[m.out_energy];
+      const Image& r = ts.images[m.out_risk];
       for (std::int64_t b = 0; b < n; ++b) {
-        float* o = out + 3 * (b0 + b);
+        float* o = out + 3 * static_cast<std::int64_t>(which[b]);
         o[0] = static_cast<float>(t.data[b] * tmax);
         o[1] = static_cast<float>(en.data[b] * emax);
         o[2] = m.risk_is_success ? 1.0f - r.data[b] : r.data[b];
@@ -464,10 +540,6 @@ void CostModel::QueryEdges(const FeatureMap& f, const float* edges, std::int64_t
   };
   const int threads =
       static_cast<int>(std::min<std::int64_t>(options_.num_threads, (count + kChunk - 1) / kChunk));
-  // Without a caller's workspace, this thread's own: a planner asking for one
-  // edge at a time allocates nothing after its first query.
-  thread_local Workspace::Impl own;
-  Workspace::Impl& ws = workspace != nullptr ? workspace->impl() : own;
   if (threads <= 1) {
     run(0, count, ws);
     return;

@@ -577,6 +577,64 @@ TEST(CostModelTest, SingleEdgeQueriesGiveTheBatchedCosts) {
   }
 }
 
+TEST(CostModelTest, ABatchInAnyOrderGivesEachEdgeItsOwnFeaturesCosts) {
+  // A batch runs its edges in the order of their feature rows and finds
+  // their features through per-axis tables; each edge must still get the
+  // costs of a query of its own (FeatureIndex's feature), wherever its start
+  // lies: on cell borders, off the map, or absurdly far.
+  const std::string w = Weights("artplanner_light", 1);
+  const CostModel m = CostModel::Load(w);
+  const SafetensorsFile c = Case(w, 61, 77, 300, 5);
+  const FeatureMap f = m.ComputeFeatures(ViewOf(c));
+  const double res = f.resolution;
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<double> x(-0.5, 61 * res + 0.5), y(-0.5, 77 * res + 0.5),
+      yaw(-3.0, 3.0);
+  std::vector<float> edges;
+  for (int k = 0; k < 2600; ++k) {
+    double sx = f.origin_x + x(rng), sy = f.origin_y + y(rng);
+    if (k % 7 == 0)  // a start on the border of two cells
+      sx = f.origin_x + (std::floor(x(rng) / res) + 0.5) * res;
+    if (k % 11 == 0) sy = k % 2 == 0 ? 1e30 : -3e38;
+    if (k % 13 == 0) sx = k % 2 == 0 ? -1e30 : 1e18;
+    edges.insert(edges.end(), {static_cast<float>(sx), static_cast<float>(sy),
+                               static_cast<float>(yaw(rng)), static_cast<float>(sx + 0.3),
+                               static_cast<float>(sy - 0.2), static_cast<float>(yaw(rng))});
+  }
+  const std::int64_t n = static_cast<std::int64_t>(edges.size() / 6);
+  for (int threads : {1, 2}) {
+    const CostModel mt = m.WithOptions(WithIsa("", threads));
+    const std::vector<float> batched = mt.QueryEdges(f, edges);
+    std::vector<float> one(3);
+    for (std::int64_t b = 0; b < n; ++b) {
+      m.QueryEdges(f, edges.data() + 6 * b, 1, one.data());
+      ASSERT_EQ(one, std::vector<float>(batched.begin() + 3 * b, batched.begin() + 3 * b + 3))
+          << "edge " << b << " of " << threads << " thread(s), start " << edges[6 * b] << ", "
+          << edges[6 * b + 1];
+    }
+  }
+}
+
+TEST(CostModelTest, FeatureIndexClampsStartsOffTheMapToItsEdge) {
+  // The rule in floating point (floor, ceil, clamp) against the engine's
+  // integer form, for starts on and far off the map.
+  const CostModel m = CostModel::Load(Weights("stride_small", 1));
+  const int rows = 50, cols = 57;
+  std::vector<float> h(rows * cols, 0.0f);
+  const FeatureMap f = m.ComputeFeatures({h.data(), rows, cols, 0.04, -1.3, 0.7});
+  auto axis = [&](double pos, double origin, int size) {
+    const double cell = std::floor((pos - origin) / f.resolution + 0.5);
+    const double u = std::ceil((cell - f.offset - (f.window - 1) / 2.0) / f.stride - 0.5);
+    return static_cast<int>(std::clamp(u, 0.0, static_cast<double>(size - 1)));
+  };
+  for (double p : {-3e38, -1e30, -0x1p62, -0x1p53, -5.0, -1.3, -1.28, -1.26, 0.0, 0.02, 0.7, 1.1,
+                   1.14, 2.5, 9.0, 0x1p53, 1e30, 3e38}) {
+    const auto [u, v] = m.FeatureIndex(f, p, p);
+    EXPECT_EQ(u, axis(p, f.origin_x, f.rows)) << p;
+    EXPECT_EQ(v, axis(p, f.origin_y, f.cols)) << p;
+  }
+}
+
 // ---- bf16 (Options::precision) ---------------------------------------------------
 
 CostModel::Options WithPrecision(const std::string& precision, const std::string& isa = "") {
