@@ -6,7 +6,8 @@
 // matrices); the products and the inverse row DFT (18 of 32 outputs) are
 // matrix products done by the same vector kernel as the convolutions:
 //   A  row FFT (32 real -> 17 complex) of every tile row,
-//   B  column FFT (32-point complex) -> spectra X[bin][ci][tile],
+//   B  column FFT (32-point complex) -> spectra X[bin][ci][tile]; A and B
+//      run per pair of input channels and block of tiles, in cache,
 //   C  per bin: Y[tile][co] = sum_ci conj(W[co][ci]) X[ci][tile], W's
 //      spectrum stored once per bin as complex (computed at load in double),
 //      two real products on it (real and imaginary parts of X),
@@ -182,54 +183,63 @@ void RunFftConv(const Step& st, const Image& x, Image& out, Workspace::Impl& ws,
                  1e3 * std::chrono::duration<double>(now - last).count());
     last = now;
   };
-  // A: tile rows -> row spectra. Input planes: column c; P = (ci, tile, r).
-  const std::int64_t pa = static_cast<std::int64_t>(cin) * tiles * n, sa = RoundUp(pa + 64, 16);
-  float* a_in = Scratch(ws.fa, n * sa + kSlack);
-  ParallelFor(threads, cin, 1, [&](std::int64_t lo_, std::int64_t hi_) {
-    for (int ci = static_cast<int>(lo_); ci < hi_; ++ci)
-      for (int ty = 0; ty < nty; ++ty)
-        for (int tx = 0; tx < ntx; ++tx) {
-          const std::int64_t base = (static_cast<std::int64_t>(ci) * tiles + ty * ntx + tx) * n;
-          for (int r = 0; r < n; ++r) {
-            const int row = ty * t + r;
-            const float* src = x.data + ci * x.ps + static_cast<std::int64_t>(row) * x.rs + tx * t;
-            const int valid = row < x.h ? std::clamp(x.w - tx * t, 0, n) : 0;
-            for (int c = 0; c < valid; ++c) a_in[c * sa + base + r] = src[c];
-            for (int c = valid; c < n; ++c) a_in[c * sa + base + r] = 0.0f;
-          }
-        }
-  });
-  lap("gather");
-  float* a_out = Scratch(ws.fb, 2 * kFftBinsJ * sa + kSlack);
-  ParallelFor(threads, pa, 64, [&](std::int64_t p0, std::int64_t p1) {
-    kt.rfft32(a_in + p0, sa, a_out + p0, sa, p1 - p0);
-  });
-  lap("row fft");
-  // B: column DFT. Planes (part, r); P = (j, tile block, ci, tile % 8): each
-  // bin's spectra come out packed as the product's operand (stage C reads
-  // them in place). Padding tiles hold stale values; every product output
-  // depends on its own tile only, and D never reads a padding tile.
+  // A and B, per pair of input channels and block of kBlock tiles, in
+  // per-thread scratch that stays in L2 (before, each stage streamed buffers
+  // of tens of MB through memory, which two threads share): the tiles
+  // gathered as planes c (column in the tile) of lanes (r, channel, tile),
+  // zeros past the image and in padding tiles; the row FFT over c; then per
+  // column bin j the column FFT over r, lanes (channel, tile), written
+  // straight into the product's operand: planes (part, kr), P = (j, tile
+  // block, ci, tile % kBlock), so that stage C reads each bin's spectra in
+  // place. Two channels make the lanes of one bin 16 floats in a row (a
+  // whole vector of the widest kernels); UseFft asks cin % 4 == 0.
   const int tile_blocks = static_cast<int>(RoundUp(tiles, kBlock) / kBlock);
   const std::int64_t bin_x = static_cast<std::int64_t>(cin) * tile_blocks * kBlock;
   const std::int64_t pb = kFftBinsJ * bin_x, sb = RoundUp(pb + 64, 16);
-  float* b_in = Scratch(ws.fa, 2 * n * sb + kSlack);
-  ParallelFor(threads, kFftBinsJ, 1, [&](std::int64_t lo_, std::int64_t hi_) {
-    for (int j = static_cast<int>(lo_); j < hi_; ++j)
-      for (int part = 0; part < 2; ++part) {
-        const float* src = a_out + (2 * j + part) * sa;
-        for (int ci = 0; ci < cin; ++ci)
-          for (int tile = 0; tile < tiles; ++tile) {
-            const float* s = src + (static_cast<std::int64_t>(ci) * tiles + tile) * n;
-            const std::int64_t dst =
-                j * bin_x + (tile / kBlock) * cin * kBlock + ci * kBlock + tile % kBlock;
-            for (int r = 0; r < n; ++r) b_in[(part * n + r) * sb + dst] = s[r];
-          }
-      }
-  });
-  lap("relayout B");
   float* b_out = Scratch(ws.fb, 2 * n * sb + kSlack);
-  Fft32(kt, b_in, sb, b_out, sb, pb, false, n, threads);
-  lap("col fft");
+  constexpr int kPair = 2 * kBlock;  // lanes (channel, tile) of one bin
+  // Lanes (r, channel, tile), each r's kPair lanes one float apart from the
+  // next r's: planes 2 KB apart would put a tile row's 32 stores (and the
+  // row FFT's 34) into two L1 sets; 2176 bytes spread them (the gather took
+  // 4.6 ms instead of 0.8). The unused lanes are zeros.
+  constexpr int kPoint = kPair + 1;
+  constexpr std::int64_t kLanesAB = kFftN * kPoint;
+  ws.fft_tiles.resize(threads);
+  for (auto& v : ws.fft_tiles) Scratch(v, (n + 2 * kFftBinsJ) * kLanesAB + kSlack);
+  ParallelForIndexed(
+      threads, static_cast<std::int64_t>(cin / 2) * tile_blocks, 1,
+      [&](std::int64_t lo_, std::int64_t hi_, int slot) {
+        float* const rows = ws.fft_tiles[slot].data();
+        float* const spectra = rows + n * kLanesAB;
+        for (std::int64_t item = lo_; item < hi_; ++item) {
+          const int ci0 = 2 * static_cast<int>(item / tile_blocks),
+                    tb = static_cast<int>(item % tile_blocks);
+          // Row by row of the tiles: the 32 lines that row r's lanes fill,
+          // one per plane, stay in L1 until they are whole.
+          for (int r = 0; r < n; ++r)
+            for (int g = 0; g < 2; ++g)
+              for (int l = 0; l < kBlock; ++l) {
+                const int tile = tb * kBlock + l, ty = tile / ntx, tx = tile % ntx;
+                const int row = ty * t + r;
+                const int valid = tile < tiles && row < x.h ? std::clamp(x.w - tx * t, 0, n) : 0;
+                float* dst = rows + r * kPoint + g * kBlock + l;
+                if (valid > 0) {
+                  const float* src =
+                      x.data + (ci0 + g) * x.ps + static_cast<std::int64_t>(row) * x.rs + tx * t;
+                  for (int c = 0; c < valid; ++c) dst[c * kLanesAB] = src[c];
+                }
+                for (int c = valid; c < n; ++c) dst[c * kLanesAB] = 0.0f;
+              }
+          kt.rfft32(rows, kLanesAB, spectra, kLanesAB, kLanesAB);
+          // Bin j's real part is plane 2j, its imaginary part the next: 32
+          // points kPoint lanes apart, as fft32 reads them.
+          for (int j = 0; j < kFftBinsJ; ++j)
+            kt.fft32(spectra + 2 * j * kLanesAB, kPoint,
+                     b_out + j * bin_x + (static_cast<std::int64_t>(tb) * cin + ci0) * kBlock, sb,
+                     kPair, false, n);
+        }
+      });
+  lap("forward");
   // C: per bin, Y = conj(W) X. With M = [Re W, -Im W] (cin x 2 cout, stored
   // once), A = Re X . M and B = Im X . M are two real products on the same
   // M, and Re Y = A_re - B_im, Im Y = A_im + B_re, written straight into the
@@ -239,7 +249,7 @@ void RunFftConv(const Step& st, const Image& x, Image& out, Workspace::Impl& ws,
   const std::int64_t wps = FftWeightStride(st), wbin = FftWeightBin(st);
   const std::int64_t pd = static_cast<std::int64_t>(kFftBinsJ) * cout * tiles,
                      sd = RoundUp(pd + 64, 16);
-  float* d_in = Scratch(ws.fa, 2 * n * sd + kSlack);  // stages A and B are done with fa
+  float* d_in = Scratch(ws.fa, 2 * n * sd + kSlack);
   ws.fft_pack.resize(threads);
   for (auto& v : ws.fft_pack) Scratch(v, 2 * ybin + kSlack);
   // bf16: each bin's spectra become pairs of input channels (the weights'
