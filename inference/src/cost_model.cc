@@ -227,6 +227,7 @@ CostModel CostModel::FromFile(const SafetensorsFile& file, const std::string& wh
     heights[st.out] = reads_heights && st.kind != Kind::kConv;
   }
   for (Step& st : impl->head.steps) Pack(st, false);
+  impl->split = SplitTrunk(impl->head, impl->head_feature);
   CheckWorkCaps(*impl, what);
 
   // The reference check holds fp32 to 1e-4; bf16 is checked against fp32
@@ -502,15 +503,37 @@ void CostModel::QueryEdges(const FeatureMap& f, const float* edges, std::int64_t
   } else if (count == 1) {
     order[0] = 0;
   }
+  // With many edges per feature cell, the trunk layer's sums over the
+  // features once per cell (HeadSplit): a third of the head's multiply-adds
+  // per edge become a gather. The same bits either way.
+  const std::int64_t cells = static_cast<std::int64_t>(f.rows) * f.cols;
+  const bool split = m.split.on && count >= 2 * cells;
+  const Section& head = split ? m.split.head : m.head;
+  const std::int64_t sums_plane = RoundUp(cells + kernels::kSlack, 16);
+  if (split) {
+    const Step& cs = m.split.cell;
+    ws.cell_sums.resize(static_cast<std::size_t>(cs.blocks * kernels::kBlock * sums_plane));
+    static const std::int64_t kTap0[1] = {0};
+    kernels::ConvArgs a;
+    a.in = f.values.data(), a.in_plane = cells, a.in_channels = cs.cin;
+    a.taps = kTap0, a.num_taps = 1;
+    a.weights = cs.packed.data(), a.bias = cs.packed_bias.data(), a.blocks = cs.blocks;
+    a.channels = cs.cout, a.out = ws.cell_sums.data(), a.out_plane = sums_plane;
+    // Whole pixel tiles up to `whole`: a tile reads a tile's pixels from its
+    // start, which past `whole` could leave the features' last plane; the
+    // rest pixel by pixel (fewer than half a tile per call).
+    const std::int64_t tile = k.pixel_block, whole = cells / tile * tile;
+    ParallelFor(options_.num_threads, whole, tile,
+                [&](std::int64_t b, std::int64_t e) { k.conv(a, b, e); });
+    for (std::int64_t q = whole; q < cells; q += tile / 2 - 1)
+      k.conv(a, q, std::min(cells, q + tile / 2 - 1));
+  }
   auto run = [&](std::int64_t begin, std::int64_t end, Workspace::Impl& ts) {
     for (std::int64_t b0 = begin; b0 < end; b0 += kChunk) {
       const std::int64_t n = std::min(kChunk, end - b0);
       const std::int32_t* which = order.data() + b0;
-      ts.images.assign(m.head.num_values, Image{});
-      Image& feat = ts.images[0];
-      feat = Allocate(ts, 0, f.channels, 1, static_cast<int>(n), n, n);
-      // The chunk's edges, and the start's feature of each, one channel
-      // plane at a time.
+      ts.images.assign(head.num_values, Image{});
+      // The chunk's edges, and the cell of each.
       std::vector<float>& rows = ts.edge_rows;
       std::vector<std::int32_t>& at = ts.cells;
       rows.resize(static_cast<std::size_t>(6 * n));
@@ -519,14 +542,24 @@ void CostModel::QueryEdges(const FeatureMap& f, const float* edges, std::int64_t
         std::copy_n(edges + 6 * static_cast<std::int64_t>(which[b]), 6, rows.data() + 6 * b);
         at[b] = cell[which[b]];
       }
-      const std::size_t plane = static_cast<std::size_t>(f.rows) * f.cols;
-      for (int c = 0; c < f.channels; ++c) {
-        const float* src = f.values.data() + c * plane;
-        float* dst = feat.data + c * feat.ps;
+      // The start's features (or the trunk's sums over them) of each edge,
+      // one channel plane at a time.
+      const float* from = f.values.data();
+      std::int64_t from_plane = cells;
+      int value = m.head_feature;
+      if (split) {
+        from = ws.cell_sums.data(), from_plane = sums_plane;
+        value = head.steps[m.split.trunk].out;
+      }
+      Image& to = ts.images[value];
+      to = Allocate(ts, value, head.channels[value], 1, static_cast<int>(n), n, n);
+      for (int c = 0; c < to.c; ++c) {
+        const float* src = from + c * from_plane;
+        float* dst = to.data + c * to.ps;
         for (std::int64_t b = 0; b < n; ++b) dst[b] = src[at[b]];
       }
       ts.images[1] = Image{6, 1, static_cast<int>(n), n, n, nullptr};
-      RunSection(m.head, ts, k, 1, rows.data(), n, 1);
+      RunSection(head, ts, k, 1, rows.data(), n, 1);
       const Image& t = ts.images[m.out_time];
       const Image& en = ts.images[m.out_energy];
       const Image& r = ts.images[m.out_risk];

@@ -92,6 +92,7 @@ kernels::ConvArgs ConvOperands(const Step& st, const Image& src, const std::uint
   a.weights = st.packed.data(), a.bias = st.packed_bias.data(), a.blocks = st.blocks;
   a.channels = st.cout;
   a.epilogue = st.epilogue, a.alpha = st.alpha;
+  a.accumulate = st.accumulate;
   if (pairs != nullptr) a.in_pairs = pairs + first, a.weight_pairs = st.packed_bf16.data();
   return a;
 }
@@ -205,6 +206,7 @@ bool RunConv(const Step& st, const Image& src_in, Image& out, Workspace::Impl& w
   const bool narrow = RepacksOutput(st, src.rs, ow);
   const bool compact = compactable && (narrow || sink != nullptr);
   const bool repack = narrow && !compact;
+  STRIDE_CHECK(!st.accumulate || (pairs == nullptr && !compact && !repack && sink == nullptr));
   // A bf16 conv writes the output's pairs from its registers (ConvArgs::
   // out_pairs); an fp32 one's are packed from each range it wrote, still in
   // its cache. Either way no second pass over the layer.

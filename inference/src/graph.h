@@ -88,6 +88,10 @@ struct Step {
   std::vector<std::uint32_t> fft_weights_bf16;  ///< per bin [ci / 2][2 cout]
   /// Readers of the output value: steps and the section's outputs.
   int readers{0};
+  /// A 1x1 fp32 conv whose sums start from its output image's values
+  /// (ConvArgs::accumulate), which the caller fills: the edge head's trunk
+  /// layer after its feature part was computed per cell (HeadSplit).
+  bool accumulate{false};
 };
 
 /// Whether conv step `st`, whose output of `ow` columns keeps its input's
@@ -114,6 +118,7 @@ struct Workspace::Impl {
   std::vector<float> edge_rows;     ///< an edge query chunk's edges, in its order
   std::vector<std::int32_t> edge_cells, edge_order, row_first;  ///< an edge query's sort
   std::vector<std::int32_t> row_feature, col_feature;  ///< feature of each map cell, per axis
+  std::vector<float> cell_sums;                        ///< HeadSplit::cell of every feature cell
   LargeBuffer scratch, scratch2;
   LargeBuffer fa, fb;  ///< FFT convolution stages (MBs each: huge pages)
   std::vector<std::vector<float>> fft_pack;
@@ -140,12 +145,27 @@ struct Workspace::Impl {
   }
 };
 
+/// The edge head with its trunk layer split, for a batch with many edges
+/// per feature cell: the trunk is a 1x1 conv of concat(feature, m) (feature
+/// first), and its sums over the feature channels come first in every
+/// output's multiply-adds. `cell` computes them once per cell of a feature
+/// map (bias included, no epilogue); `head` is the head without the concat,
+/// whose trunk step (`trunk`) reads m only and starts from those sums,
+/// gathered per edge into its output value. The same bits as the whole head.
+struct HeadSplit {
+  bool on{false};
+  Step cell;
+  Section head;
+  int trunk{-1};  ///< step index in `head`
+};
+
 struct CostModel::Impl {
   ModelInfo info;
   Section map;
   int map_input{0}, map_output{0};
   Section head;
   int head_feature{-1}, head_edges{-1};
+  HeadSplit split;
   int out_time{0}, out_energy{0}, out_risk{0};
   bool risk_is_success{false};
   int rf{1}, stride{1}, offset{0};

@@ -355,6 +355,61 @@ void Pack(Step& st, bool fft) {
   st.weights.shrink_to_fit();
 }
 
+HeadSplit SplitTrunk(const Section& head, int feature) {
+  HeadSplit split;
+  auto reads = [&](const Step& st, int v) {
+    return std::find(st.in.begin(), st.in.end(), v) != st.in.end();
+  };
+  const auto readers_of = [&](int v) {
+    return std::count_if(head.steps.begin(), head.steps.end(),
+                         [&](const Step& st) { return reads(st, v); });
+  };
+  const auto concat = std::find_if(head.steps.begin(), head.steps.end(), [&](const Step& st) {
+    return st.kind == Kind::kConcat && st.in.size() == 2 && st.in[0] == feature &&
+           st.in[1] != feature;
+  });
+  if (concat == head.steps.end() || readers_of(feature) != 1 || concat->readers != 1) return split;
+  const auto trunk = std::find_if(head.steps.begin(), head.steps.end(),
+                                  [&](const Step& st) { return reads(st, concat->out); });
+  if (trunk == head.steps.end() || trunk->kind != Kind::kConv || trunk->fft ||
+      trunk->in.size() != 1 || trunk->kh != 1 || trunk->kw != 1 || trunk->pooled)
+    return split;
+  const int cf = head.channels[feature], cm = head.channels[concat->in[1]];
+  if (cf < 1 || cm < 1 || cf + cm != trunk->cin) return split;
+  // The packed weights [block][ci][kBlock] of channels [c0, c0 + n).
+  auto part = [&](int c0, int n) {
+    std::vector<float> w(static_cast<std::size_t>(trunk->blocks) * n * kBlock);
+    for (int b = 0; b < trunk->blocks; ++b)
+      std::copy_n(trunk->packed.begin() + (static_cast<std::size_t>(b) * trunk->cin + c0) * kBlock,
+                  static_cast<std::size_t>(n) * kBlock,
+                  w.begin() + static_cast<std::size_t>(b) * n * kBlock);
+    return w;
+  };
+  split.cell = *trunk;
+  split.cell.name = trunk->name + " (feature part, per cell)";
+  split.cell.in = {feature};
+  split.cell.cin = cf;
+  split.cell.packed = part(0, cf);
+  split.cell.epilogue = kernels::Epilogue::kNone;
+  split.head.num_values = head.num_values;
+  split.head.channels = head.channels;
+  for (const Step& st : head.steps) {
+    if (&st == &*concat) continue;
+    split.head.steps.push_back(st);
+    if (&st != &*trunk) continue;
+    Step& t = split.head.steps.back();
+    t.in = {concat->in[1]};
+    t.cin = cm;
+    t.packed = part(cf, cm);
+    t.accumulate = true;
+    split.trunk = static_cast<int>(split.head.steps.size()) - 1;
+  }
+  // The steps keep their order: the trunk came after the concat, and that
+  // after m's producer.
+  split.on = true;
+  return split;
+}
+
 void PackBf16(Step& st) {
   if (st.kind != Kind::kConv) return;
   const int taps = st.kh * st.kw, pairs = (st.cin + 1) / 2;

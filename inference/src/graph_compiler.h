@@ -65,6 +65,11 @@ class GraphCompiler {
 /// `fft` allows and the step qualifies); drops the unpacked weights.
 void Pack(Step& st, bool fft);
 
+/// The edge head `head` (packed) with its trunk layer split (HeadSplit),
+/// where its value `feature` is read only by a concat of (feature, m) whose
+/// only reader is a 1x1 conv; else `on` is false.
+HeadSplit SplitTrunk(const Section& head, int feature);
+
 /// A packed conv step's weights as bf16 pairs (Step::packed_bf16, and
 /// fft_weights_bf16 for an FFT step), rounded to nearest even.
 void PackBf16(Step& st);

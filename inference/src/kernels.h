@@ -52,6 +52,11 @@ struct ConvArgs {
                     ///< may be left unwritten
   float* out{nullptr};
   std::int64_t out_plane{0};
+  /// fp32 `conv` with a wide output (out_w 0) only: each sum starts from
+  /// the value `out` holds at its place instead of the bias, so a conv over
+  /// channels [0, a) stored, then one over [a, c) accumulating, is the conv
+  /// over [0, c) to the last bit (the same multiply-adds in the same order).
+  bool accumulate{false};
   Epilogue epilogue{Epilogue::kNone};
   float alpha{0.0f};  ///< negative slope of kLeakyRelu, alpha of kElu
   // bf16 path (KernelTable::conv_bf16): both operands as pairs of bf16 along

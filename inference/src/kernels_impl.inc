@@ -302,8 +302,14 @@ template <int NC, int NP, Epilogue E>
 inline void ConvTile(const ConvArgs& a, int block, int c0, std::int64_t p) noexcept {
   Vec acc[NC][NP];
   const float* bias = a.bias + block * kBlock + c0;
-  for (int c = 0; c < NC; ++c)
-    for (int j = 0; j < NP; ++j) acc[c][j] = Splat(bias[c]);
+  if (a.accumulate) {
+    const float* from = a.out + static_cast<std::int64_t>(block * kBlock + c0) * a.out_plane + p;
+    for (int c = 0; c < NC; ++c)
+      for (int j = 0; j < NP; ++j) acc[c][j] = Load(from + c * a.out_plane + j * kLanes);
+  } else {
+    for (int c = 0; c < NC; ++c)
+      for (int j = 0; j < NP; ++j) acc[c][j] = Splat(bias[c]);
+  }
   const float* w =
       a.weights + static_cast<std::int64_t>(block) * a.in_channels * a.num_taps * kBlock + c0;
   for (int ci = 0; ci < a.in_channels; ++ci) {
@@ -545,8 +551,13 @@ inline void ConvPixel(const ConvArgs& a, int block, std::int64_t p) noexcept {
   const float* w =
       a.weights + static_cast<std::int64_t>(block) * a.in_channels * a.num_taps * kBlock;
   float v[kLanes > kBlock ? kLanes : kBlock] = {};
+  // The sums' first terms: the bias, or the output's values (accumulate).
+  alignas(32) float first[kBlock];
+  float* dst = a.out + static_cast<std::int64_t>(block * kBlock) * a.out_plane + p;
+  for (int c = 0; c < kBlock; ++c)
+    first[c] = a.accumulate ? dst[c * a.out_plane] : a.bias[block * kBlock + c];
 #if STRIDE_VECTOR_BYTES >= 32
-  Vec8 acc = *reinterpret_cast<const Vec8*>(a.bias + block * kBlock);
+  Vec8 acc = *reinterpret_cast<const Vec8*>(first);
   for (int ci = 0; ci < a.in_channels; ++ci) {
     const float* src = a.in + ci * a.in_plane + p;
     for (int t = 0; t < a.num_taps; ++t, w += kBlock)
@@ -559,7 +570,7 @@ inline void ConvPixel(const ConvArgs& a, int block, std::int64_t p) noexcept {
   // the same arithmetic.
   constexpr int kPieces = kBlock / kLanes;
   Vec acc[kPieces];
-  for (int i = 0; i < kPieces; ++i) acc[i] = Load(a.bias + block * kBlock + i * kLanes);
+  for (int i = 0; i < kPieces; ++i) acc[i] = Load(first + i * kLanes);
   for (int ci = 0; ci < a.in_channels; ++ci) {
     const float* src = a.in + ci * a.in_plane + p;
     for (int t = 0; t < a.num_taps; ++t, w += kBlock) {
@@ -571,14 +582,13 @@ inline void ConvPixel(const ConvArgs& a, int block, std::int64_t p) noexcept {
 #endif
   for (int i = 0; i < kBlock; i += kLanes)
     Store(v + i, Activate(a.epilogue, Load(v + i), Splat(a.alpha)));
-  std::int64_t at = p;
   if (a.out_w > 0) {  // compact: pixels in the unused columns go nowhere
     const std::int64_t r = p / a.in_rs, col = p - r * a.in_rs;
     if (col >= a.out_w) return;
-    at = r * a.out_w + col;
+    const std::int64_t at = r * a.out_w + col;
     if (a.out_end > 0 && at >= a.out_end) return;
+    dst += at - p;
   }
-  float* dst = a.out + static_cast<std::int64_t>(block * kBlock) * a.out_plane + at;
   for (int c = 0; c < kBlock; ++c) dst[c * a.out_plane] = v[c];
 }
 

@@ -615,6 +615,44 @@ TEST(CostModelTest, ABatchInAnyOrderGivesEachEdgeItsOwnFeaturesCosts) {
   }
 }
 
+TEST(CostModelTest, ABatchWithManyEdgesPerCellSplitsTheTrunkToTheSameBits) {
+  // A batch of at least two edges per feature cell computes the trunk
+  // layer's feature part once per cell (HeadSplit); its costs must be those
+  // of single-edge queries, which never split, bit for bit, on every ISA and
+  // thread count, for each shipped head.
+  for (const std::string arch : {"stride_net", "artplanner_light", "stride_small"}) {
+    const std::string w = Weights(arch, 1);
+    const CostModel m0 = CostModel::Load(w);
+    const int side = m0.info().patch_size + 5;
+    const SafetensorsFile c = Case(w, side, side + 3, 5, 7);
+    for (const std::string& isa : Isas())
+      for (int threads : {1, 2}) {
+        const CostModel m = CostModel::Load(w, WithIsa(isa, threads));
+        const FeatureMap f = m.ComputeFeatures(ViewOf(c));
+        const int cells = f.rows * f.cols;
+        std::mt19937 rng(5);
+        std::uniform_real_distribution<double> x(0.0, side * f.resolution),
+            y(0.0, (side + 3) * f.resolution), yaw(-3.0, 3.0), step(-0.4, 0.4);
+        std::vector<float> edges;
+        for (int k = 0; k < 2 * cells + 1100; ++k) {
+          const double sx = f.origin_x + x(rng), sy = f.origin_y + y(rng);
+          edges.insert(edges.end(),
+                       {static_cast<float>(sx), static_cast<float>(sy),
+                        static_cast<float>(yaw(rng)), static_cast<float>(sx + step(rng)),
+                        static_cast<float>(sy + step(rng)), static_cast<float>(yaw(rng))});
+        }
+        const std::vector<float> batched = m.QueryEdges(f, edges);
+        std::vector<float> one(3);
+        for (std::size_t b = 0; b < edges.size() / 6; ++b) {
+          m.QueryEdges(f, edges.data() + 6 * b, 1, one.data());
+          ASSERT_EQ(one, std::vector<float>(batched.begin() + 3 * b, batched.begin() + 3 * b + 3))
+              << arch << " " << isa << " " << threads << " thread(s), " << cells << " cells: edge "
+              << b;
+        }
+      }
+  }
+}
+
 TEST(CostModelTest, FeatureIndexClampsStartsOffTheMapToItsEdge) {
   // The rule in floating point (floor, ceil, clamp) against the engine's
   // integer form, for starts on and far off the map.

@@ -214,6 +214,58 @@ TEST(KernelsTest, AConvPooledInRegistersIsTheConvThenItsPoolToTheLastBit) {
           }
 }
 
+TEST(KernelsTest, AConvAccumulatingOntoItsOutputIsTheConvOverAllChannels) {
+  // ConvArgs::accumulate: channels [0, a) with the bias, stored, then
+  // [a, c) starting from that output, is the conv over [0, c) to the last
+  // bit, on the tile path and the per-pixel path, with an epilogue at the
+  // end only (the edge head's split trunk layer).
+  std::mt19937 rng(29);
+  std::normal_distribution<float> g(0.0f, 1.0f);
+  for (const KernelTable* k : Tables())
+    for (const int a_in : {1, 48, 64}) {
+      const int cin = a_in + 16, cout = 21, npix = 1000;
+      const std::int64_t ps = npix + kSlack;
+      std::vector<float> in(cin * ps + kSlack);
+      for (float& v : in) v = g(rng);
+      const int blocks = (cout + kBlock - 1) / kBlock;
+      std::vector<float> weights(blocks * cin * kBlock), bias(blocks * kBlock);
+      for (float& v : weights) v = g(rng);
+      for (float& v : bias) v = g(rng);
+      // The packed weights [block][ci][kBlock] of channels [c0, c0 + n).
+      auto part = [&](int c0, int n) {
+        std::vector<float> w(blocks * n * kBlock);
+        for (int b = 0; b < blocks; ++b)
+          std::copy_n(weights.begin() + (b * cin + c0) * kBlock, n * kBlock,
+                      w.begin() + b * n * kBlock);
+        return w;
+      };
+      static const std::int64_t kTap0[1] = {0};
+      ConvArgs c;
+      c.in = in.data(), c.in_plane = ps, c.in_channels = cin, c.taps = kTap0, c.num_taps = 1;
+      c.weights = weights.data(), c.bias = bias.data(), c.blocks = blocks, c.channels = cout;
+      c.epilogue = Epilogue::kLeakyRelu, c.alpha = 0.3f;
+      std::vector<float> whole(blocks * kBlock * ps + kSlack);
+      c.out = whole.data(), c.out_plane = ps;
+      k->conv(c, 0, npix);
+      std::vector<float> split(whole.size());
+      const std::vector<float> first = part(0, a_in), second = part(a_in, cin - a_in);
+      c.out = split.data(), c.in_channels = a_in, c.weights = first.data();
+      c.epilogue = Epilogue::kNone;
+      k->conv(c, 0, npix);
+      c.in = in.data() + a_in * ps, c.in_channels = cin - a_in, c.weights = second.data();
+      c.epilogue = Epilogue::kLeakyRelu, c.accumulate = true;
+      const std::int64_t cut = (npix - 7) / k->pixel_block * k->pixel_block;
+      k->conv(c, 0, cut);
+      for (std::int64_t p = cut; p < npix; p += 3)  // a few pixels: the per-pixel path
+        k->conv(c, p, std::min<std::int64_t>(npix, p + 3));
+      for (int co = 0; co < cout; ++co)
+        for (int p = 0; p < npix; ++p)
+          ASSERT_EQ(split[co * ps + p], whole[co * ps + p])
+              << k->name << " " << a_in << " + " << cin - a_in << " channels, output " << co
+              << " at " << p;
+    }
+}
+
 TEST(KernelsTest, ACompactOutputIsTheWideOneWithoutItsUnusedColumns) {
   // ConvArgs::out_w on every ISA (masked stores where compact_out is set,
   // lane by lane elsewhere): the same bits as the wide output's first out_w
