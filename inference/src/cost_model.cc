@@ -324,7 +324,14 @@ void CheckMapInput(const CostModel::Impl& m, const MapView& map, float reference
                        << " m");
   // What the network reads is the height minus the reference (the same
   // float for a reference of 0).
+  // As the edges' check: an integer test without branches (vectorised)
+  // says whether to look for the cell at all (1% of a bf16 map pass before).
   const std::int64_t n = static_cast<std::int64_t>(map.rows) * map.cols;
+  unsigned any_bad = 0;
+  for (std::int64_t i = 0; i < n; ++i)
+    any_bad |=
+        (std::bit_cast<std::uint32_t>(map.heights[i] - reference) & 0x7f800000u) == 0x7f800000u;
+  if (any_bad == 0) return;
   for (std::int64_t i = 0; i < n; ++i)
     if (!std::isfinite(map.heights[i] - reference))
       STRIDE_THROW_INPUT("map pass: cell ("
