@@ -541,55 +541,84 @@ void MotionFeaturesBatch(const float* edges, std::int64_t n, float* out,
   }
 }
 
-// One output pixel p of every channel of `block`, the 8 channels in one
-// vector: for a handful of pixels (a single-edge query) this does 1/48 of the
-// work of a full tile. Same operations in the same order as ConvTile, so the
-// same bits.
+// One output pixel p of every channel of G blocks from b0, each block's 8
+// channels in one vector: for a handful of pixels (a single-edge query) this
+// does 1/48 of the work of a full tile. Each sum is one chain of
+// multiply-adds, in ConvTile's order (so the same bits); the G blocks' chains
+// run side by side, as one chain would wait on each multiply-add's latency.
 typedef float Vec8 __attribute__((vector_size(kBlock * 4), aligned(4), may_alias));
 
-inline void ConvPixel(const ConvArgs& a, int block, std::int64_t p) noexcept {
-  const float* w =
-      a.weights + static_cast<std::int64_t>(block) * a.in_channels * a.num_taps * kBlock;
-  float v[kLanes > kBlock ? kLanes : kBlock] = {};
+template <int G>
+inline void ConvPixelBlocks(const ConvArgs& a, int b0, std::int64_t p) noexcept {
+  const std::int64_t block_weights = static_cast<std::int64_t>(a.in_channels) * a.num_taps * kBlock;
+  const float* w = a.weights + b0 * block_weights;
   // The sums' first terms: the bias, or the output's values (accumulate).
-  alignas(32) float first[kBlock];
-  float* dst = a.out + static_cast<std::int64_t>(block * kBlock) * a.out_plane + p;
-  for (int c = 0; c < kBlock; ++c)
-    first[c] = a.accumulate ? dst[c * a.out_plane] : a.bias[block * kBlock + c];
+  alignas(32) float v[G][kLanes > kBlock ? kLanes : kBlock] = {};
+  float* const dst = a.out + static_cast<std::int64_t>(b0 * kBlock) * a.out_plane + p;
+  for (int g = 0; g < G; ++g)
+    for (int c = 0; c < kBlock; ++c)
+      v[g][c] = a.accumulate ? dst[(g * kBlock + c) * a.out_plane] : a.bias[(b0 + g) * kBlock + c];
 #if STRIDE_VECTOR_BYTES >= 32
-  Vec8 acc = *reinterpret_cast<const Vec8*>(first);
+  Vec8 acc[G];
+  for (int g = 0; g < G; ++g) acc[g] = *reinterpret_cast<const Vec8*>(v[g]);
   for (int ci = 0; ci < a.in_channels; ++ci) {
     const float* src = a.in + ci * a.in_plane + p;
-    for (int t = 0; t < a.num_taps; ++t, w += kBlock)
-      acc = MulAdd(src[a.taps[t]] - Vec8{}, *reinterpret_cast<const Vec8*>(w), acc);
+    for (int t = 0; t < a.num_taps; ++t, w += kBlock) {
+      const Vec8 x = src[a.taps[t]] - Vec8{};
+      for (int g = 0; g < G; ++g)
+        acc[g] = MulAdd(x, *reinterpret_cast<const Vec8*>(w + g * block_weights), acc[g]);
+    }
   }
-  *reinterpret_cast<Vec8*>(v) = acc;
+  for (int g = 0; g < G; ++g) *reinterpret_cast<Vec8*>(v[g]) = acc[g];
 #else
   // Vectors narrower than the 8 channels (and a Vec8 would be passed by value
-  // unlike the ABI without AVX says): the block in Vec pieces, lane by lane
+  // unlike the ABI without AVX says): each block in Vec pieces, lane by lane
   // the same arithmetic.
   constexpr int kPieces = kBlock / kLanes;
-  Vec acc[kPieces];
-  for (int i = 0; i < kPieces; ++i) acc[i] = Load(first + i * kLanes);
+  Vec acc[G][kPieces];
+  for (int g = 0; g < G; ++g)
+    for (int i = 0; i < kPieces; ++i) acc[g][i] = Load(v[g] + i * kLanes);
   for (int ci = 0; ci < a.in_channels; ++ci) {
     const float* src = a.in + ci * a.in_plane + p;
     for (int t = 0; t < a.num_taps; ++t, w += kBlock) {
       const Vec x = Splat(src[a.taps[t]]);
-      for (int i = 0; i < kPieces; ++i) acc[i] = MulAdd(x, Load(w + i * kLanes), acc[i]);
+      for (int g = 0; g < G; ++g)
+        for (int i = 0; i < kPieces; ++i)
+          acc[g][i] = MulAdd(x, Load(w + g * block_weights + i * kLanes), acc[g][i]);
     }
   }
-  for (int i = 0; i < kPieces; ++i) Store(v + i * kLanes, acc[i]);
+  for (int g = 0; g < G; ++g)
+    for (int i = 0; i < kPieces; ++i) Store(v[g] + i * kLanes, acc[g][i]);
 #endif
-  for (int i = 0; i < kBlock; i += kLanes)
-    Store(v + i, Activate(a.epilogue, Load(v + i), Splat(a.alpha)));
+  for (int g = 0; g < G; ++g)
+    for (int i = 0; i < kBlock; i += kLanes)
+      Store(v[g] + i, Activate(a.epilogue, Load(v[g] + i), Splat(a.alpha)));
+  std::int64_t at = p;
   if (a.out_w > 0) {  // compact: pixels in the unused columns go nowhere
     const std::int64_t r = p / a.in_rs, col = p - r * a.in_rs;
     if (col >= a.out_w) return;
-    const std::int64_t at = r * a.out_w + col;
+    at = r * a.out_w + col;
     if (a.out_end > 0 && at >= a.out_end) return;
-    dst += at - p;
   }
-  for (int c = 0; c < kBlock; ++c) dst[c * a.out_plane] = v[c];
+  float* const to = dst + (at - p);
+  for (int g = 0; g < G; ++g)
+    for (int c = 0; c < kBlock; ++c) to[(g * kBlock + c) * a.out_plane] = v[g][c];
+}
+
+// Every block of output pixel p, four at a time.
+inline void ConvPixel(const ConvArgs& a, std::int64_t p) noexcept {
+  int b0 = 0;
+  for (; b0 + 4 <= a.blocks; b0 += 4) ConvPixelBlocks<4>(a, b0, p);
+  switch (a.blocks - b0) {
+    case 3:
+      return ConvPixelBlocks<3>(a, b0, p);
+    case 2:
+      return ConvPixelBlocks<2>(a, b0, p);
+    case 1:
+      return ConvPixelBlocks<1>(a, b0, p);
+    default:
+      return;
+  }
 }
 
 #if defined(__AVX512BF16__) && STRIDE_VECTOR_BYTES == 64
@@ -887,8 +916,7 @@ template <bool kBf16, Epilogue E>
 void ConvOfWith(const ConvArgs& a, std::int64_t p_begin, std::int64_t p_end) noexcept {
   constexpr int kPix = STRIDE_NP * kLanes;
   if (!kBf16 && p_end - p_begin < kPix / 2) {  // a few pixels: per pixel, channels in the vector
-    for (int block = 0; block < a.blocks; ++block)
-      for (std::int64_t p = p_begin; p < p_end; ++p) ConvPixel(a, block, p);
+    for (std::int64_t p = p_begin; p < p_end; ++p) ConvPixel(a, p);
     return;
   }
   constexpr std::int64_t kChunk = kPix * 32;
