@@ -243,7 +243,7 @@ void RunFftConv(const Step& st, const Image& x, Image& out, Workspace::Impl& ws,
   // C: per bin, Y = conj(W) X. With M = [Re W, -Im W] (cin x 2 cout, stored
   // once), A = Re X . M and B = Im X . M are two real products on the same
   // M, and Re Y = A_re - B_im, Im Y = A_im + B_re, written straight into the
-  // inverse column DFT's operand (D: planes (part, kr), P = (j, co, tile));
+  // inverse column DFT's operand (D: planes (part, kr), P = (j, tile, co));
   // each bin fills its own part of it.
   const std::int64_t ps = FftProductStride(st), ybin = tile_blocks * kBlock * ps;
   const std::int64_t wps = FftWeightStride(st), wbin = FftWeightBin(st);
@@ -300,15 +300,20 @@ void RunFftConv(const Step& st, const Image& x, Image& out, Workspace::Impl& ws,
         a.weights = packed_im, a.out = prod_b;
         kt.conv(a, 0, 2 * cout);
       }
+      // Rows of the products in the order they come ([tile][co]): vector
+      // copies, where transposing them to [co][tile] cost 1.2 ms.
       float* d_re = d_in + kr * sd + static_cast<std::int64_t>(j) * cout * tiles;
       float* d_im = d_in + (n + kr) * sd + static_cast<std::int64_t>(j) * cout * tiles;
-      for (int co = 0; co < cout; ++co)
-        for (int tile = 0; tile < tiles; ++tile) {
-          const float* ya = prod_a + tile * ps;
-          const float* yb = prod_b + tile * ps;
-          d_re[co * tiles + tile] = ya[co] - yb[cout + co];
-          d_im[co * tiles + tile] = ya[cout + co] + yb[co];
+      for (int tile = 0; tile < tiles; ++tile) {
+        const float* ya = prod_a + tile * ps;
+        const float* yb = prod_b + tile * ps;
+        float* re = d_re + static_cast<std::int64_t>(tile) * cout;
+        float* im = d_im + static_cast<std::int64_t>(tile) * cout;
+        for (int co = 0; co < cout; ++co) {
+          re[co] = ya[co] - yb[cout + co];
+          im[co] = ya[cout + co] + yb[co];
         }
+      }
     }
   });
   lap("product");
@@ -318,18 +323,20 @@ void RunFftConv(const Step& st, const Image& x, Image& out, Workspace::Impl& ws,
   // E: inverse real row DFT, columns c < t. Planes (j, part); P = (co, tile, r).
   const std::int64_t pe = static_cast<std::int64_t>(cout) * tiles * t, se = RoundUp(pe + 64, 16);
   float* e_in = Scratch(ws.fa, 2 * kFftBinsJ * se + kSlack);
-  // Each (j, part) fills its own plane: in parallel over them, the rows of
-  // a plane transposed 64 columns at a time.
+  // Each (j, part) fills its own plane: in parallel over them. D's lanes
+  // are (j, tile, co); per tile, the t rows' cout values are read once and
+  // written as runs of t.
   const std::int64_t cq = static_cast<std::int64_t>(cout) * tiles;
   ParallelFor(threads, 2 * kFftBinsJ, 1, [&](std::int64_t lo_, std::int64_t hi_) {
     for (std::int64_t plane = lo_; plane < hi_; ++plane) {
       const int j = static_cast<int>(plane / 2), part = static_cast<int>(plane % 2);
       float* dst = e_in + plane * se;
-      for (std::int64_t q0 = 0; q0 < cq; q0 += 64) {
-        const std::int64_t q1 = std::min(cq, q0 + 64);
-        for (int r = 0; r < t; ++r) {
-          const float* s = d_out + (part * t + r) * sd + static_cast<std::int64_t>(j) * cq;
-          for (std::int64_t q = q0; q < q1; ++q) dst[q * t + r] = s[q];
+      for (int tile = 0; tile < tiles; ++tile) {
+        const float* s = d_out + static_cast<std::int64_t>(part) * t * sd + j * cq +
+                         static_cast<std::int64_t>(tile) * cout;
+        for (int co = 0; co < cout; ++co) {
+          float* d = dst + (static_cast<std::int64_t>(co) * tiles + tile) * t;
+          for (int r = 0; r < t; ++r) d[r] = s[r * sd + co];
         }
       }
     }
