@@ -13,7 +13,8 @@
 //      two real products on it (real and imaginary parts of X),
 //   D  inverse column FFT (only the 18 valid rows stored),
 //   E  inverse real row DFT (only the 18 valid columns), then bias,
-//      activation and scatter into the output.
+//      activation and scatter into the output; D and E run per tile and
+//      group of 16 output channels, in cache.
 
 #include "fft_conv.h"
 
@@ -138,26 +139,6 @@ void PrepareFftBf16(Step& st) {
         st.fft_weights_bf16[f * bin2 + ci / 2 * ps + p] |=
             std::uint32_t{kernels::ToBf16(st.fft_weights[f * bin + ci * ps + p])}
             << (16 * (ci % 2));
-}
-
-// C[rows][P] = A (packed, `blocks`) x B[K][P]; planes of B and C at the given strides.
-void Gemm(const kernels::KernelTable& kt, const float* packed, int blocks, int K, const float* b,
-          std::int64_t bs, float* c, std::int64_t cs, std::int64_t P, int threads) {
-  static const std::int64_t kTap0[1] = {0};
-  static const std::vector<float> kZeros(64 * kBlock, 0.0f);
-  kernels::ConvArgs a;
-  a.in = b, a.in_plane = bs, a.in_channels = K, a.taps = kTap0, a.num_taps = 1;
-  a.weights = packed, a.bias = kZeros.data(), a.blocks = blocks, a.out = c, a.out_plane = cs;
-  ParallelFor(threads, P, kt.pixel_block,
-              [&](std::int64_t p0, std::int64_t p1) { kt.conv(a, p0, p1); });
-}
-
-// kt.fft32 over lanes [0, P), in ranges of whole vectors spread over the threads.
-void Fft32(const kernels::KernelTable& kt, const float* in, std::int64_t in_plane, float* out,
-           std::int64_t out_plane, std::int64_t P, bool inverse, int rows, int threads) {
-  ParallelFor(threads, P, 64, [&](std::int64_t p0, std::int64_t p1) {
-    kt.fft32(in + p0, in_plane, out + p0, out_plane, p1 - p0, inverse, rows);
-  });
 }
 
 template <typename Vector>
@@ -317,57 +298,64 @@ void RunFftConv(const Step& st, const Image& x, Image& out, Workspace::Impl& ws,
     }
   });
   lap("product");
-  float* d_out = Scratch(ws.fb, 2 * t * sd + kSlack);
-  Fft32(kt, d_in, sd, d_out, sd, pd, true, t, threads);
-  lap("inv col fft");
-  // E: inverse real row DFT, columns c < t. Planes (j, part); P = (co, tile, r).
-  const std::int64_t pe = static_cast<std::int64_t>(cout) * tiles * t, se = RoundUp(pe + 64, 16);
-  float* e_in = Scratch(ws.fa, 2 * kFftBinsJ * se + kSlack);
-  // Each (j, part) fills its own plane: in parallel over them. D's lanes
-  // are (j, tile, co); per tile, the t rows' cout values are read once and
-  // written as runs of t.
+  // D, E and the scatter, per tile and group of 16 output channels, in
+  // per-thread scratch that stays in L1/L2 (before, each step streamed a
+  // buffer of MBs through memory): per column bin j the inverse column FFT
+  // over kr of the group's lanes (D's lanes (j, tile, co): 16 in a row),
+  // only the t valid rows, into planes (j, part) of lanes (r, co); the
+  // inverse row DFT as one product over them (columns c < t); bias,
+  // activation and the tile's t x t outputs into the output planes.
+  constexpr int kGroup = 2 * kBlock;                                   // output channels per item
+  const std::int64_t lanes_e = static_cast<std::int64_t>(t) * kGroup;  // (r, co)
+  const int groups = (cout + kGroup - 1) / kGroup;
+  // The product's output planes a whole number of pixel tiles apart: its last
+  // tile may run past lanes_e.
+  const std::int64_t plane_e = RoundUp(lanes_e, kt.pixel_block);
   const std::int64_t cq = static_cast<std::int64_t>(cout) * tiles;
-  ParallelFor(threads, 2 * kFftBinsJ, 1, [&](std::int64_t lo_, std::int64_t hi_) {
-    for (std::int64_t plane = lo_; plane < hi_; ++plane) {
-      const int j = static_cast<int>(plane / 2), part = static_cast<int>(plane % 2);
-      float* dst = e_in + plane * se;
-      for (int tile = 0; tile < tiles; ++tile) {
-        const float* s = d_out + static_cast<std::int64_t>(part) * t * sd + j * cq +
-                         static_cast<std::int64_t>(tile) * cout;
-        for (int co = 0; co < cout; ++co) {
-          float* d = dst + (static_cast<std::int64_t>(co) * tiles + tile) * t;
-          for (int r = 0; r < t; ++r) d[r] = s[r * sd + co];
-        }
-      }
-    }
-  });
-  lap("relayout E");
-  float* e_out = Scratch(ws.fb, d.irow_blocks * kBlock * se + kSlack);
-  Gemm(kt, d.irow.data(), d.irow_blocks, 2 * kFftBinsJ, e_in, se, e_out, se, pe, threads);
-  lap("inv row");
-  // Scatter the valid outputs, with bias and activation.
-  // Straight into the caller's features ([co][oh][ow]) when given.
   out = sink != nullptr ? SinkImage(*sink, cout, oh, ow)
                         : Allocate(ws, id, cout, oh, ow, ow, static_cast<std::int64_t>(oh) * ow);
-  ParallelFor(threads, cout, 1, [&](std::int64_t lo_, std::int64_t hi_) {
-    for (int co = static_cast<int>(lo_); co < hi_; ++co) {
-      const float bias = st.packed_bias[co];
-      for (int ty = 0; ty < nty; ++ty)
-        for (int tx = 0; tx < ntx; ++tx) {
-          const std::int64_t q = (static_cast<std::int64_t>(co) * tiles + ty * ntx + tx) * t;
-          for (int r = 0; r < t && ty * t + r < oh; ++r) {
-            float* dst =
-                out.data + co * out.ps + static_cast<std::int64_t>(ty * t + r) * out.rs + tx * t;
-            const int cols = std::min(t, ow - tx * t);
-            for (int c = 0; c < cols; ++c) dst[c] = e_out[c * se + q + r] + bias;
-          }
-        }
-      // The fused activation over the whole plane at once.
-      float* plane = out.data + co * out.ps;
-      if (st.epilogue != kernels::Epilogue::kNone)
-        kt.activate(st.epilogue, st.alpha, plane, plane, static_cast<std::int64_t>(oh) * ow);
-    }
-  });
+  ws.fft_back.resize(threads);
+  for (auto& v : ws.fft_back)
+    Scratch(v, 2 * kFftBinsJ * lanes_e + d.irow_blocks * kBlock * plane_e + kSlack);
+  ParallelForIndexed(threads, static_cast<std::int64_t>(tiles) * groups, 1,
+                     [&](std::int64_t lo_, std::int64_t hi_, int slot) {
+                       float* const spectra = ws.fft_back[slot].data();
+                       float* const cols_out = spectra + 2 * kFftBinsJ * lanes_e;
+                       for (std::int64_t item = lo_; item < hi_; ++item) {
+                         const int tile = static_cast<int>(item / groups),
+                                   co0 = static_cast<int>(item % groups) * kGroup;
+                         const int ty = tile / ntx, tx = tile % ntx;
+                         // Lanes past the last channel read the next tile's (or the plane's
+                         // slack) and are dropped.
+                         for (int j = 0; j < kFftBinsJ; ++j)
+                           kt.fft32(d_in + j * cq + static_cast<std::int64_t>(tile) * cout + co0,
+                                    sd, spectra + 2 * j * lanes_e, kGroup, kGroup, true, t);
+                         kernels::ConvArgs e;
+                         e.in = spectra, e.in_plane = lanes_e, e.in_channels = 2 * kFftBinsJ,
+                         e.taps = kTap0;
+                         e.num_taps = 1, e.weights = d.irow.data(), e.bias = kZeros.data();
+                         e.blocks = d.irow_blocks, e.out = cols_out, e.out_plane = plane_e;
+                         kt.conv(e, 0, lanes_e);
+                         const int have = std::min(kGroup, cout - co0);
+                         float bias[kGroup] = {};
+                         for (int l = 0; l < have; ++l) bias[l] = st.packed_bias[co0 + l];
+                         for (int c = 0; c < t; ++c)
+                           for (int r = 0; r < t; ++r) {
+                             float* v = cols_out + c * plane_e + r * kGroup;
+                             for (int l = 0; l < kGroup; ++l) v[l] += bias[l];
+                           }
+                         if (st.epilogue != kernels::Epilogue::kNone)
+                           kt.activate(st.epilogue, st.alpha, cols_out, cols_out, t * plane_e);
+                         const int rows = std::min(t, oh - ty * t), cols = std::min(t, ow - tx * t);
+                         for (int l = 0; l < have; ++l)
+                           for (int r = 0; r < rows; ++r) {
+                             float* dst = out.data + (co0 + l) * out.ps +
+                                          static_cast<std::int64_t>(ty * t + r) * out.rs + tx * t;
+                             const float* v = cols_out + r * kGroup + l;
+                             for (int c = 0; c < cols; ++c) dst[c] = v[c * plane_e];
+                           }
+                       }
+                     });
   lap("scatter");
 }
 

@@ -29,10 +29,6 @@ void RunFftConv(const Step& st, const Image& x, Image& out, Workspace::Impl& ws,
                 const kernels::KernelTable& kt, int threads, bool bf16,
                 std::vector<float>* sink = nullptr);
 
-/// C[rows][P] = A (packed, `blocks`) x B[K][P]; planes of B and C at the given strides.
-void Gemm(const kernels::KernelTable& kt, const float* packed, int blocks, int K, const float* b,
-          std::int64_t bs, float* c, std::int64_t cs, std::int64_t P, int threads);
-
 /// `v` (a std::vector<float> or a Workspace::Impl::LargeBuffer) grown to at
 /// least `floats` floats.
 template <typename Vector>

@@ -123,6 +123,7 @@ struct Workspace::Impl {
   LargeBuffer fa, fb;  ///< FFT convolution stages (MBs each: huge pages)
   std::vector<std::vector<float>> fft_pack;
   std::vector<std::vector<float>> fft_tiles;  ///< per-thread tiles of the FFT's stages A and B
+  std::vector<std::vector<float>> fft_back;   ///< per-thread tiles of its stages D and E
   std::vector<std::vector<float>> bands;  ///< per-thread rows of a conv fused with its pool
   std::vector<std::uint32_t> pairs;       ///< a bf16 conv's input as channel pairs
   std::vector<std::uint32_t> emitted[2];  ///< pairs a conv wrote for the next (alternating)
