@@ -500,21 +500,26 @@ void CostModel::QueryEdges(const FeatureMap& f, const float* edges, std::int64_t
                 vy[std::min<std::int64_t>(std::max<std::int64_t>(j, 0), ty - 1)];
     }
   }
+  // With at least two edges per cell (the split head below), the order of
+  // the cells themselves: a vector's edges then share a cell or two, and
+  // KernelTable::gather permutes two vectors of a plane for them.
+  const std::int64_t cells = static_cast<std::int64_t>(f.rows) * f.cols;
+  const bool split = m.split.on && count >= 2 * cells;
   if (count > 1) {
-    std::vector<std::int32_t>& first = ws.row_first;  // per row: its first place in `order`
-    first.assign(static_cast<std::size_t>(f.rows) + 1, 0);
-    for (std::int64_t b = 0; b < count; ++b) ++first[cell[b] / f.cols + 1];
-    for (int u = 0; u < f.rows; ++u) first[u + 1] += first[u];
+    const int key_div = split ? 1 : f.cols;  // cell, or row
+    const std::int64_t keys = split ? cells : f.rows;
+    std::vector<std::int32_t>& first = ws.row_first;  // per key: its first place in `order`
+    first.assign(static_cast<std::size_t>(keys) + 1, 0);
+    for (std::int64_t b = 0; b < count; ++b) ++first[cell[b] / key_div + 1];
+    for (std::int64_t u = 0; u < keys; ++u) first[u + 1] += first[u];
     for (std::int64_t b = 0; b < count; ++b)
-      order[first[cell[b] / f.cols]++] = static_cast<std::int32_t>(b);
+      order[first[cell[b] / key_div]++] = static_cast<std::int32_t>(b);
   } else if (count == 1) {
     order[0] = 0;
   }
   // With many edges per feature cell, the trunk layer's sums over the
   // features once per cell (HeadSplit): a third of the head's multiply-adds
   // per edge become a gather. The same bits either way.
-  const std::int64_t cells = static_cast<std::int64_t>(f.rows) * f.cols;
-  const bool split = m.split.on && count >= 2 * cells;
   const Section& head = split ? m.split.head : m.head;
   const std::int64_t sums_plane = RoundUp(cells + kernels::kSlack, 16);
   if (split) {
@@ -560,11 +565,7 @@ void CostModel::QueryEdges(const FeatureMap& f, const float* edges, std::int64_t
       }
       Image& to = ts.images[value];
       to = Allocate(ts, value, head.channels[value], 1, static_cast<int>(n), n, n);
-      for (int c = 0; c < to.c; ++c) {
-        const float* src = from + c * from_plane;
-        float* dst = to.data + c * to.ps;
-        for (std::int64_t b = 0; b < n; ++b) dst[b] = src[at[b]];
-      }
+      k.gather(from, from_plane, cells, to.c, at.data(), n, to.data, to.ps);
       ts.images[1] = Image{6, 1, static_cast<int>(n), n, n, nullptr};
       RunSection(head, ts, k, 1, rows.data(), n, 1);
       const Image& t = ts.images[m.out_time];

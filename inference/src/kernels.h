@@ -150,6 +150,15 @@ struct KernelTable {
   /// as fft32.
   void (*rfft32)(const float* in, std::int64_t in_plane, float* out, std::int64_t out_plane,
                  std::int64_t n) noexcept;
+  /// dst[c * dst_plane + b] = src[c * src_plane + at[b]] for channels c and
+  /// b in [0, n) (the edge head's features of each edge). Reads of a plane
+  /// stay below src_limit floats from its start (at[b] < src_limit). Fast
+  /// where runs of a vector's edges share a few neighbouring cells (edges
+  /// in the order of their cells): AVX-512 permutes two vectors of the
+  /// plane instead of loading lane by lane.
+  void (*gather)(const float* src, std::int64_t src_plane, std::int64_t src_limit, int channels,
+                 const std::int32_t* at, std::int64_t n, float* dst,
+                 std::int64_t dst_plane) noexcept;
   /// Whether `conv` and `conv_bf16` should be given compact outputs
   /// (ConvArgs::out_w) rather than have a wide one repacked: true where they
   /// store a vector's part in a row with masked stores. Every unit computes

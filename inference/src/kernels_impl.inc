@@ -909,6 +909,38 @@ void Rfft32(const float* in, std::int64_t in_plane, float* out, std::int64_t out
   }
 }
 
+void Gather(const float* src, std::int64_t src_plane, std::int64_t src_limit, int channels,
+            const std::int32_t* at, std::int64_t n, float* dst, std::int64_t dst_plane) noexcept {
+  std::int64_t b = 0;
+#if STRIDE_VECTOR_BYTES == 64 && defined(__AVX512F__)
+  for (; b + kLanes <= n; b += kLanes) {
+    // Every lane's cell within 2 vectors from the first lane's (so in the
+    // order of the cells): the 32 floats from there, permuted to the lanes.
+    const int lo = at[b];
+    const __m512i k = _mm512_sub_epi32(_mm512_loadu_si512(at + b), _mm512_set1_epi32(lo));
+    if (_mm512_cmplt_epu32_mask(k, _mm512_set1_epi32(2 * kLanes)) == 0xffff &&
+        lo + 2 * kLanes <= src_limit) {
+      for (int c = 0; c < channels; ++c) {
+        const float* s = src + c * src_plane + lo;
+        _mm512_storeu_ps(dst + c * dst_plane + b,
+                         _mm512_permutex2var_ps(_mm512_loadu_ps(s), k, _mm512_loadu_ps(s + kLanes)));
+      }
+    } else {
+      for (int c = 0; c < channels; ++c)
+        for (int l = 0; l < kLanes; ++l)
+          dst[c * dst_plane + b + l] = src[c * src_plane + at[b + l]];
+    }
+  }
+#else
+  (void)src_limit;
+#endif
+  for (int c = 0; c < channels; ++c) {
+    const float* s = src + c * src_plane;
+    float* d = dst + c * dst_plane;
+    for (std::int64_t q = b; q < n; ++q) d[q] = s[at[q]];
+  }
+}
+
 // Pixel chunks outside, channel blocks inside: a chunk of every input plane
 // stays in L2 while all output channels are computed from it.
 // E: a.epilogue, as a constant (see WithEpilogue).
@@ -962,7 +994,8 @@ const KernelTable& Table() {
   KernelTable t{STRIDE_KERNEL_NAME, &Conv,    STRIDE_NP * kLanes,
                 &ActivateArray,     &PoolRow, &MotionFeaturesBatch,
                 nullptr,            nullptr,  &ConvPool2,
-                &Fft32,             &Rfft32,  STRIDE_VECTOR_BYTES == 64};
+                &Fft32,             &Rfft32,  &Gather,
+                STRIDE_VECTOR_BYTES == 64};
 #if defined(__AVX512BF16__) && STRIDE_VECTOR_BYTES == 64
   t.conv_bf16 = &ConvOf<true>;
   t.pack_bf16_pairs = &PackBf16Pairs;

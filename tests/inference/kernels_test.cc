@@ -214,6 +214,43 @@ TEST(KernelsTest, AConvPooledInRegistersIsTheConvThenItsPoolToTheLastBit) {
           }
 }
 
+TEST(KernelsTest, AGatherIsTheLaneByLaneCopyWhateverTheCellsOrder) {
+  // KernelTable::gather on every ISA: cells in order with a few edges each
+  // (AVX-512's permuted vectors), in order but far apart, in no order, and
+  // runs that end at the planes' last cell. The planes have no slack: a read
+  // past src_limit of the last one leaves the buffer (ASan's stage sees it).
+  std::mt19937 rng(31);
+  const int channels = 5, cells = 600;
+  std::vector<float> src(channels * cells);
+  for (std::size_t i = 0; i < src.size(); ++i) src[i] = static_cast<float>(i) + 0.5f;
+  for (const KernelTable* k : Tables())
+    for (int pattern = 0; pattern < 6; ++pattern) {
+      const std::int64_t n = 203;
+      std::vector<std::int32_t> at(n);
+      for (std::int64_t b = 0; b < n; ++b) {
+        if (pattern == 0) at[b] = static_cast<std::int32_t>(b * cells / n);  // ~1.5 per cell
+        if (pattern == 1) at[b] = static_cast<std::int32_t>(rng() % cells);
+        if (pattern == 2) at[b] = static_cast<std::int32_t>(cells - 1 - (n - 1 - b) / 4);
+        if (pattern == 3) at[b] = static_cast<std::int32_t>(rng() % cells);
+        // A vector's last lane 31 cells past its first (the most a vector
+        // pair holds), then 32.
+        if (pattern == 4) at[b] = static_cast<std::int32_t>(2 * b + (b % 16 == 15 ? 1 : 0));
+        if (pattern == 5) at[b] = static_cast<std::int32_t>(2 * b + (b % 16 == 15 ? 2 : 0));
+      }
+      if (pattern == 3) std::sort(at.begin(), at.end());
+      const std::int64_t dst_plane = n + 13;
+      std::vector<float> got(channels * dst_plane, -1.0f);
+      k->gather(src.data(), cells, cells, channels, at.data(), n, got.data(), dst_plane);
+      for (int c = 0; c < channels; ++c)
+        for (std::int64_t b = 0; b < n; ++b)
+          ASSERT_EQ(got[c * dst_plane + b], src[c * cells + at[b]])
+              << k->name << " pattern " << pattern << " channel " << c << " edge " << b;
+      for (int c = 0; c < channels; ++c)
+        for (std::int64_t b = n; b < dst_plane; ++b)
+          ASSERT_EQ(got[c * dst_plane + b], -1.0f) << k->name << ": wrote past edge n, at " << b;
+    }
+}
+
 TEST(KernelsTest, AConvAccumulatingOntoItsOutputIsTheConvOverAllChannels) {
   // ConvArgs::accumulate: channels [0, a) with the bias, stored, then
   // [a, c) starting from that output, is the conv over [0, c) to the last
