@@ -467,18 +467,27 @@ void CostModel::QueryEdges(const FeatureMap& f, const float* edges, std::int64_t
   thread_local Workspace::Impl own;
   Workspace::Impl& ws = workspace != nullptr ? workspace->impl() : own;
   // Every edge's feature cell, and the edges in the order of their cells'
-  // rows (a stable counting sort): a chunk's gathers then read a few rows of
-  // each feature plane, from L1, instead of lines all over the planes (MBs,
-  // one line per edge and channel). An edge's costs do not depend on the
-  // order; they go to the edge's own place.
+  // rows or cells (a stable counting sort): a chunk's gathers then read a
+  // few rows of each feature plane, from L1, instead of lines all over the
+  // planes (MBs, one line per edge and channel). An edge's costs do not
+  // depend on the order; they go to the edge's own place.
   std::vector<std::int32_t>& cell = ws.edge_cells;
   std::vector<std::int32_t>& order = ws.edge_order;
   cell.resize(static_cast<std::size_t>(count));
   order.resize(static_cast<std::size_t>(count));
+  // With at least two edges per cell (the split head below), the order of
+  // the cells themselves: a vector's edges then share a cell or two, and
+  // KernelTable::gather permutes two vectors of a plane for them. `key`:
+  // each edge's cell or row.
+  const std::int64_t cells = static_cast<std::int64_t>(f.rows) * f.cols;
+  const bool split = m.split.on && count >= 2 * cells;
+  std::vector<std::int32_t>& key = ws.edge_keys;
+  key.resize(static_cast<std::size_t>(count));
   if (count < 64) {
     for (std::int64_t b = 0; b < count; ++b) {
       const auto [u, v] = FeatureIndex(f, edges[6 * b], edges[6 * b + 1]);
       cell[b] = u * f.cols + v;
+      key[b] = split ? cell[b] : u;
     }
   } else {
     // The feature of each cell along each axis, tabled from the first cell
@@ -491,29 +500,26 @@ void CostModel::QueryEdges(const FeatureMap& f, const float* edges, std::int64_t
                        ty = static_cast<std::int64_t>(f.cols - 1) * f.stride + f.window;
     ux.resize(static_cast<std::size_t>(tx));
     vy.resize(static_cast<std::size_t>(ty));
-    for (std::int64_t c = 0; c < tx; ++c) ux[c] = FeatureOfCell(f, f.offset + c, f.rows) * f.cols;
+    for (std::int64_t c = 0; c < tx; ++c) ux[c] = FeatureOfCell(f, f.offset + c, f.rows);
     for (std::int64_t c = 0; c < ty; ++c) vy[c] = FeatureOfCell(f, f.offset + c, f.cols);
-    for (std::int64_t b = 0; b < count; ++b) {
-      const std::int64_t i = CellOf(f, edges[6 * b], f.origin_x) - f.offset,
-                         j = CellOf(f, edges[6 * b + 1], f.origin_y) - f.offset;
-      cell[b] = ux[std::min<std::int64_t>(std::max<std::int64_t>(i, 0), tx - 1)] +
-                vy[std::min<std::int64_t>(std::max<std::int64_t>(j, 0), ty - 1)];
-    }
+    // On the query's threads: 4 ns an edge.
+    ParallelFor(options_.num_threads, count, 8192, [&](std::int64_t b0, std::int64_t b1) {
+      for (std::int64_t b = b0; b < b1; ++b) {
+        const std::int64_t i = CellOf(f, edges[6 * b], f.origin_x) - f.offset,
+                           j = CellOf(f, edges[6 * b + 1], f.origin_y) - f.offset;
+        const std::int32_t u = ux[std::min<std::int64_t>(std::max<std::int64_t>(i, 0), tx - 1)];
+        cell[b] = u * f.cols + vy[std::min<std::int64_t>(std::max<std::int64_t>(j, 0), ty - 1)];
+        key[b] = split ? cell[b] : u;
+      }
+    });
   }
-  // With at least two edges per cell (the split head below), the order of
-  // the cells themselves: a vector's edges then share a cell or two, and
-  // KernelTable::gather permutes two vectors of a plane for them.
-  const std::int64_t cells = static_cast<std::int64_t>(f.rows) * f.cols;
-  const bool split = m.split.on && count >= 2 * cells;
   if (count > 1) {
-    const int key_div = split ? 1 : f.cols;  // cell, or row
     const std::int64_t keys = split ? cells : f.rows;
     std::vector<std::int32_t>& first = ws.row_first;  // per key: its first place in `order`
     first.assign(static_cast<std::size_t>(keys) + 1, 0);
-    for (std::int64_t b = 0; b < count; ++b) ++first[cell[b] / key_div + 1];
+    for (std::int64_t b = 0; b < count; ++b) ++first[key[b] + 1];
     for (std::int64_t u = 0; u < keys; ++u) first[u + 1] += first[u];
-    for (std::int64_t b = 0; b < count; ++b)
-      order[first[cell[b] / key_div]++] = static_cast<std::int32_t>(b);
+    for (std::int64_t b = 0; b < count; ++b) order[first[key[b]]++] = static_cast<std::int32_t>(b);
   } else if (count == 1) {
     order[0] = 0;
   }

@@ -116,7 +116,7 @@ struct Workspace::Impl {
   std::vector<std::int64_t> taps;
   std::vector<std::int32_t> cells;  ///< an edge query chunk's feature cells
   std::vector<float> edge_rows;     ///< an edge query chunk's edges, in its order
-  std::vector<std::int32_t> edge_cells, edge_order, row_first;  ///< an edge query's sort
+  std::vector<std::int32_t> edge_cells, edge_keys, edge_order, row_first;  ///< an edge query's sort
   std::vector<std::int32_t> row_feature, col_feature;  ///< feature of each map cell, per axis
   std::vector<float> cell_sums;                        ///< HeadSplit::cell of every feature cell
   LargeBuffer scratch, scratch2;
