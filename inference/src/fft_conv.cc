@@ -262,6 +262,8 @@ void RunFftConv(const Step& st, const Image& x, Image& out, Workspace::Impl& ws,
       a.in = st.fft_weights.data() + f * wbin, a.in_plane = wps, a.in_channels = cin,
       a.taps = kTap0, a.num_taps = 1;
       a.bias = kZeros.data(), a.blocks = tile_blocks, a.out_plane = ps;
+      a.channels =
+          tiles;  // no padding tile of the last block computed, where the kernel can skip them
       if (bf16) {
         std::uint32_t* const pairs = ws.fft_pairs[slot].data();
         // [block][ci][8] floats: channels 2k and 2k + 1 of a block are 16 in a row.
