@@ -298,11 +298,13 @@ inline void StoreTile(const ConvArgs& a, T* base, std::int64_t p, const Vec (&y)
 
 // NC output channels (a slice of one packed block starting at channel c0)
 // times NP vectors of pixels, accumulated in registers.
-template <int NC, int NP, Epilogue E>
+// kAcc: ConvArgs::accumulate, as a constant (a run-time test here made
+// every bf16 map pass 6% slower, though its tiles are another function).
+template <int NC, int NP, Epilogue E, bool kAcc = false>
 inline void ConvTile(const ConvArgs& a, int block, int c0, std::int64_t p) noexcept {
   Vec acc[NC][NP];
   const float* bias = a.bias + block * kBlock + c0;
-  if (a.accumulate) {
+  if constexpr (kAcc) {
     const float* from = a.out + static_cast<std::int64_t>(block * kBlock + c0) * a.out_plane + p;
     for (int c = 0; c < NC; ++c)
       for (int j = 0; j < NP; ++j) acc[c][j] = Load(from + c * a.out_plane + j * kLanes);
@@ -966,6 +968,13 @@ void ConvOfWith(const ConvArgs& a, std::int64_t p_begin, std::int64_t p_end) noe
           }
           for (int c0 = 0; c0 < wanted; c0 += STRIDE_NC)
             ConvTileBf16<STRIDE_NC, STRIDE_NP, E>(a, block, c0, p);
+        } else if (a.accumulate) {
+          if (wanted == 1) {
+            ConvTile<1, STRIDE_NP, E, true>(a, block, 0, p);
+            continue;
+          }
+          for (int c0 = 0; c0 < wanted; c0 += STRIDE_NC)
+            ConvTile<STRIDE_NC, STRIDE_NP, E, true>(a, block, c0, p);
         } else {
           if (wanted == 1) {
             ConvTile<1, STRIDE_NP, E>(a, block, 0, p);
