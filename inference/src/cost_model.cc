@@ -360,16 +360,21 @@ void CostModel::MapPass(const MapView& map, float reference, const CellRect& cro
   Image& in = ws.images[0];
   in = Allocate(ws, 0, 1, crop.rows, crop.cols, crop.cols,
                 static_cast<std::int64_t>(crop.rows) * crop.cols);
-  for (int i = 0; i < crop.rows; ++i) {
-    const float* src =
-        map.heights + static_cast<std::int64_t>(crop.row0 + i) * map.cols + crop.col0;
-    float* dst = in.data + static_cast<std::int64_t>(i) * crop.cols;
-    if (reference == 0.0f) {
-      std::memcpy(dst, src, sizeof(float) * crop.cols);
-    } else {
-      for (int j = 0; j < crop.cols; ++j) dst[j] = src[j] - reference;
+  // Rows spread over the threads as the first layer spreads its own, so
+  // that each thread's share lands in the cache of the core that reads it
+  // (copied on one thread, the other core's first conv rows were all misses
+  // to this one's cache): stride_net's 2-thread pass 1.65 -> 1.62 ms.
+  ParallelFor(options_.num_threads, crop.rows, 1, [&](std::int64_t i0, std::int64_t i1) {
+    for (std::int64_t i = i0; i < i1; ++i) {
+      const float* src = map.heights + (crop.row0 + i) * map.cols + crop.col0;
+      float* dst = in.data + i * crop.cols;
+      if (reference == 0.0f) {
+        std::memcpy(dst, src, sizeof(float) * crop.cols);
+      } else {
+        for (int j = 0; j < crop.cols; ++j) dst[j] = src[j] - reference;
+      }
     }
-  }
+  });
 
   const kernels::KernelTable& k = *kernels_;
   FeatureMap& f = *features;

@@ -74,6 +74,30 @@ void CopyRow(const T* src, int step, int n, T* dst) {
   }
 }
 
+// Loads one byte of every cache line that a conv over output pixels
+// [b, e) reads from `planes` input planes (`plane` words of 4 bytes apart;
+// pixel p reads words [p + taps.front(), p + taps.back() + pixel_block)).
+// On two or more threads, part of a range's input was written by another
+// core: the rows across the split from the previous layer, and the halo.
+// The conv tile reads 3 vectors from each of 32 planes in turn, so those
+// misses come one after another and the hardware prefetchers lose them;
+// these independent loads overlap them. stride_net, 200 x 200, 2 threads of
+// an AMD EPYC: 1.74 -> 1.66 ms (fp32), 1.00 -> 0.95 ms (bf16); the tasks
+// next to the split had run 30-50% slower than the others, at the same
+// speed as the rest on one thread. There the input is this core's own and
+// the loads cost 2%, so it skips them.
+void LoadAhead(const void* data, std::int64_t plane, int planes, std::int64_t b, std::int64_t e,
+               const std::vector<std::int64_t>& taps, int pixel_block) {
+  constexpr std::int64_t kLine = 64;
+  const std::int64_t from = std::max<std::int64_t>(0, (b + taps.front()) * 4) & ~(kLine - 1);
+  const std::int64_t to = std::min(plane, e + taps.back() + pixel_block) * 4;
+  const auto* bytes = static_cast<const unsigned char*>(data);
+  unsigned sum = 0;
+  for (int c = 0; c < planes; ++c, bytes += plane * 4)
+    for (std::int64_t q = from; q < to; q += kLine) sum += bytes[q];
+  asm volatile("" : : "r"(sum));  // keeps the loads
+}
+
 // `buffer` sized for the pairs of `img`, or null without one.
 std::uint32_t* PairsFor(const Image& img, std::vector<std::uint32_t>* buffer) {
   if (buffer == nullptr) return nullptr;
@@ -119,6 +143,9 @@ void RunConvPooled(const Step& st, const Image& src, const std::uint32_t* pairs,
     pa.in_rs = src.rs, pa.out_rs = out.rs, pa.ow = pow_cols, pa.max = st.pool_max;
     pa.epilogue = st.pool_epilogue, pa.alpha = st.pool_alpha;
     ParallelFor(threads, poh, 1, [&](std::int64_t y0, std::int64_t y1) {
+      if (threads > 1)  // conv rows [2 y0, 2 y1)
+        LoadAhead(src.data, src.ps, st.cin, 2 * y0 * src.rs, (2 * y1 - 1) * src.rs + ow, ws.taps,
+                  k.pixel_block);
       k.conv_pool2(pa, static_cast<int>(y0), static_cast<int>(y1));
       if (emit != nullptr) PackRange(out, y0 * out.rs, y1 * out.rs, emit, k);
     });
@@ -244,6 +271,12 @@ bool RunConv(const Step& st, const Image& src_in, Image& out, Workspace::Impl& w
   };
   const auto conv = pairs != nullptr ? k.conv_bf16 : k.conv;
   ParallelFor(threads, npix, k.pixel_block, [&](std::int64_t b, std::int64_t e) {
+    if (threads > 1) {
+      if (pairs != nullptr)
+        LoadAhead(pairs, src.ps, (st.cin + 1) / 2, b, e, ws.taps, k.pixel_block);
+      else
+        LoadAhead(src.data, src.ps, st.cin, b, e, ws.taps, k.pixel_block);
+    }
     conv(a, b, e);
     if (emit != nullptr && !tile_pairs) PackRange(out, stored(b), stored(e), emit, k);
   });
