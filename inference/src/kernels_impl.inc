@@ -943,16 +943,22 @@ void Gather(const float* src, std::int64_t src_plane, std::int64_t src_limit, in
   }
 }
 
+// NC output channels of block `block` from c0 at pixel p: a bf16 tile, or
+// an fp32 one starting from the output (kAcc) or from the bias.
+template <bool kBf16, int NC, Epilogue E, bool kAcc>
+inline void AnyTile(const ConvArgs& a, int block, int c0, std::int64_t p) noexcept {
+  if constexpr (kBf16) {
+    ConvTileBf16<NC, STRIDE_NP, E>(a, block, c0, p);
+  } else {
+    ConvTile<NC, STRIDE_NP, E, kAcc>(a, block, c0, p);
+  }
+}
+
 // Pixel chunks outside, channel blocks inside: a chunk of every input plane
 // stays in L2 while all output channels are computed from it.
-// E: a.epilogue, as a constant (see WithEpilogue).
-template <bool kBf16, Epilogue E>
-void ConvOfWith(const ConvArgs& a, std::int64_t p_begin, std::int64_t p_end) noexcept {
+template <bool kBf16, Epilogue E, bool kAcc>
+void ConvChunks(const ConvArgs& a, std::int64_t p_begin, std::int64_t p_end) noexcept {
   constexpr int kPix = STRIDE_NP * kLanes;
-  if (!kBf16 && p_end - p_begin < kPix / 2) {  // a few pixels: per pixel, channels in the vector
-    for (std::int64_t p = p_begin; p < p_end; ++p) ConvPixel(a, p);
-    return;
-  }
   constexpr std::int64_t kChunk = kPix * 32;
   for (std::int64_t chunk = p_begin; chunk < p_end; chunk += kChunk) {
     const std::int64_t chunk_end = std::min(p_end, chunk + kChunk);
@@ -961,31 +967,30 @@ void ConvOfWith(const ConvArgs& a, std::int64_t p_begin, std::int64_t p_end) noe
       // computes only it: 1/8 of the multiply-adds.
       const int wanted = a.channels > 0 ? std::min(kBlock, a.channels - block * kBlock) : kBlock;
       for (std::int64_t p = chunk; p < chunk_end; p += kPix) {
-        if constexpr (kBf16) {
-          if (wanted == 1) {
-            ConvTileBf16<1, STRIDE_NP, E>(a, block, 0, p);
-            continue;
-          }
-          for (int c0 = 0; c0 < wanted; c0 += STRIDE_NC)
-            ConvTileBf16<STRIDE_NC, STRIDE_NP, E>(a, block, c0, p);
-        } else if (a.accumulate) {
-          if (wanted == 1) {
-            ConvTile<1, STRIDE_NP, E, true>(a, block, 0, p);
-            continue;
-          }
-          for (int c0 = 0; c0 < wanted; c0 += STRIDE_NC)
-            ConvTile<STRIDE_NC, STRIDE_NP, E, true>(a, block, c0, p);
-        } else {
-          if (wanted == 1) {
-            ConvTile<1, STRIDE_NP, E>(a, block, 0, p);
-            continue;
-          }
-          for (int c0 = 0; c0 < wanted; c0 += STRIDE_NC)
-            ConvTile<STRIDE_NC, STRIDE_NP, E>(a, block, c0, p);
+        if (wanted == 1) {
+          AnyTile<kBf16, 1, E, kAcc>(a, block, 0, p);
+          continue;
         }
+        for (int c0 = 0; c0 < wanted; c0 += STRIDE_NC)
+          AnyTile<kBf16, STRIDE_NC, E, kAcc>(a, block, c0, p);
       }
     }
   }
+}
+
+// E: a.epilogue, as a constant (see WithEpilogue). ConvArgs::accumulate
+// (fp32 only) is tested here, once a call, and is a constant in the tiles.
+template <bool kBf16, Epilogue E>
+void ConvOfWith(const ConvArgs& a, std::int64_t p_begin, std::int64_t p_end) noexcept {
+  if constexpr (!kBf16) {
+    constexpr int kPix = STRIDE_NP * kLanes;
+    if (p_end - p_begin < kPix / 2) {  // a few pixels: per pixel, channels in the vector
+      for (std::int64_t p = p_begin; p < p_end; ++p) ConvPixel(a, p);
+      return;
+    }
+    if (a.accumulate) return ConvChunks<false, E, true>(a, p_begin, p_end);
+  }
+  ConvChunks<kBf16, E, false>(a, p_begin, p_end);
 }
 
 template <bool kBf16>
