@@ -624,6 +624,15 @@ inline void ConvPixel(const ConvArgs& a, std::int64_t p) noexcept {
 }
 
 #if defined(__AVX512BF16__) && STRIDE_VECTOR_BYTES == 64
+// StoreTile out of line, for the bf16 tiles: inlined (as GCC chose in
+// some builds of the library and not in others) the bf16 map pass ran 5-7%
+// slower (stride_net 1.62 -> 1.75 ms on an AMD EPYC).
+template <typename T, int NC, int NP>
+__attribute__((noinline)) void StoreTileApart(const ConvArgs& a, T* base, std::int64_t p,
+                                              const Vec (&y)[NC][NP]) {
+  StoreTile(a, base, p, y);
+}
+
 // ---- bf16 dot products (AVX512-BF16) ------------------------------------------
 //
 // ConvTile on pair operands (ConvArgs::in_pairs, weight_pairs): one 32-bit
@@ -657,7 +666,7 @@ inline void ConvTileBf16(const ConvArgs& a, int block, int c0, std::int64_t p) n
   for (int c = 0; c < NC; ++c)
     for (int j = 0; j < NP; ++j) y[c][j] = Activate(E, (Vec)acc[c][j], alpha);
   if (a.out != nullptr)
-    StoreTile(a, a.out + static_cast<std::int64_t>(block * kBlock + c0) * a.out_plane, p, y);
+    StoreTileApart(a, a.out + static_cast<std::int64_t>(block * kBlock + c0) * a.out_plane, p, y);
   if (a.out_pairs != nullptr) {
     // Channels (c, c + 1) to one vector of 32 bf16, [c's 16 | c + 1's 16]
     // (vcvtne2ps2bf16, round to nearest even as PackBf16Pairs), then
@@ -681,11 +690,11 @@ inline void ConvTileBf16(const ConvArgs& a, int block, int c0, std::int64_t p) n
       }
     std::uint32_t* base = a.out_pairs + static_cast<std::int64_t>(first / 2) * a.out_plane;
     if ((have + 1) / 2 == kPairs) {
-      StoreTile(a, base, p, words);
+      StoreTileApart(a, base, p, words);
     } else {  // the layer's last pairs: no plane past them
       for (int c = 0; c < (have + 1) / 2; ++c) {
         const Vec(&one)[1][NP] = *reinterpret_cast<const Vec(*)[1][NP]>(&words[c]);
-        StoreTile(a, base + c * a.out_plane, p, one);
+        StoreTileApart(a, base + c * a.out_plane, p, one);
       }
     }
   }
@@ -719,7 +728,11 @@ inline void ConvTileBf16(const ConvArgs&, int, int, std::int64_t) noexcept {}
 // accumulated as ConvTile does (bias, then input channels, then taps, one
 // MulAdd each), then pooled as PoolRowOf<2> does (row 0's even and odd
 // columns, then row 1's): the same bits as the conv stored and pooled.
-template <int NC, bool kMax, bool kPre, Epilogue kPool>
+// kTaps, kCin: a.num_taps and a.in_channels as constants (0: read at run
+// time). stride_net's first layer (3 x 3 taps of one channel) unrolled
+// whole: 0.145 -> 0.12 ms, the loop's bookkeeping having cost as much as a
+// third of its multiply-adds.
+template <int NC, bool kMax, bool kPre, Epilogue kPool, int kTaps = 0, int kCin = 0>
 inline void ConvPool2Tile(const ConvPoolArgs& pa, int block, int c0, int y, int x0,
                           const EvenLanes& even, const OddLanes& odd) noexcept {
   const ConvArgs& a = pa.conv;
@@ -731,9 +744,11 @@ inline void ConvPool2Tile(const ConvPoolArgs& pa, int block, int c0, int y, int 
   const float* w =
       a.weights + static_cast<std::int64_t>(block) * a.in_channels * a.num_taps * kBlock + c0;
   const std::int64_t p = 2 * y * rs + 2 * static_cast<std::int64_t>(x0);
-  for (int ci = 0; ci < a.in_channels; ++ci) {
+  const int cin = kCin > 0 ? kCin : a.in_channels, taps = kTaps > 0 ? kTaps : a.num_taps;
+  for (int ci = 0; ci < cin; ++ci) {
     const float* src = a.in + ci * a.in_plane + p;
-    for (int t = 0; t < a.num_taps; ++t, w += kBlock) {
+#pragma GCC unroll 9
+    for (int t = 0; t < taps; ++t, w += kBlock) {
       const float* s = src + a.taps[t];
       const Vec x[4] = {Load(s), Load(s + kLanes), Load(s + rs), Load(s + rs + kLanes)};
       for (int c = 0; c < NC; ++c) {
@@ -777,8 +792,8 @@ constexpr int kPoolNC = STRIDE_NC >= 2 ? STRIDE_NC / 2 : 1;
 // kPre: conv.epilogue is not kNone; kPool: ConvPoolArgs::epilogue. Both
 // constants, so that the tile compiles to registers (a switch inside keeps
 // its vectors in memory).
-template <bool kMax, bool kPre, Epilogue kPool>
-void ConvPool2Of(const ConvPoolArgs& pa, int y0, int y1) noexcept {
+template <bool kMax, bool kPre, Epilogue kPool, int kTaps, int kCin>
+void ConvPool2Rows(const ConvPoolArgs& pa, int y0, int y1) noexcept {
   const ConvArgs& a = pa.conv;
   const EvenLanes even;
   const OddLanes odd;
@@ -787,8 +802,15 @@ void ConvPool2Of(const ConvPoolArgs& pa, int y0, int y1) noexcept {
       for (int block = 0; block < a.blocks; ++block) {
         const int wanted = a.channels > 0 ? std::min(kBlock, a.channels - block * kBlock) : kBlock;
         for (int c0 = 0; c0 < wanted; c0 += kPoolNC)
-          ConvPool2Tile<kPoolNC, kMax, kPre, kPool>(pa, block, c0, y, x0, even, odd);
+          ConvPool2Tile<kPoolNC, kMax, kPre, kPool, kTaps, kCin>(pa, block, c0, y, x0, even, odd);
       }
+}
+
+template <bool kMax, bool kPre, Epilogue kPool>
+void ConvPool2Of(const ConvPoolArgs& pa, int y0, int y1) noexcept {
+  if (pa.conv.num_taps == 9 && pa.conv.in_channels == 1)
+    return ConvPool2Rows<kMax, kPre, kPool, 9, 1>(pa, y0, y1);
+  ConvPool2Rows<kMax, kPre, kPool, 0, 0>(pa, y0, y1);
 }
 
 void ConvPool2(const ConvPoolArgs& pa, int y0, int y1) noexcept {
