@@ -640,7 +640,10 @@ __attribute__((noinline)) void StoreTileApart(const ConvArgs& a, T* base, std::i
 // 2k + 1 at one pixel and tap), so one vdpbf16ps does two multiply-adds per
 // lane into the fp32 accumulator: half the instructions of the fp32 tile,
 // and half the bytes read.
-template <int NC, int NP, Epilogue E>
+//
+// kTaps: a.num_taps as a constant (0: read at run time), so that the
+// compiler unrolls the 3 x 3 and 2 x 2 layers' tap loops whole.
+template <int NC, int NP, Epilogue E, int kTaps = 0>
 inline void ConvTileBf16(const ConvArgs& a, int block, int c0, std::int64_t p) noexcept {
   __m512 acc[NC][NP];
   const float* bias = a.bias + block * kBlock + c0;
@@ -649,9 +652,11 @@ inline void ConvTileBf16(const ConvArgs& a, int block, int c0, std::int64_t p) n
   const int pairs = (a.in_channels + 1) / 2;
   const std::uint32_t* w =
       a.weight_pairs + static_cast<std::int64_t>(block) * pairs * a.num_taps * kBlock + c0;
+  const int taps = kTaps > 0 ? kTaps : a.num_taps;
   for (int cp = 0; cp < pairs; ++cp) {
     const std::uint32_t* src = a.in_pairs + cp * a.in_plane + p;
-    for (int t = 0; t < a.num_taps; ++t, w += kBlock) {
+#pragma GCC unroll 9
+    for (int t = 0; t < taps; ++t, w += kBlock) {
       const std::uint32_t* s = src + a.taps[t];
       __m512bh x[NP];
       for (int j = 0; j < NP; ++j) x[j] = (__m512bh)_mm512_loadu_si512(s + j * kLanes);
@@ -717,7 +722,7 @@ void PackBf16Pairs(const float* lo, const float* hi, std::int64_t n, std::uint32
   }
 }
 #else  // no bf16 dot products in this unit: ConvOf<true> is never made
-template <int NC, int NP, Epilogue E>
+template <int NC, int NP, Epilogue E, int kTaps = 0>
 inline void ConvTileBf16(const ConvArgs&, int, int, std::int64_t) noexcept {}
 #endif
 
@@ -970,6 +975,9 @@ void Gather(const float* src, std::int64_t src_plane, std::int64_t src_limit, in
 template <bool kBf16, int NC, Epilogue E, bool kAcc>
 inline void AnyTile(const ConvArgs& a, int block, int c0, std::int64_t p) noexcept {
   if constexpr (kBf16) {
+    if (a.num_taps == 9) return ConvTileBf16<NC, STRIDE_NP, E, 9>(a, block, c0, p);
+    if (a.num_taps == 4) return ConvTileBf16<NC, STRIDE_NP, E, 4>(a, block, c0, p);
+    if (a.num_taps == 1) return ConvTileBf16<NC, STRIDE_NP, E, 1>(a, block, c0, p);
     ConvTileBf16<NC, STRIDE_NP, E>(a, block, c0, p);
   } else {
     ConvTile<NC, STRIDE_NP, E, kAcc>(a, block, c0, p);
