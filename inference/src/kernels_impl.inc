@@ -736,7 +736,8 @@ inline void ConvTileBf16(const ConvArgs&, int, int, std::int64_t) noexcept {}
 // kTaps, kCin: a.num_taps and a.in_channels as constants (0: read at run
 // time). stride_net's first layer (3 x 3 taps of one channel) unrolled
 // whole: 0.145 -> 0.12 ms, the loop's bookkeeping having cost as much as a
-// third of its multiply-adds.
+// third of its multiply-adds. Only a constant count is unrolled: unrolling
+// a run-time count made stride_small's pooled conv (24 channels) 3% slower.
 template <int NC, bool kMax, bool kPre, Epilogue kPool, int kTaps = 0, int kCin = 0>
 inline void ConvPool2Tile(const ConvPoolArgs& pa, int block, int c0, int y, int x0,
                           const EvenLanes& even, const OddLanes& odd) noexcept {
@@ -749,17 +750,22 @@ inline void ConvPool2Tile(const ConvPoolArgs& pa, int block, int c0, int y, int 
   const float* w =
       a.weights + static_cast<std::int64_t>(block) * a.in_channels * a.num_taps * kBlock + c0;
   const std::int64_t p = 2 * y * rs + 2 * static_cast<std::int64_t>(x0);
-  const int cin = kCin > 0 ? kCin : a.in_channels, taps = kTaps > 0 ? kTaps : a.num_taps;
+  // One tap: 4 vectors of inputs times NC weights.
+  auto tap = [&](const float* s, const float* wt) __attribute__((always_inline)) {
+    const Vec x[4] = {Load(s), Load(s + kLanes), Load(s + rs), Load(s + rs + kLanes)};
+    for (int c = 0; c < NC; ++c) {
+      const Vec b = Splat(wt[c]);
+      for (int j = 0; j < 4; ++j) acc[c][j] = MulAdd(x[j], b, acc[c][j]);
+    }
+  };
+  const int cin = kCin > 0 ? kCin : a.in_channels;
   for (int ci = 0; ci < cin; ++ci) {
     const float* src = a.in + ci * a.in_plane + p;
+    if constexpr (kTaps > 0) {
 #pragma GCC unroll 9
-    for (int t = 0; t < taps; ++t, w += kBlock) {
-      const float* s = src + a.taps[t];
-      const Vec x[4] = {Load(s), Load(s + kLanes), Load(s + rs), Load(s + rs + kLanes)};
-      for (int c = 0; c < NC; ++c) {
-        const Vec b = Splat(w[c]);
-        for (int j = 0; j < 4; ++j) acc[c][j] = MulAdd(x[j], b, acc[c][j]);
-      }
+      for (int t = 0; t < kTaps; ++t, w += kBlock) tap(src + a.taps[t], w);
+    } else {
+      for (int t = 0; t < a.num_taps; ++t, w += kBlock) tap(src + a.taps[t], w);
     }
   }
   if constexpr (kPre) {
